@@ -1,0 +1,59 @@
+//! The joint-space interface that the plant, the controllers and the estimator use.
+//!
+//! It is deliberately small: everything the paper's equations need of the arm, for one tool
+//! point, with `n = dof()` active joints. Implementations keep their own scratch buffers so that
+//! no call allocates (hence `&mut self`). All quantities are SI; vectors are in the world frame.
+
+use nalgebra::{DMatrix, DVector, Vector3};
+
+/// What the plant, controllers and estimator need to know of an arm.
+///
+/// Shapes: `q`, `qd`, `qdd` have length `n`; `d` is n×n; `jv`, `jv_dot` are 3×n;
+/// `y` is n×p with `p = num_base_params()`.
+pub trait ArmDynamics {
+    /// Number of active (not locked, not fixed) joints `n`.
+    fn dof(&self) -> usize;
+
+    /// Joint-space inertia matrix D(q) (paper eq. 1).
+    fn mass_matrix(&mut self, q: &DVector<f64>, d: &mut DMatrix<f64>);
+
+    /// Nonlinear effects h(q, q̇) = B(q, q̇)q̇ + g(q) (paper eq. 1: Coriolis, centrifugal, gravity).
+    fn nonlinear_effects(&mut self, q: &DVector<f64>, qd: &DVector<f64>, h: &mut DVector<f64>);
+
+    /// Gravity torques g(q).
+    fn gravity(&mut self, q: &DVector<f64>, g: &mut DVector<f64>);
+
+    /// Tool point: position p(q), linear Jacobian J_v(q) (3×n, world axes) and the classical
+    /// acceleration of the tool point at q̈ = 0, J̇_v(q, q̇) q̇.
+    fn tool_point(
+        &mut self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        p: &mut Vector3<f64>,
+        jv: &mut DMatrix<f64>,
+        jv_dot_qd: &mut Vector3<f64>,
+    );
+
+    /// Time derivative of the tool point's linear Jacobian, J̇_v(q, q̇) (3×n).
+    fn tool_jacobian_derivative(
+        &mut self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        jv_dot: &mut DMatrix<f64>,
+    );
+
+    /// Number of base inertial parameters `p`.
+    fn num_base_params(&self) -> usize;
+
+    /// Base-parameter regressor: D(q)q̈ + B(q,q̇)q̇ + g(q) = Y_b(q, q̇, q̈) π (paper eq. 2).
+    fn base_regressor(
+        &mut self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        qdd: &DVector<f64>,
+        y: &mut DMatrix<f64>,
+    );
+
+    /// The true base parameters π of this model (same order as the regressor's columns).
+    fn base_params(&self) -> &[f64];
+}

@@ -1,0 +1,9 @@
+//! hfpc — adaptive hybrid force-position control of a robot arm driven by DC motors.
+//!
+//! Layers (each module holds one thing):
+//! - [`model`]: the robot description (URDF → kinematic chain with inertias, locked joints).
+//! - [`dynamics`]: rigid-body algorithms on that chain (FK, Jacobian, RNEA, CRBA, ABA, regressor,
+//!   base parameters) and the [`dynamics::ArmDynamics`] interface the plant and controllers use.
+#![forbid(unsafe_op_in_unsafe_fn)]
+
+pub mod dynamics;

@@ -1,0 +1,4 @@
+//! `hfpc`: the user-facing command line.
+fn main() {
+    println!("hfpc");
+}
