@@ -6,4 +6,6 @@
 //!   base parameters) and the [`dynamics::ArmDynamics`] interface the plant and controllers use.
 #![forbid(unsafe_op_in_unsafe_fn)]
 
+pub mod config;
 pub mod dynamics;
+pub mod task;

@@ -1,0 +1,882 @@
+//! The deployment configuration: one typed, documented struct tree loaded from TOML.
+//!
+//! One file (`config/paper.toml`) describes the whole task graph — robot, motors, task, contact,
+//! plant, controller, adaptation and the runtime of every service — like copper-rs's single
+//! config. Loading is strict: unknown keys are refused, every type error names its dotted key
+//! (via `serde_path_to_error`), and [`Config::validate`] names the key and the reason of every
+//! semantic error. Paths inside the file are relative to the file's directory.
+//!
+//! Units are SI; every key carries its unit in its name where it is not obvious.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A configuration error: the dotted key and why it was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config file {path}: {source}")]
+    Io {
+        /// File that failed.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// TOML syntax error.
+    #[error("config file {path} is not valid TOML: {message}")]
+    Syntax {
+        /// File that failed.
+        path: PathBuf,
+        /// Parser message (with line and column).
+        message: String,
+    },
+    /// A key has the wrong type, is unknown, or is missing.
+    #[error("config key `{key}`: {message}")]
+    Key {
+        /// Dotted key path (e.g. `motors[0].resistance_ohm`).
+        key: String,
+        /// Why it was refused.
+        message: String,
+    },
+    /// A `--set key=value` override is malformed.
+    #[error("override `{0}`: expected dotted.key=value")]
+    Override(String),
+}
+
+impl ConfigError {
+    fn key(key: impl Into<String>, message: impl Into<String>) -> Self {
+        ConfigError::Key {
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// The whole deployment.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Robot description and locked joints.
+    pub robot: RobotConfig,
+    /// One DC motor per active joint, in joint order.
+    pub motors: Vec<MotorConfig>,
+    /// Contact plane, triangle, reference profile, desired force.
+    pub task: TaskConfig,
+    /// Contact model of the simulated plant.
+    pub contact: ContactConfig,
+    /// Plant simulation (integration step, sensors).
+    pub plant: PlantConfig,
+    /// Controller selection, period and gains.
+    pub controller: ControllerConfig,
+    /// Parameter adaptation (estimator).
+    #[serde(default)]
+    pub adaptation: AdaptationConfig,
+    /// Gains of the classic hybrid force/position baseline (spec §8c).
+    #[serde(default)]
+    pub hybrid: HybridConfig,
+    /// Experiment length and outputs.
+    #[serde(default)]
+    pub experiment: ExperimentConfig,
+    /// Processes, bus and real-time settings.
+    #[serde(default)]
+    pub runtime: RuntimeConfig,
+    /// Directory of the config file (set by the loader; paths are resolved against it).
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+}
+
+/// Robot description.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// URDF file (relative to the config file).
+    pub urdf: PathBuf,
+    /// Frame whose origin is the tool point in contact with the surface.
+    pub tool_frame: String,
+    /// Joints held at a fixed value (rad or m), removed from the model.
+    #[serde(default)]
+    pub locked_joints: BTreeMap<String, f64>,
+    /// Optional named base-parameter definition (relative to the config file).
+    #[serde(default)]
+    pub base_params: Option<PathBuf>,
+    /// Gravity vector in the world frame (m/s²).
+    #[serde(default = "default_gravity")]
+    pub gravity_mps2: [f64; 3],
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+/// A DC motor with its gear (paper eqs. 4–6, spec §2).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MotorConfig {
+    /// Joint this motor drives.
+    pub joint: String,
+    /// Armature inductance L (H).
+    pub inductance_h: f64,
+    /// Armature resistance R (Ω).
+    pub resistance_ohm: f64,
+    /// Torque constant K_T (N·m/A).
+    pub torque_constant_nm_per_a: f64,
+    /// Back-EMF constant K_e (V/(rad/s), motor side).
+    pub back_emf_v_per_rad_s: f64,
+    /// Gear ratio N (motor rad per joint rad, or per joint m for a prismatic joint).
+    pub gear_ratio: f64,
+    /// Supply voltage: commands saturate at ±supply (V).
+    pub supply_voltage_v: f64,
+    /// Rotor inertia on the motor side (kg·m²); reflected as N² J_m. Off (0) in the paper.
+    #[serde(default)]
+    pub rotor_inertia_kg_m2: f64,
+    /// Viscous friction at the joint (N·m·s/rad or N·s/m). Off (0) in the paper.
+    #[serde(default)]
+    pub viscous_friction: f64,
+    /// Coulomb friction at the joint (N·m or N). Off (0) in the paper.
+    #[serde(default)]
+    pub coulomb_friction: f64,
+    /// Current protection limit (A): beyond it the drive faults.
+    #[serde(default = "default_current_limit")]
+    pub current_limit_a: f64,
+}
+
+fn default_current_limit() -> f64 {
+    10.0
+}
+
+/// Reference profile along the triangle (spec §4).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Profile {
+    /// Stop at every corner, quintic speed ramps (the default of spec §4).
+    StopAndGo,
+    /// Constant speed along the polyline through a 4th-order critically damped filter.
+    Rounded,
+}
+
+/// The task: plane, triangle, reference, force.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TaskConfig {
+    /// Plane a·p + d = 0: the (not necessarily unit) normal a, pointing to the robot side.
+    pub plane_normal: [f64; 3],
+    /// Plane a·p + d = 0: the offset d (same scale as `plane_normal`).
+    pub plane_offset: f64,
+    /// Triangle centroid C0 (m), on the plane.
+    pub triangle_centroid_m: [f64; 3],
+    /// Side of the equilateral triangle (m).
+    pub triangle_side_m: f64,
+    /// Angle of the first vertex A about C0 in the (t1, t2) basis (deg).
+    #[serde(default = "default_first_vertex_deg")]
+    pub first_vertex_angle_deg: f64,
+    /// Reference profile.
+    #[serde(default = "default_profile")]
+    pub profile: Profile,
+    /// Cruise speed V (m/s).
+    pub speed_mps: f64,
+    /// Speed ramp time Ta (s).
+    pub ramp_time_s: f64,
+    /// Hold at A before moving (s).
+    pub hold_start_s: f64,
+    /// Hold at the end (s).
+    pub hold_end_s: f64,
+    /// Number of laps A→B→C→A.
+    pub laps: u32,
+    /// Time constant of the rounding filter (rounded profile only, s).
+    #[serde(default = "default_rounded_tau")]
+    pub rounded_filter_tau_s: f64,
+    /// Desired normal force f_d (N, > 0 pressing on the plane).
+    pub desired_force_n: f64,
+}
+
+fn default_first_vertex_deg() -> f64 {
+    -90.0
+}
+fn default_profile() -> Profile {
+    Profile::StopAndGo
+}
+fn default_rounded_tau() -> f64 {
+    0.01
+}
+
+/// Contact model of the simulated plant (spec §5).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactModel {
+    /// No contact (free motion).
+    None,
+    /// Bilateral constraint φ = 0 with Baumgarte stabilisation.
+    Rigid,
+    /// Unilateral spring-damper.
+    Compliant,
+}
+
+/// Contact parameters.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ContactConfig {
+    /// Which model.
+    pub model: ContactModel,
+    /// Baumgarte ω (rad/s) of the rigid constraint.
+    #[serde(default = "default_baumgarte")]
+    pub baumgarte_omega_rad_s: f64,
+    /// Stiffness k of the compliant contact (N/m).
+    #[serde(default = "default_stiffness")]
+    pub stiffness_n_per_m: f64,
+    /// Damping c of the compliant contact (N·s/m).
+    #[serde(default = "default_damping")]
+    pub damping_n_s_per_m: f64,
+}
+
+fn default_baumgarte() -> f64 {
+    200.0
+}
+fn default_stiffness() -> f64 {
+    1e5
+}
+fn default_damping() -> f64 {
+    1000.0
+}
+
+/// Plant simulation.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PlantConfig {
+    /// RK4 integration step (s); the control period must be a whole multiple of it.
+    pub step_s: f64,
+    /// Sensor models.
+    #[serde(default)]
+    pub sensors: SensorConfig,
+}
+
+/// Sensor noise and quantisation (all off = ideal sensors, as in the paper experiment).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConfig {
+    /// Seed of the noise generator (runs are reproducible).
+    #[serde(default)]
+    pub seed: u64,
+    /// Encoder position noise σ (rad or m).
+    #[serde(default)]
+    pub position_noise_std: f64,
+    /// Velocity noise σ (rad/s or m/s).
+    #[serde(default)]
+    pub velocity_noise_std: f64,
+    /// Current noise σ (A).
+    #[serde(default)]
+    pub current_noise_std_a: f64,
+    /// Force sensor noise σ (N).
+    #[serde(default)]
+    pub force_noise_std_n: f64,
+    /// Encoder quantum (rad or m); 0 = none.
+    #[serde(default)]
+    pub position_quantum: f64,
+    /// Current quantum (A); 0 = none.
+    #[serde(default)]
+    pub current_quantum_a: f64,
+    /// Force quantum (N); 0 = none.
+    #[serde(default)]
+    pub force_quantum_n: f64,
+}
+
+/// Which control law runs.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerKind {
+    /// The paper's adaptive hybrid force-position law (spec §7).
+    Adaptive,
+    /// Same law with the true parameters, no adaptation (spec §8a).
+    Known,
+    /// Same law with the prior, no adaptation (spec §8b).
+    Fixed,
+    /// Classic Raibert–Craig hybrid force/position with a PI current loop (spec §8c).
+    Hybrid,
+}
+
+/// Controller settings (spec §7.6).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Control law.
+    pub kind: ControllerKind,
+    /// Control period T (s).
+    pub period_s: f64,
+    /// Backstepping gain K1 (1/s).
+    pub k1_per_s: f64,
+    /// Backstepping gain K2 (1/s).
+    pub k2_per_s: f64,
+    /// Backstepping gain K3 (1/s).
+    pub k3_per_s: f64,
+    /// Force gain k_F (the paper's K_p, eq. 28), dimensionless, > 0 (condition 30).
+    pub force_gain: f64,
+    /// Step of the central differences along the estimated flow (s).
+    #[serde(default = "default_derivative_step")]
+    pub derivative_step_s: f64,
+}
+
+fn default_derivative_step() -> f64 {
+    1e-4
+}
+
+/// Parameter adaptation (spec §7.5).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptationConfig {
+    /// Scalar adaptation gain γ: Γ = γ·diag(π̂(0)²).
+    pub gamma: f64,
+    /// Weight γ_f of the force row of the gradient law (eq. 43).
+    pub gamma_force: f64,
+    /// Prior π̂(0) = π ∘ prior_scale (one factor per base parameter).
+    pub prior_scale: Vec<f64>,
+    /// Projection radius r_j = fraction·|π̂_j(0)| (eq. 45).
+    pub projection_radius_fraction: f64,
+    /// Projection boundary layer ε_j = fraction·|π̂_j(0)| (eq. 45).
+    pub projection_epsilon_fraction: f64,
+    /// Use the augmented-error filter ε̂ (eq. 39). Off only for ablation studies.
+    #[serde(default = "yes")]
+    pub error_filter: bool,
+    /// Use the W3 row of the regressor (eq. 37). Off only for ablation studies.
+    #[serde(default = "yes")]
+    pub w3_row: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for AdaptationConfig {
+    fn default() -> Self {
+        AdaptationConfig {
+            gamma: 0.05,
+            gamma_force: 0.1,
+            prior_scale: vec![0.7, 1.3, 0.7, 1.3, 0.7],
+            projection_radius_fraction: 0.6,
+            projection_epsilon_fraction: 0.1,
+            error_filter: true,
+            w3_row: true,
+        }
+    }
+}
+
+/// Gains of the classic hybrid baseline (spec §8c).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HybridConfig {
+    /// In-plane stiffness K_P (N/m).
+    pub kp_n_per_m: f64,
+    /// In-plane damping K_D (N·s/m).
+    pub kd_n_s_per_m: f64,
+    /// Force proportional gain k_pf (dimensionless).
+    pub kpf: f64,
+    /// Force integral gain k_if (1/s).
+    pub kif_per_s: f64,
+    /// Current-loop proportional gain as a fraction of R (k_pc = fraction·R).
+    pub kpc_fraction_of_r: f64,
+    /// Current-loop integral gain k_ic (V/(A·s)).
+    pub kic_v_per_a_s: f64,
+}
+
+impl Default for HybridConfig {
+    fn default() -> Self {
+        HybridConfig {
+            kp_n_per_m: 2e4,
+            kd_n_s_per_m: 600.0,
+            kpf: 0.3,
+            kif_per_s: 20.0,
+            kpc_fraction_of_r: 0.2,
+            kic_v_per_a_s: 500.0,
+        }
+    }
+}
+
+/// Experiment length and outputs.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Duration (s); default: the end of the reference (holds and laps).
+    #[serde(default)]
+    pub duration_s: Option<f64>,
+    /// Transient window dropped after t = 0 and every corner by the "after transients" metrics (s).
+    #[serde(default = "default_transient")]
+    pub transient_window_s: f64,
+}
+
+fn default_transient() -> f64 {
+    0.2
+}
+
+/// Log output format.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LogFormat {
+    /// Human-readable lines.
+    #[default]
+    Human,
+    /// One JSON object per line.
+    Json,
+}
+
+/// Scheduling of one service (applied at start; refused permissions are warned, never silent).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SchedConfig {
+    /// SCHED_FIFO priority 1..99; none = SCHED_OTHER.
+    #[serde(default)]
+    pub fifo_priority: Option<i32>,
+    /// Pin to this CPU.
+    #[serde(default)]
+    pub cpu: Option<usize>,
+    /// Lock all memory (mlockall) to avoid page faults in the loop.
+    #[serde(default)]
+    pub mlockall: bool,
+}
+
+/// Processes, bus and real-time settings.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RuntimeConfig {
+    /// Root of every service name (`<root>/joint_state`, ...).
+    pub service_root: String,
+    /// iceoryx2 global prefix (isolates runs from each other); none = iceoryx2's default.
+    #[serde(default)]
+    pub iceoryx2_prefix: Option<String>,
+    /// The plant zeroes the voltages after this many consecutive missed commands.
+    pub watchdog_missed_commands: u32,
+    /// Diagnostics publication rate (Hz).
+    pub diagnostics_rate_hz: f64,
+    /// Log format of the services.
+    #[serde(default)]
+    pub log_format: LogFormat,
+    /// Plant scheduling.
+    #[serde(default)]
+    pub plant: SchedConfig,
+    /// Controller scheduling.
+    #[serde(default)]
+    pub controller: SchedConfig,
+    /// Estimator scheduling.
+    #[serde(default)]
+    pub estimator: SchedConfig,
+}
+
+impl Default for RuntimeConfig {
+    fn default() -> Self {
+        RuntimeConfig {
+            service_root: "hfpc/paper4dof".into(),
+            iceoryx2_prefix: None,
+            watchdog_missed_commands: 20,
+            diagnostics_rate_hz: 10.0,
+            log_format: LogFormat::Human,
+            plant: SchedConfig::default(),
+            controller: SchedConfig::default(),
+            estimator: SchedConfig::default(),
+        }
+    }
+}
+
+impl Config {
+    /// Load, apply `--set dotted.key=value` overrides, and validate.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let base_dir = path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        Self::from_toml_str(&text, path, base_dir, overrides)
+    }
+
+    /// Parse from TOML text (`origin` is only used in messages).
+    pub fn from_toml_str(
+        text: &str,
+        origin: &Path,
+        base_dir: PathBuf,
+        overrides: &[String],
+    ) -> Result<Config, ConfigError> {
+        let mut value: toml::Value = toml::from_str(text).map_err(|e| ConfigError::Syntax {
+            path: origin.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        for o in overrides {
+            apply_override(&mut value, o)?;
+        }
+        let mut cfg: Config = serde_path_to_error::deserialize(value).map_err(|e| {
+            let key = e.path().to_string();
+            ConfigError::key(key, e.into_inner().to_string())
+        })?;
+        cfg.base_dir = base_dir;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Resolve a path from the config against the config file's directory.
+    pub fn resolve(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.base_dir.join(p)
+        }
+    }
+
+    /// Semantic checks; each error names the key and the reason.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let finite = |key: &str, v: f64| -> Result<(), ConfigError> {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(ConfigError::key(key, format!("must be finite, got {v}")))
+            }
+        };
+        let positive = |key: &str, v: f64| -> Result<(), ConfigError> {
+            finite(key, v)?;
+            if v > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::key(key, format!("must be > 0, got {v}")))
+            }
+        };
+        let non_negative = |key: &str, v: f64| -> Result<(), ConfigError> {
+            finite(key, v)?;
+            if v >= 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::key(key, format!("must be >= 0, got {v}")))
+            }
+        };
+
+        if self.robot.tool_frame.is_empty() {
+            return Err(ConfigError::key("robot.tool_frame", "must not be empty"));
+        }
+        for (name, v) in &self.robot.locked_joints {
+            finite(&format!("robot.locked_joints.{name}"), *v)?;
+        }
+        for (i, g) in self.robot.gravity_mps2.iter().enumerate() {
+            finite(&format!("robot.gravity_mps2[{i}]"), *g)?;
+        }
+
+        if self.motors.is_empty() {
+            return Err(ConfigError::key("motors", "at least one motor is required"));
+        }
+        for (i, m) in self.motors.iter().enumerate() {
+            let k = |f: &str| format!("motors[{i}].{f}");
+            positive(&k("inductance_h"), m.inductance_h)?;
+            positive(&k("resistance_ohm"), m.resistance_ohm)?;
+            positive(&k("torque_constant_nm_per_a"), m.torque_constant_nm_per_a)?;
+            positive(&k("back_emf_v_per_rad_s"), m.back_emf_v_per_rad_s)?;
+            positive(&k("gear_ratio"), m.gear_ratio)?;
+            positive(&k("supply_voltage_v"), m.supply_voltage_v)?;
+            non_negative(&k("rotor_inertia_kg_m2"), m.rotor_inertia_kg_m2)?;
+            non_negative(&k("viscous_friction"), m.viscous_friction)?;
+            non_negative(&k("coulomb_friction"), m.coulomb_friction)?;
+            positive(&k("current_limit_a"), m.current_limit_a)?;
+            if self.motors[..i].iter().any(|o| o.joint == m.joint) {
+                return Err(ConfigError::key(
+                    k("joint"),
+                    format!("joint `{}` has two motors", m.joint),
+                ));
+            }
+        }
+
+        let t = &self.task;
+        for (i, v) in t.plane_normal.iter().enumerate() {
+            finite(&format!("task.plane_normal[{i}]"), *v)?;
+        }
+        let nn = t.plane_normal.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if nn < 1e-12 {
+            return Err(ConfigError::key("task.plane_normal", "must not be zero"));
+        }
+        finite("task.plane_offset", t.plane_offset)?;
+        for (i, v) in t.triangle_centroid_m.iter().enumerate() {
+            finite(&format!("task.triangle_centroid_m[{i}]"), *v)?;
+        }
+        let dist = (t
+            .plane_normal
+            .iter()
+            .zip(t.triangle_centroid_m.iter())
+            .map(|(a, c)| a * c)
+            .sum::<f64>()
+            + t.plane_offset)
+            / nn;
+        if dist.abs() > 1e-6 {
+            return Err(ConfigError::key(
+                "task.triangle_centroid_m",
+                format!("must lie on the plane (distance {dist:.3e} m)"),
+            ));
+        }
+        positive("task.triangle_side_m", t.triangle_side_m)?;
+        finite("task.first_vertex_angle_deg", t.first_vertex_angle_deg)?;
+        positive("task.speed_mps", t.speed_mps)?;
+        positive("task.ramp_time_s", t.ramp_time_s)?;
+        non_negative("task.hold_start_s", t.hold_start_s)?;
+        non_negative("task.hold_end_s", t.hold_end_s)?;
+        positive("task.rounded_filter_tau_s", t.rounded_filter_tau_s)?;
+        positive("task.desired_force_n", t.desired_force_n)?;
+
+        let c = &self.contact;
+        positive("contact.baumgarte_omega_rad_s", c.baumgarte_omega_rad_s)?;
+        positive("contact.stiffness_n_per_m", c.stiffness_n_per_m)?;
+        non_negative("contact.damping_n_s_per_m", c.damping_n_s_per_m)?;
+
+        let p = &self.plant;
+        positive("plant.step_s", p.step_s)?;
+        let s = &p.sensors;
+        non_negative("plant.sensors.position_noise_std", s.position_noise_std)?;
+        non_negative("plant.sensors.velocity_noise_std", s.velocity_noise_std)?;
+        non_negative("plant.sensors.current_noise_std_a", s.current_noise_std_a)?;
+        non_negative("plant.sensors.force_noise_std_n", s.force_noise_std_n)?;
+        non_negative("plant.sensors.position_quantum", s.position_quantum)?;
+        non_negative("plant.sensors.current_quantum_a", s.current_quantum_a)?;
+        non_negative("plant.sensors.force_quantum_n", s.force_quantum_n)?;
+        // The integrator must resolve the electrical time constant L/R (spec §2).
+        for (i, m) in self.motors.iter().enumerate() {
+            let tau_e = m.inductance_h / m.resistance_ohm;
+            if p.step_s > 0.5 * tau_e {
+                return Err(ConfigError::key(
+                    "plant.step_s",
+                    format!(
+                        "{} s does not resolve motor {i}'s electrical time constant L/R = {tau_e:.3e} s (need step <= L/(2R))",
+                        p.step_s
+                    ),
+                ));
+            }
+        }
+
+        let k = &self.controller;
+        positive("controller.period_s", k.period_s)?;
+        let ratio = k.period_s / p.step_s;
+        if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() < 1.0 {
+            return Err(ConfigError::key(
+                "controller.period_s",
+                format!(
+                    "must be a whole multiple of plant.step_s = {} s, got {} s",
+                    p.step_s, k.period_s
+                ),
+            ));
+        }
+        positive("controller.k1_per_s", k.k1_per_s)?;
+        positive("controller.k2_per_s", k.k2_per_s)?;
+        positive("controller.k3_per_s", k.k3_per_s)?;
+        // Condition (30) of the paper becomes k_F > 0 with the force law of spec §7.3.
+        positive("controller.force_gain", k.force_gain)?;
+        positive("controller.derivative_step_s", k.derivative_step_s)?;
+        if k.derivative_step_s >= k.period_s {
+            return Err(ConfigError::key(
+                "controller.derivative_step_s",
+                "must be shorter than controller.period_s",
+            ));
+        }
+
+        let a = &self.adaptation;
+        positive("adaptation.gamma", a.gamma)?;
+        non_negative("adaptation.gamma_force", a.gamma_force)?;
+        if a.prior_scale.is_empty() {
+            return Err(ConfigError::key(
+                "adaptation.prior_scale",
+                "one factor per base parameter is required",
+            ));
+        }
+        for (i, v) in a.prior_scale.iter().enumerate() {
+            positive(&format!("adaptation.prior_scale[{i}]"), *v)?;
+        }
+        positive(
+            "adaptation.projection_radius_fraction",
+            a.projection_radius_fraction,
+        )?;
+        positive(
+            "adaptation.projection_epsilon_fraction",
+            a.projection_epsilon_fraction,
+        )?;
+
+        let h = &self.hybrid;
+        non_negative("hybrid.kp_n_per_m", h.kp_n_per_m)?;
+        non_negative("hybrid.kd_n_s_per_m", h.kd_n_s_per_m)?;
+        non_negative("hybrid.kpf", h.kpf)?;
+        non_negative("hybrid.kif_per_s", h.kif_per_s)?;
+        non_negative("hybrid.kpc_fraction_of_r", h.kpc_fraction_of_r)?;
+        non_negative("hybrid.kic_v_per_a_s", h.kic_v_per_a_s)?;
+
+        if let Some(d) = self.experiment.duration_s {
+            positive("experiment.duration_s", d)?;
+        }
+        non_negative(
+            "experiment.transient_window_s",
+            self.experiment.transient_window_s,
+        )?;
+
+        let r = &self.runtime;
+        if r.service_root.is_empty() || r.service_root.starts_with('/') {
+            return Err(ConfigError::key(
+                "runtime.service_root",
+                "must be a non-empty relative name like `hfpc/paper4dof`",
+            ));
+        }
+        if r.watchdog_missed_commands == 0 {
+            return Err(ConfigError::key(
+                "runtime.watchdog_missed_commands",
+                "must be >= 1",
+            ));
+        }
+        positive("runtime.diagnostics_rate_hz", r.diagnostics_rate_hz)?;
+        for (name, s) in [
+            ("plant", &r.plant),
+            ("controller", &r.controller),
+            ("estimator", &r.estimator),
+        ] {
+            if let Some(pr) = s.fifo_priority {
+                if !(1..=99).contains(&pr) {
+                    return Err(ConfigError::key(
+                        format!("runtime.{name}.fifo_priority"),
+                        format!("must be in 1..=99, got {pr}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Apply one `dotted.key=value` override to a TOML tree. The value is parsed as a TOML value
+/// (`1e-3`, `true`, `[1, 2]`, `"text"`); a bare word that is not valid TOML is taken as a string.
+/// Array elements are addressed as `key[i]` or `key.i`.
+pub fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), ConfigError> {
+    let (key, raw) = spec
+        .split_once('=')
+        .ok_or_else(|| ConfigError::Override(spec.to_string()))?;
+    let key = key.trim();
+    if key.is_empty() {
+        return Err(ConfigError::Override(spec.to_string()));
+    }
+    let raw = raw.trim();
+    let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let parts: Vec<String> = key
+        .replace('[', ".")
+        .replace(']', "")
+        .split('.')
+        .map(str::to_string)
+        .collect();
+    let mut cur = root;
+    for (i, part) in parts.iter().enumerate() {
+        let last = i + 1 == parts.len();
+        cur = match cur {
+            toml::Value::Table(t) => {
+                if last {
+                    t.insert(part.clone(), value);
+                    return Ok(());
+                }
+                t.entry(part.clone())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            }
+            toml::Value::Array(a) => {
+                let idx: usize = part.parse().map_err(|_| {
+                    ConfigError::key(key, format!("`{part}` is not an index of an array"))
+                })?;
+                let len = a.len();
+                let slot = a.get_mut(idx).ok_or_else(|| {
+                    ConfigError::key(key, format!("index {idx} out of range (len {len})"))
+                })?;
+                if last {
+                    *slot = value;
+                    return Ok(());
+                }
+                slot
+            }
+            _ => {
+                return Err(ConfigError::key(
+                    key,
+                    format!("`{part}` is inside a value that is not a table"),
+                ))
+            }
+        };
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> String {
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/paper.toml"))
+            .expect("config/paper.toml is part of the repo")
+    }
+
+    fn load(overrides: &[&str]) -> Result<Config, ConfigError> {
+        let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        Config::from_toml_str(&paper(), Path::new("paper.toml"), PathBuf::from("."), &o)
+    }
+
+    #[test]
+    fn paper_config_loads() {
+        let c = load(&[]).unwrap();
+        assert_eq!(c.motors.len(), 3);
+        assert_eq!(c.controller.kind, ControllerKind::Adaptive);
+        assert_eq!(c.robot.locked_joints.get("joint4"), Some(&0.0));
+    }
+
+    #[test]
+    fn override_sets_nested_and_array_values() {
+        let c = load(&["controller.kind=known", "motors[1].resistance_ohm=12.5"]).unwrap();
+        assert_eq!(c.controller.kind, ControllerKind::Known);
+        assert_eq!(c.motors[1].resistance_ohm, 12.5);
+    }
+
+    #[test]
+    fn wrong_type_names_the_key() {
+        let e = load(&["motors[0].resistance_ohm=\"eleven\""]).unwrap_err();
+        let s = e.to_string();
+        assert!(s.contains("motors[0].resistance_ohm"), "{s}");
+    }
+
+    #[test]
+    fn negative_resistance_names_the_key_and_reason() {
+        let e = load(&["motors[2].resistance_ohm=-1"]).unwrap_err();
+        let s = e.to_string();
+        assert!(
+            s.contains("motors[2].resistance_ohm") && s.contains("> 0"),
+            "{s}"
+        );
+    }
+
+    #[test]
+    fn unknown_key_is_refused() {
+        let e = load(&["controller.k4_per_s=3"]).unwrap_err();
+        assert!(e.to_string().contains("k4_per_s"), "{e}");
+    }
+
+    #[test]
+    fn force_gain_must_be_positive() {
+        let e = load(&["controller.force_gain=0"]).unwrap_err();
+        assert!(e.to_string().contains("controller.force_gain"), "{e}");
+    }
+
+    #[test]
+    fn period_must_be_multiple_of_step() {
+        let e = load(&["controller.period_s=0.00105"]).unwrap_err();
+        assert!(e.to_string().contains("controller.period_s"), "{e}");
+    }
+
+    #[test]
+    fn coarse_step_is_refused() {
+        let e = load(&["plant.step_s=0.001", "controller.period_s=0.001"]).unwrap_err();
+        assert!(e.to_string().contains("plant.step_s"), "{e}");
+    }
+
+    #[test]
+    fn centroid_off_plane_is_refused() {
+        let e = load(&["task.triangle_centroid_m=[0.0, 0.0, 0.0]"]).unwrap_err();
+        assert!(e.to_string().contains("task.triangle_centroid_m"), "{e}");
+    }
+
+    #[test]
+    fn malformed_override_is_refused() {
+        assert!(matches!(
+            load(&["novalue"]).unwrap_err(),
+            ConfigError::Override(_)
+        ));
+    }
+}
