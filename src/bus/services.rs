@@ -1,0 +1,333 @@
+//! Service names, quality of service and port creation of the hfpc bus (docs/bus.md).
+//!
+//! Every party opens a service through the one function here, so QoS settings always agree
+//! (iceoryx2 refuses an open with a different QoS or type with a typed error).
+
+use core::fmt::Debug;
+use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+/// Publish-subscribe service of payload `T`.
+pub type PubSub<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
+/// Event service.
+pub type Event = event::PortFactory<ipc::Service>;
+/// Publisher of `T`.
+pub type Pub<T> = iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>;
+/// Subscriber of `T`.
+pub type Sub<T> = iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>;
+/// Event notifier.
+pub type Notifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
+/// Event listener.
+pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
+/// iceoryx2 node.
+pub type IoxNode = iceoryx2::node::Node<ipc::Service>;
+
+/// Maximum subscribers per service (controller, estimator, launcher, `hfpc stats`, tools).
+pub const MAX_SUBSCRIBERS: usize = 16;
+/// Maximum nodes per service.
+pub const MAX_NODES: usize = 32;
+/// Queue depth of the adaptation-signal service (the estimator consumes every message).
+pub const SIGNALS_QUEUE_DEPTH: usize = 8;
+
+/// The three services of a deployment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+#[repr(u32)]
+pub enum Role {
+    /// Plant simulator (clock master in real-time mode).
+    Plant = 1,
+    /// Hybrid force-position controller.
+    Controller = 2,
+    /// Parameter estimator.
+    Estimator = 3,
+}
+
+impl Role {
+    /// All roles, in start-up dependency order (estimator, controller, plant).
+    pub const ALL: [Role; 3] = [Role::Plant, Role::Controller, Role::Estimator];
+
+    /// Lower-case name (`plant`, `controller`, `estimator`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Controller => "controller",
+            Role::Estimator => "estimator",
+        }
+    }
+    /// Executable name of the role's daemon.
+    pub fn executable(self) -> &'static str {
+        match self {
+            Role::Plant => "hfpc-plant",
+            Role::Controller => "hfpc-controller",
+            Role::Estimator => "hfpc-estimator",
+        }
+    }
+    /// Decode.
+    pub fn from_u32(v: u32) -> Option<Role> {
+        match v {
+            1 => Some(Role::Plant),
+            2 => Some(Role::Controller),
+            3 => Some(Role::Estimator),
+            _ => None,
+        }
+    }
+}
+
+/// Errors of the bus layer; every one names the service.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    /// A second instance of a role: the role's output service already has its one publisher.
+    #[error(
+        "another {role} is already running on `{service}` (the service allows one publisher); \
+         stop it first or use another runtime.service_root / runtime.iceoryx2_prefix"
+    )]
+    AlreadyRunning {
+        /// Role name.
+        role: &'static str,
+        /// Service name.
+        service: String,
+    },
+    /// Any other iceoryx2 failure.
+    #[error("iceoryx2 {op} `{service}` failed: {message}")]
+    Iceoryx {
+        /// What was attempted.
+        op: &'static str,
+        /// Service (or node) name.
+        service: String,
+        /// iceoryx2's error.
+        message: String,
+    },
+}
+
+impl BusError {
+    fn iox(op: &'static str, service: &str, e: impl Debug) -> Self {
+        BusError::Iceoryx {
+            op,
+            service: service.to_string(),
+            message: format!("{e:?}"),
+        }
+    }
+}
+
+/// Service names under a root (`runtime.service_root`, e.g. `hfpc/paper4dof`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceNames {
+    root: String,
+}
+
+impl ServiceNames {
+    /// Names under `root` (no leading or trailing `/`).
+    pub fn new(root: &str) -> Self {
+        ServiceNames {
+            root: root.trim_matches('/').to_string(),
+        }
+    }
+    /// The root.
+    pub fn root(&self) -> &str {
+        &self.root
+    }
+    /// `<root>/joint_state` ([`JointState`](crate::bus::JointState), plant; also the sample-ready event).
+    pub fn joint_state(&self) -> String {
+        format!("{}/joint_state", self.root)
+    }
+    /// `<root>/force_sensor` ([`ForceSensor`](crate::bus::ForceSensor), plant).
+    pub fn force_sensor(&self) -> String {
+        format!("{}/force_sensor", self.root)
+    }
+    /// `<root>/motor_command` ([`MotorCommand`](crate::bus::MotorCommand), controller; also its event).
+    pub fn motor_command(&self) -> String {
+        format!("{}/motor_command", self.root)
+    }
+    /// `<root>/adaptation_signals` ([`AdaptationSignals`](crate::bus::AdaptationSignals), controller; also its event).
+    pub fn adaptation_signals(&self) -> String {
+        format!("{}/adaptation_signals", self.root)
+    }
+    /// `<root>/parameter_estimate` ([`ParameterEstimate`](crate::bus::ParameterEstimate), estimator; also its event).
+    pub fn parameter_estimate(&self) -> String {
+        format!("{}/parameter_estimate", self.root)
+    }
+    /// `<root>/diagnostics/<role>` ([`NodeDiagnostics`](crate::bus::NodeDiagnostics)).
+    pub fn diagnostics(&self, role: Role) -> String {
+        format!("{}/diagnostics/{}", self.root, role.name())
+    }
+}
+
+/// iceoryx2 configuration with an optional `global.prefix` (isolates runs from each other).
+///
+/// Built from iceoryx2's defaults, not from a config file, so every hfpc process (and the
+/// Python check) agrees on it without a file lookup.
+pub fn iceoryx_config(prefix: Option<&str>) -> Result<iceoryx2::config::Config, BusError> {
+    let mut c = iceoryx2::config::Config::default();
+    if let Some(p) = prefix {
+        c.global.prefix =
+            FileName::new(p.as_bytes()).map_err(|e| BusError::iox("set global.prefix", p, e))?;
+    }
+    Ok(c)
+}
+
+/// Create a node named `name` in the prefix. iceoryx2's own SIGINT/SIGTERM handling is
+/// disabled: hfpc processes handle termination themselves ([`crate::rt::signals`]).
+pub fn create_node(name: &str, prefix: Option<&str>) -> Result<IoxNode, BusError> {
+    let cfg = iceoryx_config(prefix)?;
+    let node_name = NodeName::new(name).map_err(|e| BusError::iox("name node", name, e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| BusError::iox("create node", name, e))
+}
+
+fn service_name(name: &str) -> Result<ServiceName, BusError> {
+    ServiceName::new(name).map_err(|e| BusError::iox("name service", name, e))
+}
+
+/// "Latest value" state service: buffer 1, safe overflow, history 1 for late joiners, one
+/// publisher.
+pub fn open_latest<T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &IoxNode,
+    name: &str,
+) -> Result<PubSub<T>, BusError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .subscriber_max_buffer_size(1)
+        .history_size(1)
+        .enable_safe_overflow(true)
+        .max_publishers(1)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| BusError::iox("open_or_create", name, e))
+}
+
+/// Queue service: buffer `depth`, safe overflow (the oldest is dropped), no history, one
+/// publisher.
+pub fn open_queue<T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &IoxNode,
+    name: &str,
+    depth: usize,
+) -> Result<PubSub<T>, BusError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .subscriber_max_buffer_size(depth)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .max_publishers(1)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| BusError::iox("open_or_create", name, e))
+}
+
+/// Wake-up event service of the same name as a data service.
+pub fn open_event(node: &IoxNode, name: &str) -> Result<Event, BusError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(4)
+        .max_listeners(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| BusError::iox("open_or_create event", name, e))
+}
+
+/// Create the one publisher of a service owned by `role`; a second instance of the role gets
+/// [`BusError::AlreadyRunning`].
+pub fn create_publisher<T: Debug + ZeroCopySend + Copy + 'static>(
+    service: &PubSub<T>,
+    role: Role,
+) -> Result<Pub<T>, BusError> {
+    let name = service.name().to_string();
+    service.publisher_builder().create().map_err(|e| match e {
+        PublisherCreateError::ExceedsMaxSupportedPublishers => BusError::AlreadyRunning {
+            role: role.executable(),
+            service: name.clone(),
+        },
+        other => BusError::iox("create publisher", &name, other),
+    })
+}
+
+/// Create a subscriber.
+pub fn create_subscriber<T: Debug + ZeroCopySend + Copy + 'static>(
+    service: &PubSub<T>,
+) -> Result<Sub<T>, BusError> {
+    let name = service.name().to_string();
+    service
+        .subscriber_builder()
+        .create()
+        .map_err(|e| BusError::iox("create subscriber", &name, e))
+}
+
+/// Create a notifier.
+pub fn create_notifier(service: &Event) -> Result<Notifier, BusError> {
+    let name = service.name().to_string();
+    service
+        .notifier_builder()
+        .create()
+        .map_err(|e| BusError::iox("create notifier", &name, e))
+}
+
+/// Create a listener.
+pub fn create_listener(service: &Event) -> Result<Listener, BusError> {
+    let name = service.name().to_string();
+    service
+        .listener_builder()
+        .create()
+        .map_err(|e| BusError::iox("create listener", &name, e))
+}
+
+/// Drain a subscriber; the newest sample (if any) is copied into `out`. Returns how many
+/// samples were taken.
+pub fn take_latest<T: Debug + ZeroCopySend + Copy + 'static>(
+    sub: &Sub<T>,
+    out: &mut Option<T>,
+) -> Result<u32, BusError> {
+    let mut n = 0;
+    loop {
+        match sub.receive() {
+            Ok(Some(s)) => {
+                *out = Some(*s.payload());
+                n += 1;
+            }
+            Ok(None) => return Ok(n),
+            Err(e) => return Err(BusError::iox("receive", "subscriber", e)),
+        }
+    }
+}
+
+/// Receive the oldest pending sample.
+pub fn take_next<T: Debug + ZeroCopySend + Copy + 'static>(
+    sub: &Sub<T>,
+) -> Result<Option<T>, BusError> {
+    match sub.receive() {
+        Ok(Some(s)) => Ok(Some(*s.payload())),
+        Ok(None) => Ok(None),
+        Err(e) => Err(BusError::iox("receive", "subscriber", e)),
+    }
+}
+
+/// Publish a copy of `value`.
+pub fn publish<T: Debug + ZeroCopySend + Copy + 'static>(
+    publisher: &Pub<T>,
+    value: T,
+) -> Result<(), BusError> {
+    publisher
+        .send_copy(value)
+        .map(|_| ())
+        .map_err(|e| BusError::iox("send", "publisher", e))
+}
+
+/// Drain a listener's pending events; returns how many there were.
+pub fn drain(listener: &Listener) -> Result<u64, BusError> {
+    listener
+        .try_wait(|_| {})
+        .map_err(|e| BusError::iox("try_wait", "listener", e))
+}
+
+/// Notify the listeners of an event service.
+pub fn notify(notifier: &Notifier) -> Result<(), BusError> {
+    notifier
+        .notify()
+        .map(|_| ())
+        .map_err(|e| BusError::iox("notify", "notifier", e))
+}
