@@ -9,4 +9,5 @@
 pub mod bus;
 pub mod config;
 pub mod dynamics;
+pub mod rt;
 pub mod task;

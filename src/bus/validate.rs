@@ -240,7 +240,8 @@ impl AdaptationSignals {
         }
         check("w4", &self.w4[..p], l.max_abs_signal)?;
         check("force_error_n", &[self.force_error_n], l.max_abs_force_n)?;
-        if !(self.period_s.is_finite() && self.period_s > 0.0 && self.period_s < 1.0) {
+        let period_ok = self.period_s.is_finite() && self.period_s > 0.0 && self.period_s < 1.0;
+        if !period_ok {
             return Err(Refusal::OutOfRange {
                 field: "period_s",
                 index: 0,
