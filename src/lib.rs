@@ -9,5 +9,6 @@
 pub mod bus;
 pub mod config;
 pub mod dynamics;
+pub mod model;
 pub mod rt;
 pub mod task;
