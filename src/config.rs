@@ -445,6 +445,10 @@ pub struct RuntimeConfig {
     pub watchdog_missed_commands: u32,
     /// Diagnostics publication rate (Hz).
     pub diagnostics_rate_hz: f64,
+    /// Real time: the controller flags "adaptation frozen" (and keeps its last estimate) when
+    /// the newest estimate is older than this (s).
+    #[serde(default = "default_estimator_timeout")]
+    pub estimator_timeout_s: f64,
     /// Log format of the services.
     #[serde(default)]
     pub log_format: LogFormat,
@@ -459,6 +463,10 @@ pub struct RuntimeConfig {
     pub estimator: SchedConfig,
 }
 
+fn default_estimator_timeout() -> f64 {
+    0.05
+}
+
 impl Default for RuntimeConfig {
     fn default() -> Self {
         RuntimeConfig {
@@ -466,6 +474,7 @@ impl Default for RuntimeConfig {
             iceoryx2_prefix: None,
             watchdog_missed_commands: 20,
             diagnostics_rate_hz: 10.0,
+            estimator_timeout_s: default_estimator_timeout(),
             log_format: LogFormat::Human,
             plant: SchedConfig::default(),
             controller: SchedConfig::default(),
@@ -719,6 +728,7 @@ impl Config {
             ));
         }
         positive("runtime.diagnostics_rate_hz", r.diagnostics_rate_hz)?;
+        positive("runtime.estimator_timeout_s", r.estimator_timeout_s)?;
         for (name, s) in [
             ("plant", &r.plant),
             ("controller", &r.controller),

@@ -159,7 +159,7 @@ pub struct Percentiles {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 #[repr(u32)]
-pub enum NodeState {
+pub enum ServiceState {
     /// Opening ports.
     Starting = 0,
     /// Ports open, waiting for the peers / the start of the run.
@@ -174,28 +174,28 @@ pub enum NodeState {
     Stopping = 5,
 }
 
-impl NodeState {
+impl ServiceState {
     /// Decode; unknown values give `None`.
-    pub fn from_u32(v: u32) -> Option<NodeState> {
+    pub fn from_u32(v: u32) -> Option<ServiceState> {
         Some(match v {
-            0 => NodeState::Starting,
-            1 => NodeState::Ready,
-            2 => NodeState::Running,
-            3 => NodeState::Finished,
-            4 => NodeState::Fault,
-            5 => NodeState::Stopping,
+            0 => ServiceState::Starting,
+            1 => ServiceState::Ready,
+            2 => ServiceState::Running,
+            3 => ServiceState::Finished,
+            4 => ServiceState::Fault,
+            5 => ServiceState::Stopping,
             _ => return None,
         })
     }
     /// Lower-case name.
     pub fn name(self) -> &'static str {
         match self {
-            NodeState::Starting => "starting",
-            NodeState::Ready => "ready",
-            NodeState::Running => "running",
-            NodeState::Finished => "finished",
-            NodeState::Fault => "fault",
-            NodeState::Stopping => "stopping",
+            ServiceState::Starting => "starting",
+            ServiceState::Ready => "ready",
+            ServiceState::Running => "running",
+            ServiceState::Finished => "finished",
+            ServiceState::Fault => "fault",
+            ServiceState::Stopping => "stopping",
         }
     }
 }
@@ -229,7 +229,7 @@ pub struct NodeDiagnostics {
     pub header: Header,
     /// [`crate::bus::Role`] as u32 (1 plant, 2 controller, 3 estimator).
     pub role: u32,
-    /// [`NodeState`] as u32.
+    /// [`ServiceState`] as u32.
     pub state: u32,
     /// `FAULT_*` bits.
     pub fault_bits: u32,
@@ -379,7 +379,7 @@ impl NodeDiagnostics {
                 sent_ns: 0,
             },
             role,
-            state: NodeState::Starting as u32,
+            state: ServiceState::Starting as u32,
             fault_bits: 0,
             flags: 0,
             pid: 0,
@@ -418,8 +418,8 @@ impl NodeDiagnostics {
         }
     }
     /// Decoded state (unknown values read as `Fault`).
-    pub fn node_state(&self) -> NodeState {
-        NodeState::from_u32(self.state).unwrap_or(NodeState::Fault)
+    pub fn node_state(&self) -> ServiceState {
+        ServiceState::from_u32(self.state).unwrap_or(ServiceState::Fault)
     }
 }
 

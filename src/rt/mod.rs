@@ -18,3 +18,6 @@ pub mod timer;
 pub use clock::{monotonic_ns, s_to_ns, sleep_until_ns, NS_PER_S};
 pub use stats::{DeadlineMonitor, LatencyHistogram};
 pub use timer::{PeriodicTimer, Tick, TimerFd};
+pub mod cores;
+pub mod daemon;
+pub mod wiring;

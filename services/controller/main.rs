@@ -1,0 +1,6 @@
+//! `hfpc-controller`: the controller service of an hfpc deployment (see docs/bus.md).
+//!
+//! `hfpc-controller --config config/paper.toml [--set key=value]... [--mode lockstep|realtime] [--duration S]`
+fn main() -> std::process::ExitCode {
+    hfpc::rt::daemon::main_for(hfpc::bus::Role::Controller)
+}

@@ -1,0 +1,347 @@
+//! `hfpc-plant`: the simulated arm + motors, the clock master (docs/bus.md).
+//!
+//! Real time: samples k = 0, 1, … are scheduled at t_k = t0 + kT on absolute CLOCK_MONOTONIC
+//! deadlines. At the wakeup for t_k the plant integrates [t_{k−1}, t_k) in T/h physics steps;
+//! the newest valid command is applied from the first physics step that starts after it was
+//! published (so a command's transport and compute latency acts like on a real drive), then
+//! sample k (state at t_k) is published. A command for sample k−1 not there at t_k is a missed
+//! command; after `runtime.watchdog_missed_commands` consecutive misses the voltages are
+//! zeroed and the fault is latched.
+//!
+//! Lockstep: sample k is published at simulated time kT; the plant waits for the command that
+//! answers it, then advances one period with it (deterministic).
+
+use super::{core_err, Context, Mode, ServiceArgs, ServiceError, EXIT_FAULT};
+use crate::bus::*;
+use crate::rt::cores::PlantCore;
+use crate::rt::{monotonic_ns, signals, DeadlineMonitor, PeriodicTimer};
+use core::time::Duration;
+use iceoryx2::prelude::PortFactory;
+
+/// Time the real-time grid starts after the controller was seen (ns).
+const START_LEAD_NS: u64 = 20_000_000;
+/// Poll slice while waiting (ms): bounds the reaction to SIGTERM.
+const POLL: Duration = Duration::from_millis(50);
+
+struct Ports {
+    js_pub: Pub<JointState>,
+    fs_pub: Pub<ForceSensor>,
+    sample_notifier: Notifier,
+    cmd_service: PubSub<MotorCommand>,
+    cmd_sub: Sub<MotorCommand>,
+    cmd_listener: Listener,
+}
+
+/// Run the plant service; returns the exit code.
+pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
+    let mut cx = Context::new(Role::Plant, args)?;
+    let mut core = crate::rt::wiring::plant_core(&cx.cfg).map_err(core_err(Role::Plant))?;
+    let limits = Limits::from_config(&cx.cfg);
+    let n = core.n_joints();
+    if n > MAX_JOINTS || n as u32 != limits.n_joints {
+        return Err(ServiceError::Setup(format!(
+            "plant has {n} joints, the bus carries at most {MAX_JOINTS} and the config has {}",
+            limits.n_joints
+        )));
+    }
+    let js_service = open_latest::<JointState>(&cx.node, &cx.names.joint_state())?;
+    let fs_service = open_latest::<ForceSensor>(&cx.node, &cx.names.force_sensor())?;
+    let js_event = open_event(&cx.node, &cx.names.joint_state())?;
+    let cmd_service = open_latest::<MotorCommand>(&cx.node, &cx.names.motor_command())?;
+    let cmd_event = open_event(&cx.node, &cx.names.motor_command())?;
+    let ports = Ports {
+        js_pub: create_publisher(&js_service, Role::Plant)?,
+        fs_pub: create_publisher(&fs_service, Role::Plant)?,
+        sample_notifier: create_notifier(&js_event)?,
+        cmd_sub: create_subscriber(&cmd_service)?,
+        cmd_listener: create_listener(&cmd_event)?,
+        cmd_service,
+    };
+    let sched = cx.apply_sched();
+    let mut mon = DeadlineMonitor::new(cx.period_ns);
+    tracing::info!(
+        mode = cx.args.mode.name(),
+        periods = cx.periods,
+        period_ns = cx.period_ns,
+        root = cx.names.root(),
+        fifo = ?sched.fifo_priority,
+        "plant ready"
+    );
+    cx.diag.set_state(ServiceState::Ready, &mon, 0)?;
+
+    // Wait for the controller (its command publisher exists once its sample subscriber does).
+    while ports.cmd_service.dynamic_config().number_of_publishers() == 0 {
+        if signals::termination_requested() {
+            return stop(&mut cx, &mon, 0);
+        }
+        std::thread::sleep(POLL);
+        cx.diag.tick(&mon, 0)?;
+    }
+    cx.diag.set_state(ServiceState::Running, &mon, 0)?;
+    let outcome = match cx.args.mode {
+        Mode::Lockstep => lockstep(&mut cx, &ports, core.as_mut(), &limits, &mut mon)?,
+        Mode::Realtime => realtime(&mut cx, &ports, core.as_mut(), &limits, &mut mon)?,
+    };
+    let end_ns = outcome.sim_time_ns;
+    if outcome.terminated {
+        return stop(&mut cx, &mon, end_ns);
+    }
+    let faulted = cx.diag.msg.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION) != 0;
+    let state = if faulted {
+        ServiceState::Fault
+    } else {
+        ServiceState::Finished
+    };
+    cx.diag.set_state(state, &mon, end_ns)?;
+    tracing::info!(
+        cycles = mon.cycles,
+        misses = mon.deadline_misses,
+        overruns = mon.overruns,
+        "plant run over; waiting for SIGTERM"
+    );
+    while !signals::termination_requested() {
+        std::thread::sleep(POLL);
+        cx.diag.tick(&mon, end_ns)?;
+    }
+    stop(&mut cx, &mon, end_ns)?;
+    Ok(if faulted { EXIT_FAULT } else { 0 })
+}
+
+fn stop(cx: &mut Context, mon: &DeadlineMonitor, sim_ns: u64) -> Result<u8, ServiceError> {
+    cx.diag.set_state(ServiceState::Stopping, mon, sim_ns)?;
+    tracing::info!("plant stopping");
+    Ok(0)
+}
+
+struct Outcome {
+    terminated: bool,
+    sim_time_ns: u64,
+}
+
+fn publish_sample(
+    ports: &Ports,
+    core: &mut dyn PlantCore,
+    seq: u64,
+    stamp_ns: u64,
+    sim_ns: u64,
+    js: &mut JointState,
+    fs: &mut ForceSensor,
+) -> Result<(), ServiceError> {
+    core.sense(js, fs).map_err(core_err(Role::Plant))?;
+    let now = monotonic_ns();
+    let h = Header {
+        seq,
+        stamp_ns,
+        sim_time_ns: sim_ns,
+        sent_ns: now,
+    };
+    js.header = h;
+    fs.header = h;
+    publish(&ports.fs_pub, *fs)?;
+    publish(&ports.js_pub, *js)?;
+    notify(&ports.sample_notifier)?;
+    Ok(())
+}
+
+/// Newest command from the subscriber, validated; refusals are counted.
+fn newest_command(
+    ports: &Ports,
+    limits: &Limits,
+    mon: &mut DeadlineMonitor,
+    diag_faults: &mut u32,
+) -> Result<Option<MotorCommand>, ServiceError> {
+    let mut latest = None;
+    take_latest(&ports.cmd_sub, &mut latest)?;
+    Ok(match latest {
+        Some(c) => match c.validate(limits) {
+            Ok(()) => Some(c),
+            Err(r) => {
+                mon.refused(r.code());
+                *diag_faults |= FAULT_REFUSED_INPUT;
+                tracing::warn!(reason = %r, "refused motor command");
+                None
+            }
+        },
+        None => None,
+    })
+}
+
+fn voltages(c: &MotorCommand, n: usize, out: &mut [f64; MAX_JOINTS]) {
+    if c.enable == 1 {
+        out[..n].copy_from_slice(&c.voltage_v[..n]);
+    } else {
+        out[..n].fill(0.0);
+    }
+}
+
+fn lockstep(
+    cx: &mut Context,
+    ports: &Ports,
+    core: &mut dyn PlantCore,
+    limits: &Limits,
+    mon: &mut DeadlineMonitor,
+) -> Result<Outcome, ServiceError> {
+    let n = core.n_joints();
+    let steps = core.steps_per_period();
+    let mut js = JointState::zeroed();
+    let mut fs = ForceSensor::zeroed();
+    let mut u = [0.0; MAX_JOINTS];
+    let mut last_wait_log = monotonic_ns();
+    for k in 0..cx.periods {
+        let seq = k + 1;
+        let sim_ns = k * cx.period_ns;
+        publish_sample(ports, core, seq, sim_ns, sim_ns, &mut js, &mut fs)?;
+        let sent = js.header.sent_ns;
+        // Wait for the command answering `seq`.
+        let cmd = loop {
+            if signals::termination_requested() {
+                return Ok(Outcome {
+                    terminated: true,
+                    sim_time_ns: sim_ns,
+                });
+            }
+            if let Some(c) = newest_command(ports, limits, mon, &mut cx.diag.msg.fault_bits)? {
+                if c.answers_seq == seq {
+                    break c;
+                }
+                mon.stale();
+            }
+            ports
+                .cmd_listener
+                .timed_wait(|_| {}, POLL)
+                .map_err(|e| BusError::Iceoryx {
+                    op: "timed_wait",
+                    service: cx.names.motor_command(),
+                    message: format!("{e:?}"),
+                })?;
+            cx.diag.tick(mon, sim_ns)?;
+            let now = monotonic_ns();
+            if now - last_wait_log > 5_000_000_000 {
+                tracing::warn!(seq, "lockstep: still waiting for the command");
+                last_wait_log = now;
+            }
+        };
+        let t0 = monotonic_ns();
+        mon.wakeup(t0.saturating_sub(cmd.header.sent_ns));
+        mon.sample_to_command(cmd.header.sent_ns.saturating_sub(sent));
+        mon.met();
+        voltages(&cmd, n, &mut u);
+        for _ in 0..steps {
+            if let Err(e) = core.step(&u[..n]) {
+                cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
+                tracing::error!(seq, "plant step failed: {e}");
+                return Ok(Outcome {
+                    terminated: false,
+                    sim_time_ns: sim_ns,
+                });
+            }
+        }
+        mon.exec(monotonic_ns() - t0);
+        cx.diag.tick(mon, sim_ns)?;
+    }
+    Ok(Outcome {
+        terminated: false,
+        sim_time_ns: cx.periods * cx.period_ns,
+    })
+}
+
+fn realtime(
+    cx: &mut Context,
+    ports: &Ports,
+    core: &mut dyn PlantCore,
+    limits: &Limits,
+    mon: &mut DeadlineMonitor,
+) -> Result<Outcome, ServiceError> {
+    let n = core.n_joints();
+    let steps = core.steps_per_period() as u64;
+    let h_ns = cx.period_ns / steps.max(1);
+    let watchdog = cx.cfg.runtime.watchdog_missed_commands as u64;
+    let mut js = JointState::zeroed();
+    let mut fs = ForceSensor::zeroed();
+    let mut applied = [0.0; MAX_JOINTS];
+    let mut pending: Option<MotorCommand> = None;
+    let mut last_answered: u64 = 0;
+    let mut latched = false;
+    let mut timer = PeriodicTimer::starting_in(START_LEAD_NS, cx.period_ns);
+
+    // Sample 0 at t0.
+    let tick0 = timer.wait();
+    mon.wakeup(tick0.latency_ns());
+    publish_sample(ports, core, 1, tick0.scheduled_ns, 0, &mut js, &mut fs)?;
+    mon.exec(monotonic_ns() - tick0.woke_ns);
+
+    for k in 1..=cx.periods {
+        if signals::termination_requested() {
+            return Ok(Outcome {
+                terminated: true,
+                sim_time_ns: (k - 1) * cx.period_ns,
+            });
+        }
+        let tick = timer.wait();
+        mon.wakeup(tick.latency_ns());
+        let prev_ns = timer.deadline_ns(k - 1);
+
+        // The newest command; it takes effect from the first physics step starting after it
+        // was published.
+        if let Some(c) = newest_command(ports, limits, mon, &mut cx.diag.msg.fault_bits)? {
+            if c.answers_seq > last_answered {
+                if c.answers_seq < k {
+                    mon.stale();
+                }
+                // The command carries the stamp (scheduled instant) of the sample it answers.
+                mon.sample_to_command(c.header.sent_ns.saturating_sub(c.header.stamp_ns));
+                last_answered = c.answers_seq;
+                pending = Some(c);
+            }
+        }
+        // The command for sample k−1 (seq k) had to be there before sample k.
+        if last_answered >= k {
+            mon.met();
+        } else {
+            mon.missed();
+            if !latched && mon.consecutive_misses >= watchdog {
+                latched = true;
+                pending = None;
+                applied = [0.0; MAX_JOINTS];
+                cx.diag.msg.fault_bits |= FAULT_WATCHDOG;
+                tracing::error!(
+                    missed = mon.consecutive_misses,
+                    "watchdog: no command for {watchdog} consecutive periods; voltages zeroed, fault latched"
+                );
+            }
+        }
+        for j in 0..steps {
+            if let Some(c) = pending {
+                if !latched && c.header.sent_ns <= prev_ns + j * h_ns {
+                    voltages(&c, n, &mut applied);
+                    pending = None;
+                }
+            }
+            if let Err(e) = core.step(&applied[..n]) {
+                cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
+                tracing::error!(k, "plant step failed: {e}");
+                return Ok(Outcome {
+                    terminated: false,
+                    sim_time_ns: k * cx.period_ns,
+                });
+            }
+        }
+        if k < cx.periods {
+            publish_sample(
+                ports,
+                core,
+                k + 1,
+                tick.scheduled_ns,
+                k * cx.period_ns,
+                &mut js,
+                &mut fs,
+            )?;
+        }
+        mon.exec(monotonic_ns() - tick.woke_ns);
+        cx.diag.tick(mon, k * cx.period_ns)?;
+    }
+    Ok(Outcome {
+        terminated: false,
+        sim_time_ns: cx.periods * cx.period_ns,
+    })
+}
