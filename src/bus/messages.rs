@@ -418,7 +418,7 @@ impl NodeDiagnostics {
         }
     }
     /// Decoded state (unknown values read as `Fault`).
-    pub fn node_state(&self) -> ServiceState {
+    pub fn service_state(&self) -> ServiceState {
         ServiceState::from_u32(self.state).unwrap_or(ServiceState::Fault)
     }
 }

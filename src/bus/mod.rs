@@ -12,7 +12,7 @@ pub mod validate;
 pub use messages::*;
 pub use services::{
     create_listener, create_node, create_notifier, create_publisher, create_subscriber, drain,
-    iceoryx_config, notify, open_event, open_latest, open_queue, publish, take_latest, take_next,
+    iceoryx_config, notify, open_event, open_latest, open_latest_existing, open_queue, publish, take_latest, take_next,
     SIGNALS_QUEUE_DEPTH,
     BusError, Event, IoxNode, Listener, Notifier, Pub, PubSub, Role, ServiceNames, Sub,
 };

@@ -5,6 +5,7 @@
 
 use core::fmt::Debug;
 use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
@@ -199,6 +200,29 @@ pub fn open_latest<T: Debug + ZeroCopySend + Copy + 'static>(
         .max_nodes(MAX_NODES)
         .open_or_create()
         .map_err(|e| BusError::iox("open_or_create", name, e))
+}
+
+/// Open an existing "latest value" service (same QoS as [`open_latest`]); `None` when it does
+/// not exist (observers such as `hfpc stats` must not create services).
+pub fn open_latest_existing<T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &IoxNode,
+    name: &str,
+) -> Result<Option<PubSub<T>>, BusError> {
+    match node
+        .service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .subscriber_max_buffer_size(1)
+        .history_size(1)
+        .enable_safe_overflow(true)
+        .max_publishers(1)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open()
+    {
+        Ok(s) => Ok(Some(s)),
+        Err(PublishSubscribeOpenError::DoesNotExist) => Ok(None),
+        Err(e) => Err(BusError::iox("open", name, e)),
+    }
 }
 
 /// Queue service: buffer `depth`, safe overflow (the oldest is dropped), no history, one

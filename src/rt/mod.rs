@@ -21,3 +21,4 @@ pub use timer::{PeriodicTimer, Tick, TimerFd};
 pub mod cores;
 pub mod daemon;
 pub mod wiring;
+pub mod report;

@@ -1,0 +1,385 @@
+//! `hfpc run`: the paper's experiment across three processes (issue 5).
+//!
+//! ```text
+//! hfpc run --config config/paper.toml [--mode lockstep|realtime] [--duration S]
+//!          [--set key=value]... --out DIR
+//! ```
+//! Starts `hfpc-estimator`, `hfpc-controller` and `hfpc-plant` (found next to this executable)
+//! in that order, each only once the previous one reports `ready` on its diagnostics service;
+//! shows progress while the run lasts; when the plant and the controller report `finished`,
+//! stops the three with SIGTERM, then writes `DIR/summary.json` (the keys of `hfpc simulate`
+//! plus `mode` and `timing`: per service cycles, period, wakeup latency, execution time,
+//! sample→command latency percentiles, deadline misses, stale and refused inputs),
+//! `DIR/telemetry.csv` (recorded by the controller) and the figures.
+//!
+//! Exit codes: 0 done, 1 a service failed or timed out, 2 bad arguments or configuration,
+//! 3 a service of this deployment is already running, 4 a fault was latched during the run.
+
+use crate::bus::*;
+use crate::config::Config;
+use crate::rt::daemon::{run_duration_s, Mode, EXIT_ALREADY_RUNNING};
+use crate::rt::report::{fault_names, ServiceTiming};
+use crate::rt::{monotonic_ns, signals};
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::time::Duration;
+
+/// Arguments of `hfpc run`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    /// Deployment configuration (TOML).
+    #[arg(long, default_value = "config/paper.toml")]
+    pub config: PathBuf,
+    /// Override a config value, passed on to every service (repeatable).
+    #[arg(long = "set", value_name = "DOTTED.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Lockstep (simulated time, deterministic) or real time.
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub mode: Mode,
+    /// Run length (s); default: experiment.duration_s, else the reference's duration.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Time a service may take to report ready (s).
+    #[arg(long, default_value_t = 30.0)]
+    pub ready_timeout: f64,
+    /// Directory of the service executables (default: the directory of `hfpc`).
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+    /// No progress line.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Bad configuration or arguments.
+    #[error("{0}")]
+    Config(String),
+    /// A service failed, exited or timed out.
+    #[error("{0}")]
+    Service(String),
+    /// A service of this deployment is already running.
+    #[error("{0}")]
+    AlreadyRunning(String),
+    /// Bus failure.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// Output failure.
+    #[error("{0}")]
+    Output(String),
+    /// Interrupted by SIGINT/SIGTERM.
+    #[error("interrupted")]
+    Interrupted,
+}
+
+struct Daemon {
+    role: Role,
+    child: Child,
+    sub: Sub<NodeDiagnostics>,
+    _service: PubSub<NodeDiagnostics>,
+    latest: Option<NodeDiagnostics>,
+}
+
+impl Daemon {
+    fn poll(&mut self) -> Result<(), RunError> {
+        let mut d = None;
+        take_latest(&self.sub, &mut d)?;
+        if let Some(d) = d {
+            // Only this child's messages (a stale history sample of an earlier run differs in pid).
+            if d.pid == self.child.id() {
+                self.latest = Some(d);
+            }
+        }
+        Ok(())
+    }
+    fn state(&self) -> Option<ServiceState> {
+        self.latest.map(|d| d.service_state())
+    }
+    fn exited(&mut self) -> Option<std::process::ExitStatus> {
+        self.child.try_wait().ok().flatten()
+    }
+}
+
+fn terminate(d: &mut Daemon, timeout: Duration) -> Option<std::process::ExitStatus> {
+    if let Some(s) = d.exited() {
+        return Some(s);
+    }
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe {
+        libc::kill(d.child.id() as libc::pid_t, libc::SIGTERM);
+    }
+    let start = monotonic_ns();
+    while monotonic_ns() - start < timeout.as_nanos() as u64 {
+        if let Some(s) = d.exited() {
+            return Some(s);
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    tracing::warn!(role = d.role.name(), "did not stop on SIGTERM; killing it");
+    let _ = d.child.kill();
+    d.child.wait().ok()
+}
+
+fn stop_all(daemons: &mut [Daemon]) -> Vec<(Role, Option<std::process::ExitStatus>)> {
+    // The plant first (no more samples), then the controller, then the estimator.
+    let mut out = Vec::new();
+    for d in daemons.iter_mut().rev() {
+        out.push((d.role, terminate(d, Duration::from_secs(3))));
+    }
+    out
+}
+
+fn bin_dir(a: &RunArgs) -> Result<PathBuf, RunError> {
+    if let Some(d) = &a.bin_dir {
+        return Ok(d.clone());
+    }
+    let exe = std::env::current_exe()
+        .map_err(|e| RunError::Config(format!("cannot locate the hfpc executable: {e}")))?;
+    exe.parent()
+        .map(Path::to_path_buf)
+        .ok_or_else(|| RunError::Config("the hfpc executable has no directory".into()))
+}
+
+fn spawn(
+    role: Role,
+    dir: &Path,
+    a: &RunArgs,
+    config: &Path,
+    duration_s: f64,
+    out: &Path,
+    node: &IoxNode,
+    names: &ServiceNames,
+) -> Result<Daemon, RunError> {
+    let exe = dir.join(role.executable());
+    if !exe.is_file() {
+        return Err(RunError::Config(format!(
+            "{} not found in {} (build it with `cargo build --bins`, or pass --bin-dir)",
+            role.executable(),
+            dir.display()
+        )));
+    }
+    let service = open_latest::<NodeDiagnostics>(node, &names.diagnostics(role))?;
+    let sub = create_subscriber(&service)?;
+    let mut cmd = Command::new(&exe);
+    cmd.arg("--config").arg(config);
+    for s in &a.set {
+        cmd.arg("--set").arg(s);
+    }
+    cmd.args(["--mode", a.mode.name()]);
+    cmd.arg("--duration").arg(format!("{duration_s}"));
+    if role == Role::Controller {
+        cmd.arg("--telemetry").arg(out.join("telemetry.csv"));
+    }
+    cmd.stdin(Stdio::null());
+    let child = cmd
+        .spawn()
+        .map_err(|e| RunError::Service(format!("cannot start {}: {e}", exe.display())))?;
+    Ok(Daemon {
+        role,
+        child,
+        sub,
+        _service: service,
+        latest: None,
+    })
+}
+
+fn check_alive(d: &mut Daemon) -> Result<(), RunError> {
+    if let Some(s) = d.exited() {
+        if s.code() == Some(EXIT_ALREADY_RUNNING as i32) {
+            return Err(RunError::AlreadyRunning(format!(
+                "{} refused to start: another instance of this deployment is running",
+                d.role.executable()
+            )));
+        }
+        return Err(RunError::Service(format!(
+            "{} exited early ({s})",
+            d.role.executable()
+        )));
+    }
+    Ok(())
+}
+
+fn wait_ready(d: &mut Daemon, timeout_s: f64) -> Result<(), RunError> {
+    let start = monotonic_ns();
+    loop {
+        d.poll()?;
+        if d.state().is_some() {
+            return Ok(());
+        }
+        check_alive(d)?;
+        if signals::termination_requested() {
+            return Err(RunError::Interrupted);
+        }
+        if (monotonic_ns() - start) as f64 * 1e-9 > timeout_s {
+            return Err(RunError::Service(format!(
+                "{} did not report ready within {timeout_s} s",
+                d.role.executable()
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Run `hfpc run`.
+pub fn run(a: &RunArgs) -> ExitCode {
+    let _ = signals::install();
+    crate::rt::logging::init(crate::config::LogFormat::Human);
+    match run_inner(a) {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("hfpc run: {e}");
+            ExitCode::from(match e {
+                RunError::Config(_) => 2,
+                RunError::AlreadyRunning(_) => 3,
+                _ => 1,
+            })
+        }
+    }
+}
+
+fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
+    let cfg = Config::load(&a.config, &a.set).map_err(|e| RunError::Config(e.to_string()))?;
+    let duration_s = run_duration_s(&cfg, a.duration).map_err(|e| RunError::Config(e.to_string()))?;
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| RunError::Output(format!("output directory {}: {e}", a.out.display())))?;
+    let config = std::fs::canonicalize(&a.config)
+        .map_err(|e| RunError::Config(format!("{}: {e}", a.config.display())))?;
+    let out = std::fs::canonicalize(&a.out)
+        .map_err(|e| RunError::Output(format!("{}: {e}", a.out.display())))?;
+    let telemetry = out.join("telemetry.csv");
+    let _ = std::fs::remove_file(&telemetry);
+    let dir = bin_dir(a)?;
+    let names = ServiceNames::new(&cfg.runtime.service_root);
+    let node = create_node(
+        &format!("hfpc-run-{}", std::process::id()),
+        cfg.runtime.iceoryx2_prefix.as_deref(),
+    )?;
+
+    let mut daemons: Vec<Daemon> = Vec::new();
+    let result = (|| -> Result<(), RunError> {
+        for role in [Role::Estimator, Role::Controller, Role::Plant] {
+            let mut d = spawn(role, &dir, a, &config, duration_s, &out, &node, &names)?;
+            let r = wait_ready(&mut d, a.ready_timeout);
+            daemons.push(d);
+            r?;
+            if !a.quiet {
+                eprintln!("hfpc run: {} ready", role.executable());
+            }
+        }
+        supervise(&mut daemons, a, duration_s)
+    })();
+    for d in daemons.iter_mut() {
+        let _ = d.poll();
+    }
+    let finals: Vec<(Role, Option<NodeDiagnostics>)> =
+        daemons.iter().map(|d| (d.role, d.latest)).collect();
+    let exits = stop_all(&mut daemons);
+    result?;
+    let mut unclean = Vec::new();
+    for (role, status) in &exits {
+        match status {
+            Some(s) if s.success() => {}
+            Some(s) if s.code() == Some(crate::rt::daemon::EXIT_FAULT as i32) => {}
+            other => unclean.push(format!("{} ({other:?})", role.executable())),
+        }
+    }
+    if !unclean.is_empty() {
+        return Err(RunError::Service(format!(
+            "services did not exit cleanly: {}",
+            unclean.join(", ")
+        )));
+    }
+    let faulted = finals.iter().any(|(_, d)| {
+        d.map(|d| d.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION) != 0)
+            .unwrap_or(false)
+    });
+    let timing = timing_json(&finals);
+    let summary = crate::cli::run_summary::write(&cfg, a.mode, &out, &telemetry, timing)
+        .map_err(RunError::Output)?;
+    if !a.quiet {
+        println!("{summary}");
+    }
+    Ok(if faulted { crate::rt::daemon::EXIT_FAULT } else { 0 })
+}
+
+fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value {
+    let mut m = serde_json::Map::new();
+    for (role, d) in finals {
+        let v = match d {
+            Some(d) => {
+                let mut v = serde_json::to_value(ServiceTiming::from(d))
+                    .unwrap_or(serde_json::Value::Null);
+                if let serde_json::Value::Object(o) = &mut v {
+                    o.insert("state".into(), d.service_state().name().into());
+                    o.insert("faults".into(), serde_json::json!(fault_names(d.fault_bits)));
+                }
+                v
+            }
+            None => serde_json::Value::Null,
+        };
+        m.insert(role.name().to_string(), v);
+    }
+    serde_json::Value::Object(m)
+}
+
+/// Wait for the end of the run, showing progress.
+fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(), RunError> {
+    let start = monotonic_ns();
+    // Real time: the run's length plus start-up margin; lockstep: generous (slow machines).
+    let limit_s = match a.mode {
+        Mode::Realtime => duration_s + 30.0,
+        Mode::Lockstep => 120.0 + 60.0 * duration_s,
+    };
+    let mut last_print = 0_u64;
+    loop {
+        for d in daemons.iter_mut() {
+            d.poll()?;
+            check_alive(d)?;
+        }
+        let done = |r: Role| {
+            daemons.iter().any(|d| {
+                d.role == r
+                    && matches!(d.state(), Some(ServiceState::Finished | ServiceState::Fault))
+            })
+        };
+        if done(Role::Plant) && done(Role::Controller) {
+            if !a.quiet {
+                eprintln!();
+            }
+            return Ok(());
+        }
+        if signals::termination_requested() {
+            return Err(RunError::Interrupted);
+        }
+        let now = monotonic_ns();
+        if (now - start) as f64 * 1e-9 > limit_s {
+            return Err(RunError::Service(format!(
+                "the run did not finish within {limit_s:.0} s"
+            )));
+        }
+        if !a.quiet && now - last_print > 250_000_000 {
+            last_print = now;
+            let mut line = String::new();
+            for d in daemons.iter() {
+                if let Some(x) = d.latest {
+                    line.push_str(&format!(
+                        " {} {} t={:.2}s cyc={} miss={}",
+                        d.role.name(),
+                        x.service_state().name(),
+                        x.header.sim_time_ns as f64 * 1e-9,
+                        x.cycles,
+                        x.deadline_misses
+                    ));
+                }
+            }
+            eprint!("\rhfpc run [{}] {duration_s:.2} s:{line}   ", a.mode.name());
+            let _ = std::io::stderr().flush();
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
