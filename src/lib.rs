@@ -8,4 +8,5 @@
 
 pub mod config;
 pub mod dynamics;
+pub mod experiment;
 pub mod task;
