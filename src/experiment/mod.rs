@@ -2,6 +2,7 @@
 //! multi-process services), the runner, the spec §9 metrics, telemetry and plots.
 
 pub mod metrics;
+pub mod plots;
 pub mod telemetry;
 
 pub use metrics::{summarize, RunInfo, Summary};
