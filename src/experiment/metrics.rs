@@ -229,7 +229,7 @@ pub fn summarize(telemetry: &Telemetry, info: &RunInfo) -> Summary {
         f_min = nan_min(f_min, lambda);
         f_max = nan_max(f_max, lambda);
         // A NaN force is not a contact either.
-        if !(lambda > 0.0) {
+        if lambda.is_nan() || lambda <= 0.0 {
             lost += 1;
         }
         for j in 0..n {

@@ -309,7 +309,7 @@ impl RunSeries<'_> {
                 series_color(1),
                 self.col(|r| 1e3 * r.error_in_plane_m().y),
             ),
-            Series::new("|e|", BLACK.into(), self.col(|r| 1e3 * r.error_norm_m())),
+            Series::new("|e|", BLACK, self.col(|r| 1e3 * r.error_norm_m())),
         ]
     }
 
@@ -336,7 +336,7 @@ impl RunSeries<'_> {
     fn force(&self) -> Vec<Series> {
         vec![
             Series::new("lambda", series_color(0), self.col(|r| r.normal_force_n())),
-            Series::new("f_d", BLACK.into(), self.col(|r| r.desired_force_n())).dashed(),
+            Series::new("f_d", BLACK, self.col(|r| r.desired_force_n())).dashed(),
         ]
     }
 
@@ -787,7 +787,7 @@ pub fn write_compare_plot(
     force.push(
         Series::new(
             "f_d",
-            BLACK.into(),
+            BLACK,
             vec![(t_lo.max(0.0), desired_force_n), (t_hi, desired_force_n)],
         )
         .dashed(),
