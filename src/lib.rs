@@ -9,4 +9,5 @@
 pub mod config;
 pub mod dynamics;
 pub mod experiment;
+pub mod model;
 pub mod task;
