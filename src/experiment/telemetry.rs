@@ -315,6 +315,14 @@ impl Telemetry {
         Ok(())
     }
 
+    /// OR `flags` into the fault word of the last row (e.g. [`FAULT_PLANT`] when the plant
+    /// stopped after it was recorded).
+    pub fn add_faults_to_last(&mut self, flags: u32) {
+        if let Some(v) = self.data.last_mut() {
+            *v = f64::from(*v as u32 | flags);
+        }
+    }
+
     /// Row `k` (panics if `k >= len()`, like slice indexing).
     pub fn row(&self, k: usize) -> Row<'_> {
         let w = self.layout.width();

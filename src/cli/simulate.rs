@@ -1,0 +1,167 @@
+//! `hfpc simulate`: the paper's experiment in one process (spec §4–§10, issue 4).
+//!
+//! ```text
+//! hfpc simulate --config config/paper.toml [--controller adaptive|known|fixed|hybrid]
+//!               [--contact rigid|compliant|none] [--set dotted.key=value]... [--compare] --out DIR
+//! ```
+//! Writes `DIR/summary.json`, `DIR/telemetry.csv` and the PNG figures, and prints the metrics;
+//! `--compare` runs the four controllers on the same plant and writes `DIR/compare.md`,
+//! `DIR/compare.json`, `DIR/compare.png` and one sub-directory per controller.
+//!
+//! Exit codes: 0 done (whatever the metrics say), 1 output or run failure, 2 bad arguments or
+//! configuration (the message names the key; nothing is written).
+
+use crate::config::{Config, ContactModel, ControllerKind};
+use crate::experiment::runner::{prepare_output_dir, Comparison, Experiment, ExperimentError};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Controller kinds selectable on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ControllerArg {
+    /// The paper's adaptive law (spec §7).
+    Adaptive,
+    /// Same law with the true parameters (spec §8a).
+    Known,
+    /// Same law with the 30 % wrong prior, no adaptation (spec §8b).
+    Fixed,
+    /// Classic Raibert–Craig hybrid force/position (spec §8c).
+    Hybrid,
+}
+
+impl From<ControllerArg> for ControllerKind {
+    fn from(c: ControllerArg) -> ControllerKind {
+        match c {
+            ControllerArg::Adaptive => ControllerKind::Adaptive,
+            ControllerArg::Known => ControllerKind::Known,
+            ControllerArg::Fixed => ControllerKind::Fixed,
+            ControllerArg::Hybrid => ControllerKind::Hybrid,
+        }
+    }
+}
+
+/// Contact models selectable on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ContactArg {
+    /// Bilateral constraint with Baumgarte stabilisation (spec §5).
+    Rigid,
+    /// Unilateral spring-damper (spec §5).
+    Compliant,
+    /// No contact (free motion).
+    None,
+}
+
+impl From<ContactArg> for ContactModel {
+    fn from(c: ContactArg) -> ContactModel {
+        match c {
+            ContactArg::Rigid => ContactModel::Rigid,
+            ContactArg::Compliant => ContactModel::Compliant,
+            ContactArg::None => ContactModel::None,
+        }
+    }
+}
+
+/// Arguments of `hfpc simulate`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SimulateArgs {
+    /// Deployment configuration (TOML).
+    #[arg(long, default_value = "config/paper.toml")]
+    pub config: PathBuf,
+    /// Controller (overrides `controller.kind`).
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
+    /// Contact model of the plant (overrides `contact.model`).
+    #[arg(long, value_enum)]
+    pub contact: Option<ContactArg>,
+    /// Override a config value, e.g. `--set adaptation.gamma=0.1` (repeatable).
+    #[arg(long = "set", value_name = "DOTTED.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Run all four controllers on the same plant and write a comparison.
+    #[arg(long)]
+    pub compare: bool,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn controller_name(k: ControllerKind) -> &'static str {
+    match k {
+        ControllerKind::Adaptive => "adaptive",
+        ControllerKind::Known => "known",
+        ControllerKind::Fixed => "fixed",
+        ControllerKind::Hybrid => "hybrid",
+    }
+}
+
+fn contact_name(c: ContactModel) -> &'static str {
+    match c {
+        ContactModel::Rigid => "rigid",
+        ContactModel::Compliant => "compliant",
+        ContactModel::None => "none",
+    }
+}
+
+/// The overrides the flags stand for (`--controller`/`--contact` win over `--set`).
+pub fn overrides(args: &SimulateArgs) -> Vec<String> {
+    let mut o = args.set.clone();
+    if let Some(c) = args.controller {
+        o.push(format!("controller.kind={}", controller_name(c.into())));
+    }
+    if let Some(c) = args.contact {
+        o.push(format!("contact.model={}", contact_name(c.into())));
+    }
+    o
+}
+
+fn fail(e: &ExperimentError) -> ExitCode {
+    eprintln!("hfpc simulate: {e}");
+    if e.is_config() {
+        ExitCode::from(2)
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+/// Run `hfpc simulate`.
+pub fn run(args: &SimulateArgs) -> ExitCode {
+    let cfg = match Config::load(&args.config, &overrides(args)) {
+        Ok(c) => c,
+        Err(e) => return fail(&ExperimentError::Config(e)),
+    };
+    if args.compare {
+        // Build every run first: a bad configuration is reported before anything is written.
+        let cmp = match Comparison::prepare(&cfg) {
+            Ok(c) => c,
+            Err(e) => return fail(&e),
+        };
+        if let Err(e) = prepare_output_dir(&args.out) {
+            return fail(&e);
+        }
+        let done = cmp.run();
+        print!("{}", done.markdown());
+        match done.write(&args.out) {
+            Ok(files) => {
+                println!("wrote {} files to {}", files.len(), args.out.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(&e),
+        }
+    } else {
+        let exp = match Experiment::from_config(&cfg) {
+            Ok(x) => x,
+            Err(e) => return fail(&e),
+        };
+        if let Err(e) = prepare_output_dir(&args.out) {
+            return fail(&e);
+        }
+        let out = exp.run();
+        print!("{}", out.summary.table());
+        match out.write(&args.out) {
+            Ok(files) => {
+                println!("wrote {} files to {}", files.len(), args.out.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(&e),
+        }
+    }
+}

@@ -1,0 +1,377 @@
+//! The per-period node cores of the experiment, free of I/O and of allocation per period.
+//!
+//! `hfpc simulate` (one process, [`super::runner`]) and the multi-process services (plant,
+//! controller and estimator processes on the iceoryx2 bus) call exactly these, so both give
+//! the same numbers. Order within a control period k (spec §7.5, with the estimator one period
+//! behind as it is across processes):
+//!
+//! 1. [`PlantNode::sample`] — measurement at t_k;
+//! 2. [`ControllerNode::step`] with the estimate π̂_k → voltages for [t_k, t_{k+1}) and, for the
+//!    adaptive law, the [`AdaptationSignals`] of period k;
+//! 3. [`PlantNode::apply`] the command (zero-order hold, saturated at the supply), then
+//!    [`PlantNode::advance_period`] integrates the plant over the period;
+//! 4. [`EstimatorNode::update`] consumes signals_k → π̂_{k+1}, used at period k + 1.
+
+use crate::config::{Config, ControllerKind};
+use crate::control::{
+    estimator::prior_params, AdaptationSignals, AdaptiveController, ControlError, Estimator,
+    HybridController, Measurement,
+};
+use crate::dynamics::{Arm, ArmDynamics};
+use crate::model::JointLock;
+use crate::plant::{Plant, PlantError, SensorReading};
+use crate::task::{ComplianceFrame, Plane, Reference, ReferenceSample};
+use nalgebra::{DMatrix, DVector, Vector3};
+
+/// A node could not be built from the configuration; names the config key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("config key `{key}`: {message}")]
+pub struct NodeError {
+    /// Dotted config key.
+    pub key: String,
+    /// Why.
+    pub message: String,
+}
+
+impl NodeError {
+    fn new(key: impl Into<String>, message: impl std::fmt::Display) -> NodeError {
+        NodeError {
+            key: key.into(),
+            message: message.to_string(),
+        }
+    }
+}
+
+fn control_err(e: ControlError) -> NodeError {
+    match e {
+        ControlError::Config { key, message } => NodeError { key, message },
+        other => NodeError::new("controller", other),
+    }
+}
+
+/// The robot model of the config's `robot` section: URDF + locked joints + tool frame + named
+/// base parameters (the dynamics branch's generic [`Arm`]).
+pub fn load_arm(cfg: &Config) -> Result<Arm, NodeError> {
+    let r = &cfg.robot;
+    let locks: Vec<JointLock> = r
+        .locked_joints
+        .iter()
+        .map(|(joint, value)| JointLock {
+            joint: joint.clone(),
+            value: *value,
+        })
+        .collect();
+    let urdf = cfg.resolve(&r.urdf);
+    let base = r.base_params.as_ref().map(|p| cfg.resolve(p));
+    Arm::from_files(&urdf, &locks, Some(&r.tool_frame), base.as_deref())
+        .map_err(|e| NodeError::new("robot", e))
+}
+
+/// The compliance frame of the task section (spec §4).
+pub fn frame_from_config(cfg: &Config) -> Result<(Plane, ComplianceFrame), NodeError> {
+    let t = &cfg.task;
+    let plane = Plane::new(t.plane_normal, t.plane_offset)
+        .ok_or_else(|| NodeError::new("task.plane_normal", "must be finite and nonzero"))?;
+    Ok((
+        plane,
+        ComplianceFrame::new(&plane, Vector3::from(t.triangle_centroid_m)),
+    ))
+}
+
+/// The parameter vector a non-adaptive controller uses, and the initial estimate of the
+/// adaptive one: π for `known`, the prior π ∘ prior_scale otherwise (spec §7.6, §8).
+pub fn initial_estimate(cfg: &Config, true_params: &[f64]) -> Result<Vec<f64>, NodeError> {
+    match cfg.controller.kind {
+        ControllerKind::Known => Ok(true_params.to_vec()),
+        _ => prior_params(true_params, &cfg.adaptation).map_err(control_err),
+    }
+}
+
+/// The simulated arm (owns the [`Plant`]): holds the last command over the period.
+pub struct PlantNode {
+    plant: Plant,
+    period_s: f64,
+    supply_v: Vec<f64>,
+    command_v: Vec<f64>,
+    applied_v: Vec<f64>,
+    saturated: bool,
+    truth: Arm,
+    plane: Plane,
+    q: DVector<f64>,
+    qd: DVector<f64>,
+    p: Vector3<f64>,
+    jv: DMatrix<f64>,
+    jdq: Vector3<f64>,
+}
+
+/// Ground truth of the plant at a sample time (for telemetry and metrics; the controller
+/// only sees the [`SensorReading`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantTruth {
+    /// Tool point in the world (m), from the true state.
+    pub tool_position_m: Vector3<f64>,
+    /// Signed distance of the tool point to the plane φ (m).
+    pub phi_m: f64,
+}
+
+impl PlantNode {
+    /// The plant of `cfg` (robot, motors, contact, step, sensors), started at the spec §4
+    /// initial state, with zero voltage held.
+    pub fn from_config(cfg: &Config) -> Result<PlantNode, NodeError> {
+        let plant = Plant::from_config(cfg).map_err(|e| NodeError::new("plant", e))?;
+        let truth = load_arm(cfg)?;
+        let (plane, _) = frame_from_config(cfg)?;
+        let n = truth.dof();
+        let supply_v = cfg.motors.iter().map(|m| m.supply_voltage_v).collect();
+        Ok(PlantNode {
+            plant,
+            period_s: cfg.controller.period_s,
+            supply_v,
+            command_v: vec![0.0; n],
+            applied_v: vec![0.0; n],
+            saturated: false,
+            truth,
+            plane,
+            q: DVector::zeros(n),
+            qd: DVector::zeros(n),
+            p: Vector3::zeros(),
+            jv: DMatrix::zeros(3, n),
+            jdq: Vector3::zeros(),
+        })
+    }
+
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.command_v.len()
+    }
+
+    /// The measurement at the current time t_k (with the configured sensor models).
+    pub fn sample(&self) -> SensorReading {
+        self.plant.sensors()
+    }
+
+    /// Simulated time (s).
+    pub fn time_s(&self) -> f64 {
+        self.plant.sensors().t_s
+    }
+
+    /// Hold `command_v` (V) from now on; it is saturated at ±supply (spec §2). A command of the
+    /// wrong length or with a NaN/inf entry is replaced by zero voltage (returns false).
+    pub fn apply(&mut self, command_v: &[f64]) -> bool {
+        let ok = command_v.len() == self.command_v.len() && command_v.iter().all(|u| u.is_finite());
+        self.saturated = false;
+        for j in 0..self.command_v.len() {
+            let u = if ok { command_v[j] } else { 0.0 };
+            self.command_v[j] = u;
+            let s = self.supply_v[j];
+            let a = u.clamp(-s, s);
+            self.saturated |= a != u;
+            self.applied_v[j] = a;
+        }
+        ok
+    }
+
+    /// The voltages actually held (after saturation).
+    pub fn applied_v(&self) -> &[f64] {
+        &self.applied_v
+    }
+
+    /// True when the last command was saturated.
+    pub fn saturated(&self) -> bool {
+        self.saturated
+    }
+
+    /// Integrate over one control period with the held voltages (RK4 at `plant.step_s`).
+    pub fn advance_period(&mut self) -> Result<(), PlantError> {
+        self.plant.advance(&self.applied_v, self.period_s)
+    }
+
+    /// Ground truth at the current time: tool point and φ from the true state.
+    pub fn truth(&mut self) -> PlantTruth {
+        let st = self.plant.state();
+        self.q.copy_from(&st.q);
+        self.qd.copy_from(&st.qd);
+        self.truth
+            .tool_point(&self.q, &self.qd, &mut self.p, &mut self.jv, &mut self.jdq);
+        PlantTruth {
+            tool_position_m: self.p,
+            phi_m: self.plane.signed_distance(&self.p),
+        }
+    }
+
+    /// The underlying plant.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+}
+
+enum Law {
+    /// The paper's law; `fixed` holds the parameters of the known/fixed baselines.
+    Paper {
+        controller: Box<AdaptiveController>,
+        fixed: Option<Vec<f64>>,
+    },
+    Hybrid(Box<HybridController>),
+}
+
+/// What [`ControllerNode::step`] produced for one period.
+#[derive(Debug, Clone, Copy)]
+pub struct ControllerStep<'a> {
+    /// Demanded voltages for [t_k, t_{k+1}) (V, before saturation); zero after a fault.
+    pub voltages_v: &'a [f64],
+    /// Adaptation signals of period k (adaptive law only, none after a fault).
+    pub signals: Option<&'a AdaptationSignals>,
+    /// The controller refused the measurement (NaN, singular J_c, ...): zero voltage.
+    pub fault: Option<ControlError>,
+    /// The reference sample used, x_pd(t_k).
+    pub reference: ReferenceSample,
+}
+
+/// The controller for the configured kind, the reference and the frames.
+pub struct ControllerNode {
+    kind: ControllerKind,
+    law: Law,
+    reference: Reference,
+    voltages_v: Vec<f64>,
+    signals: AdaptationSignals,
+}
+
+impl ControllerNode {
+    /// The controller of `cfg.controller.kind` on the model of the `robot` section.
+    pub fn from_config(cfg: &Config) -> Result<ControllerNode, NodeError> {
+        let arm = load_arm(cfg)?;
+        let n = arm.dof();
+        let true_params = arm.base_params().to_vec();
+        let reference =
+            Reference::from_config(&cfg.task).map_err(|e| NodeError::new("task", e))?;
+        let kind = cfg.controller.kind;
+        let params = initial_estimate(cfg, &true_params)?;
+        let law = match kind {
+            ControllerKind::Hybrid => Law::Hybrid(Box::new(
+                HybridController::from_config(cfg, Box::new(arm), &params).map_err(control_err)?,
+            )),
+            _ => Law::Paper {
+                controller: Box::new(
+                    AdaptiveController::from_config(cfg, Box::new(arm)).map_err(control_err)?,
+                ),
+                fixed: (kind != ControllerKind::Adaptive).then_some(params),
+            },
+        };
+        Ok(ControllerNode {
+            kind,
+            law,
+            reference,
+            voltages_v: vec![0.0; n],
+            signals: AdaptationSignals::default(),
+        })
+    }
+
+    /// The controller kind.
+    pub fn kind(&self) -> ControllerKind {
+        self.kind
+    }
+
+    /// The reference trajectory.
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// One control period at the measurement `sample` (time `sample.t_s`) with the estimate
+    /// π̂_k = `estimate`. The known/fixed baselines and the hybrid law ignore `estimate` and use
+    /// their constant parameters. Never allocates; a refused measurement gives zero voltage and
+    /// a fault.
+    pub fn step(&mut self, sample: &SensorReading, estimate: &[f64]) -> ControllerStep<'_> {
+        let r = self.reference.sample(sample.t_s);
+        let m = Measurement::new(
+            sample.q.as_slice(),
+            sample.qd.as_slice(),
+            sample.current_a.as_slice(),
+            sample.normal_force_n,
+        );
+        let result = m.and_then(|m| match &mut self.law {
+            Law::Paper { controller, fixed } => {
+                let params = fixed.as_deref().unwrap_or(estimate);
+                controller.step(&m, &r, params).map(|out| {
+                    let n = self.voltages_v.len();
+                    self.voltages_v.copy_from_slice(&out.voltages_v[..n]);
+                    self.signals = out.signals;
+                    fixed.is_none()
+                })
+            }
+            Law::Hybrid(h) => h.step(&m, &r).map(|out| {
+                let n = self.voltages_v.len();
+                self.voltages_v.copy_from_slice(&out.voltages_v[..n]);
+                false
+            }),
+        });
+        match result {
+            Ok(has_signals) => ControllerStep {
+                voltages_v: &self.voltages_v,
+                signals: has_signals.then_some(&self.signals),
+                fault: None,
+                reference: r,
+            },
+            Err(e) => {
+                self.voltages_v.iter_mut().for_each(|u| *u = 0.0);
+                ControllerStep {
+                    voltages_v: &self.voltages_v,
+                    signals: None,
+                    fault: Some(e),
+                    reference: r,
+                }
+            }
+        }
+    }
+}
+
+/// The parameter estimator (adaptive law), or the constant parameters of the other kinds.
+pub struct EstimatorNode {
+    estimator: Option<Estimator>,
+    constant: Vec<f64>,
+    rejected: u64,
+}
+
+impl EstimatorNode {
+    /// The estimator of `cfg` starting at π̂(0) (spec §7.6); `true_params` = π of the model.
+    pub fn from_config(cfg: &Config, true_params: &[f64]) -> Result<EstimatorNode, NodeError> {
+        let initial = initial_estimate(cfg, true_params)?;
+        let estimator = match cfg.controller.kind {
+            ControllerKind::Adaptive => Some(
+                Estimator::new(&initial, &cfg.controller, &cfg.adaptation).map_err(control_err)?,
+            ),
+            _ => None,
+        };
+        Ok(EstimatorNode {
+            estimator,
+            constant: initial,
+            rejected: 0,
+        })
+    }
+
+    /// The current estimate π̂_k.
+    pub fn estimate(&self) -> &[f64] {
+        match &self.estimator {
+            Some(e) => e.params(),
+            None => &self.constant,
+        }
+    }
+
+    /// Consume the signals of period k → π̂_{k+1} (spec §7.5). Signals the estimator refuses
+    /// (NaN, wrong size) leave π̂ unchanged and are counted.
+    pub fn update(&mut self, signals: &AdaptationSignals) -> &[f64] {
+        match &mut self.estimator {
+            Some(e) => {
+                if e.try_update(signals).is_err() {
+                    self.rejected += 1;
+                }
+                e.params()
+            }
+            None => &self.constant,
+        }
+    }
+
+    /// Number of refused updates.
+    pub fn rejected_updates(&self) -> u64 {
+        self.rejected
+    }
+}
