@@ -35,7 +35,10 @@ impl BacksteppingGains {
             ("controller.k3_per_s", c.k3_per_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ControlError::config(key, format!("must be finite and > 0, got {v}")));
+                return Err(ControlError::config(
+                    key,
+                    format!("must be finite and > 0, got {v}"),
+                ));
             }
         }
         Ok(BacksteppingGains {

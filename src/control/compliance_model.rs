@@ -180,7 +180,9 @@ impl ComplianceModel {
         let scale = out.jc.column(0).norm() * out.jc.column(1).norm() * out.jc.column(2).norm();
         let det = out.jc.determinant();
         if !(det.is_finite() && scale.is_finite() && det.abs() > MIN_RELATIVE_DET * scale) {
-            return Err(ControlError::Singular { what: "J_c = R_c J_v" });
+            return Err(ControlError::Singular {
+                what: "J_c = R_c J_v",
+            });
         }
         out.jc_inv = out.jc.try_inverse().ok_or(ControlError::Singular {
             what: "J_c = R_c J_v",
@@ -285,8 +287,9 @@ impl ComplianceModel {
         let jt = jc_inv.transpose();
         for c in 0..self.num_params {
             for r in 0..3 {
-                out[(r, c)] =
-                    jt[(r, 0)] * self.y[(0, c)] + jt[(r, 1)] * self.y[(1, c)] + jt[(r, 2)] * self.y[(2, c)];
+                out[(r, c)] = jt[(r, 0)] * self.y[(0, c)]
+                    + jt[(r, 1)] * self.y[(1, c)]
+                    + jt[(r, 2)] * self.y[(2, c)];
             }
         }
     }

@@ -430,9 +430,14 @@ mod tests {
             let p = est.try_update(&s).unwrap().to_vec();
             for j in 0..5 {
                 let d = (p[j] - prior[j]).abs();
-                assert!(d <= 0.7 * prior[j].abs() * (1.0 + 1e-12), "π̂_{j}: |Δ| = {d}");
+                assert!(
+                    d <= 0.7 * prior[j].abs() * (1.0 + 1e-12),
+                    "π̂_{j}: |Δ| = {d}"
+                );
             }
-            assert!(Vector6::from(est.error_augmentation()).iter().all(|v| v.is_finite()));
+            assert!(Vector6::from(est.error_augmentation())
+                .iter()
+                .all(|v| v.is_finite()));
         }
         assert!(est.clamp_count() > 0);
     }
@@ -459,7 +464,10 @@ mod tests {
         assert_eq!(est.clamp_count(), 0);
         for j in 0..5 {
             let d = (est.params()[j] - prior[j]).abs();
-            assert!(d > 0.6 * prior[j].abs(), "π̂_{j} must have reached the layer: {d}");
+            assert!(
+                d > 0.6 * prior[j].abs(),
+                "π̂_{j} must have reached the layer: {d}"
+            );
             assert!(d <= 0.7 * prior[j].abs());
         }
     }
@@ -475,11 +483,17 @@ mod tests {
             ..Default::default()
         };
         s.xi[3] = f64::NAN;
-        assert!(matches!(est.try_update(&s), Err(ControlError::NonFinite { .. })));
+        assert!(matches!(
+            est.try_update(&s),
+            Err(ControlError::NonFinite { .. })
+        ));
         assert_eq!(est.update(&s), &prior[..]);
         assert_eq!(est.rejected_updates(), 1);
         s.xi[3] = 0.0;
         s.num_params = 4;
-        assert!(matches!(est.try_update(&s), Err(ControlError::Length { .. })));
+        assert!(matches!(
+            est.try_update(&s),
+            Err(ControlError::Length { .. })
+        ));
     }
 }

@@ -60,7 +60,12 @@ impl ForceLaw {
     }
 
     /// F2* = Ĥ21 ẍ_p,est + n̂2 − f_d (v21 of eq. 26).
-    pub fn interaction_force(&self, h21: &RowVector2<f64>, xdd_p_est: &Vector2<f64>, n2: f64) -> f64 {
+    pub fn interaction_force(
+        &self,
+        h21: &RowVector2<f64>,
+        xdd_p_est: &Vector2<f64>,
+        n2: f64,
+    ) -> f64 {
         (h21 * xdd_p_est)[0] + n2 - self.desired_force_n
     }
 

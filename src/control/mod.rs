@@ -77,7 +77,9 @@ pub enum ControlError {
         dof: usize,
     },
     /// More base parameters than [`MAX_BASE_PARAMS`].
-    #[error("{got} base parameters exceed the message capacity MAX_BASE_PARAMS = {MAX_BASE_PARAMS}")]
+    #[error(
+        "{got} base parameters exceed the message capacity MAX_BASE_PARAMS = {MAX_BASE_PARAMS}"
+    )]
     TooManyParams {
         /// Number of base parameters.
         got: usize,

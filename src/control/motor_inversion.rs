@@ -85,7 +85,10 @@ impl MotorInversion {
                 ("gear_ratio", m.gear_ratio),
             ] {
                 if !(v.is_finite() && v > 0.0) {
-                    return Err(ControlError::config(key(f), format!("must be finite and > 0, got {v}")));
+                    return Err(ControlError::config(
+                        key(f),
+                        format!("must be finite and > 0, got {v}"),
+                    ));
                 }
             }
             let x = m.resistance_ohm * period_s / m.inductance_h;
@@ -214,8 +217,14 @@ mod tests {
                 let u = inv.voltage(j, target, i0, qd, qdd);
                 let exact = armature_exact(m, t, i0, u, qd, qdd);
                 let rk4 = armature_rk4(m, t, i0, u, qd, qdd);
-                assert!((exact - target).abs() < 1e-12, "T={t} j={j}: {exact} vs {target}");
-                assert!((rk4 - target).abs() < 1e-9, "T={t} j={j}: {rk4} vs {target}");
+                assert!(
+                    (exact - target).abs() < 1e-12,
+                    "T={t} j={j}: {exact} vs {target}"
+                );
+                assert!(
+                    (rk4 - target).abs() < 1e-9,
+                    "T={t} j={j}: {rk4} vs {target}"
+                );
             }
         }
     }

@@ -59,7 +59,10 @@ impl AdaptationSignals {
         check_finite("signals neg_h11_inv_w3[0]", &self.neg_h11_inv_w3[0][..p])?;
         check_finite("signals neg_h11_inv_w3[1]", &self.neg_h11_inv_w3[1][..p])?;
         check_finite("signals w4", &self.w4[..p])?;
-        check_finite("signals force_error_n", std::slice::from_ref(&self.force_error_n))?;
+        check_finite(
+            "signals force_error_n",
+            std::slice::from_ref(&self.force_error_n),
+        )?;
         if !(self.period_s.is_finite() && self.period_s > 0.0) {
             return Err(ControlError::NonFinite {
                 what: "signals period_s (must be > 0)",

@@ -1,0 +1,371 @@
+//! The paper's adaptive hybrid force-position control step (spec §7), for the adaptive law and
+//! the known/fixed baselines (spec §8a–b: the same step with a constant parameter slice).
+//!
+//! [`AdaptiveController::step`] is a pure function of (measurement, reference sample, π̂, gains)
+//! → (demanded voltages, [`AdaptationSignals`]): it keeps no state between periods (its buffers
+//! are scratch space, preallocated in the constructor; nothing is allocated per step).
+//!
+//! One step (spec §7.1–7.5), with every model term from π̂:
+//! 1. compliance-frame model at the measured (q, q̇): Ĥ_c, n̂_c, J_c, J̇_c q̇ (eq. 14);
+//!    F_ce = J_c⁻ᵀ N K_T i = (F1, F2) from the measured currents;
+//! 2. position backstepping (eqs. 20–23, 31–32): e1, e2, ξ1, ξ2, a_r, α2 = Ĥ11 a_r + n̂1,
+//!    ξ3 = Ĥ11⁻¹(F1 − α2), ẍ_p,est = a_r + ξ3, q̈_est = J_c⁻¹([ẍ_p,est; 0] − J̇_c q̇);
+//! 3. derivatives along the estimated flow (t, q, q̇, q̈_est) at frozen π̂:
+//!    Ḣ_c and ṅ_c by central differences of the model at (q ± δq̇, q̇ ± δq̈_est), δ =
+//!    `controller.derivative_step_s`; ȧ_r analytically (it is affine in the reference and the
+//!    errors: ȧ_r = x⃛_pd − K1ė2 − K2(ė2 + K1e2) − e2 with ė2 = ẍ_p,est − ẍ_pd), so the
+//!    reference is needed only at t, through its jerk. Then
+//!    α̇2 = Ḣ11 a_r + Ĥ11 ȧ_r + ṅ1 and w1 = α̇2 + Ḣ11ξ3 + Ĥ11(−K3ξ3 − ξ2);
+//! 4. force law (eqs. 24–28, spec §7.3): F2* = Ĥ21ẍ_p,est + n̂2 − f_d,
+//!    dF2*/dt = Ḣ21(a_r + ξ3) + Ĥ21ȧ_r + ṅ2 (ξ3 and f_d held fixed, everything else moves along
+//!    the flow), F2c = F2* + k_F(λ − f_d), w2 = (F2c − F2)/τ_F + dF2*/dt;
+//! 5. motor inversion (spec §7.4): τ̇* = J_cᵀw + J̇_cᵀF_ce, i* = (τ + Tτ̇*)/(N K_T),
+//!    u = R(i* − a i)/(1 − a) + K_e N(q̇ + c_E T q̈_est);
+//! 6. adaptation signals (spec §7.5): Y_c = J_c⁻ᵀY_b(q, q̇, q̈_est), W2 = Y_c[0:2], W4 = Y_c[2],
+//!    W3 = −(∂α2/∂ẋ_p)Ĥ11⁻¹W2 with the full partial ∂α2/∂ẋ_p = −(K1 + K2)Ĥ11 + ∂n̂1/∂ẋ_p
+//!    (n̂1 is quadratic in q̇ = J_c⁻¹ẋ_c, so its central difference along J_c⁻¹e_k is exact).
+
+use super::backstepping::{in_plane_force_rate, stack_xi, BacksteppingGains, PositionErrors};
+use super::compliance_model::{ComplianceModel, ComplianceState};
+use super::force_law::ForceLaw;
+use super::motor_inversion::MotorInversion;
+use super::{
+    check_finite, AdaptationSignals, ControlError, Measurement, CONTROLLED_JOINTS, MAX_JOINTS,
+};
+use crate::config::{Config, ControllerConfig, MotorConfig};
+use crate::dynamics::ArmDynamics;
+use crate::task::{ComplianceFrame, Plane, ReferenceSample};
+use nalgebra::{DMatrix, Matrix2, RowVector2, Vector2, Vector3};
+
+/// Step of the (exact) central difference of the velocity-quadratic n̂1 in ẋ_p (m/s).
+const VELOCITY_PROBE_MPS: f64 = 0.1;
+
+/// Internals of one step, for telemetry and tests (all in the compliance frame unless noted).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct ControlDiagnostics {
+    /// Measured in-plane position x_p (m).
+    pub in_plane_m: [f64; 2],
+    /// e1 = x_p − x_pd (m).
+    pub in_plane_error_m: [f64; 2],
+    /// Normal coordinate x_c[2] = n·(p − C0) (m), 0 on the plane.
+    pub normal_distance_m: f64,
+    /// ξ = (ξ1, ξ2, ξ3).
+    pub xi: [f64; 6],
+    /// ẍ_p,est (m/s²).
+    pub xdd_p_est_mps2: [f64; 2],
+    /// q̈_est (joint units/s²).
+    pub qdd_est: [f64; MAX_JOINTS],
+    /// Target currents i* (hybrid: i_ref) (A).
+    pub target_current_a: [f64; MAX_JOINTS],
+    /// Measured motor force F_ce = J_c⁻ᵀ N K_T i (N).
+    pub motor_force_n: [f64; 3],
+    /// Desired motor-force rate w = (w1, w2) (N/s); zero for the hybrid baseline.
+    pub motor_force_rate_n_per_s: [f64; 3],
+    /// F2* (N).
+    pub f2_star_n: f64,
+    /// dF2*/dt (N/s).
+    pub f2_star_rate_n_per_s: f64,
+    /// F2c (hybrid: the commanded F2) (N).
+    pub f2_command_n: f64,
+}
+
+/// Output of one control step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput {
+    /// Number of joints in `voltages_v`.
+    pub dof: usize,
+    /// Demanded armature voltages (V), before the supply saturation the plant/drive applies.
+    pub voltages_v: [f64; MAX_JOINTS],
+    /// Signals for the estimator (spec §7.5); `num_params = 0` for the hybrid baseline.
+    pub signals: AdaptationSignals,
+    /// Internals.
+    pub diagnostics: ControlDiagnostics,
+}
+
+impl ControlOutput {
+    /// The demanded voltages of the controlled joints (V).
+    pub fn voltages(&self) -> &[f64] {
+        &self.voltages_v[..self.dof]
+    }
+}
+
+/// Refuse NaN/inf in a reference sample.
+pub(crate) fn check_reference(r: &ReferenceSample) -> Result<(), ControlError> {
+    check_finite("reference position_m", r.position_m.as_slice())?;
+    check_finite("reference velocity_mps", r.velocity_mps.as_slice())?;
+    check_finite(
+        "reference acceleration_mps2",
+        r.acceleration_mps2.as_slice(),
+    )?;
+    check_finite("reference jerk_mps3", r.jerk_mps3.as_slice())
+}
+
+/// The compliance frame of the task section: R_c rows (t1, t2, n), origin C0 (spec §4).
+pub fn frame_from_config(config: &Config) -> Result<ComplianceFrame, ControlError> {
+    let t = &config.task;
+    let plane = Plane::new(t.plane_normal, t.plane_offset)
+        .ok_or_else(|| ControlError::config("task.plane_normal", "must be finite and nonzero"))?;
+    Ok(ComplianceFrame::new(
+        &plane,
+        Vector3::from(t.triangle_centroid_m),
+    ))
+}
+
+/// The paper's controller (spec §7) for a 3-joint arm.
+#[derive(Debug)]
+pub struct AdaptiveController {
+    model: ComplianceModel,
+    gains: BacksteppingGains,
+    force: ForceLaw,
+    motors: MotorInversion,
+    period_s: f64,
+    delta_s: f64,
+    // Scratch (preallocated).
+    center: ComplianceState,
+    plus: ComplianceState,
+    minus: ComplianceState,
+    yc: DMatrix<f64>,
+}
+
+impl AdaptiveController {
+    /// Controller for `model` (exactly 3 active joints) on the plane of `frame`, with the gains,
+    /// period and derivative step of `controller`, one motor per joint (joint order) and the
+    /// desired normal force f_d (N).
+    pub fn new(
+        model: Box<dyn ArmDynamics + Send>,
+        frame: ComplianceFrame,
+        controller: &ControllerConfig,
+        motors: &[MotorConfig],
+        desired_force_n: f64,
+    ) -> Result<AdaptiveController, ControlError> {
+        let model = ComplianceModel::new(model, frame)?;
+        if motors.len() != CONTROLLED_JOINTS {
+            return Err(ControlError::config(
+                "motors",
+                format!(
+                    "one motor per active joint is required: {CONTROLLED_JOINTS} joints, {} motors",
+                    motors.len()
+                ),
+            ));
+        }
+        let gains = BacksteppingGains::from_config(controller)?;
+        let force = ForceLaw::new(controller, desired_force_n)?;
+        let motors = MotorInversion::new(motors, controller.period_s)?;
+        let delta = controller.derivative_step_s;
+        if !(delta.is_finite() && delta > 0.0) {
+            return Err(ControlError::config(
+                "controller.derivative_step_s",
+                format!("must be finite and > 0, got {delta}"),
+            ));
+        }
+        let p = model.num_params();
+        Ok(AdaptiveController {
+            model,
+            gains,
+            force,
+            motors,
+            period_s: controller.period_s,
+            delta_s: delta,
+            center: ComplianceState::default(),
+            plus: ComplianceState::default(),
+            minus: ComplianceState::default(),
+            yc: DMatrix::zeros(3, p),
+        })
+    }
+
+    /// [`AdaptiveController::new`] with the frame, gains, motors and f_d of a whole config.
+    pub fn from_config(
+        config: &Config,
+        model: Box<dyn ArmDynamics + Send>,
+    ) -> Result<AdaptiveController, ControlError> {
+        let frame = frame_from_config(config)?;
+        AdaptiveController::new(
+            model,
+            frame,
+            &config.controller,
+            &config.motors,
+            config.task.desired_force_n,
+        )
+    }
+
+    /// Number of base parameters p expected in `params`.
+    pub fn num_params(&self) -> usize {
+        self.model.num_params()
+    }
+
+    /// The model's true base parameters π (known-parameter baseline, prior π ∘ scale).
+    pub fn true_params(&self) -> &[f64] {
+        self.model.true_params()
+    }
+
+    /// Control period T (s).
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    /// The motor constants and ZOH factors.
+    pub fn motors(&self) -> &MotorInversion {
+        &self.motors
+    }
+
+    /// The compliance frame.
+    pub fn frame(&self) -> &ComplianceFrame {
+        self.model.frame()
+    }
+
+    /// The estimated compliance-frame model (for inspection and tests).
+    pub fn compliance_model(&mut self) -> &mut ComplianceModel {
+        &mut self.model
+    }
+
+    /// One control period: demanded voltages from π̂ = `params` and the adaptation signals.
+    /// Any NaN/inf input, wrong length, singular J_c or non-positive-definite Ĥ11 returns an
+    /// error — the caller then applies zero voltage. Never panics, never allocates.
+    pub fn step(
+        &mut self,
+        m: &Measurement,
+        r: &ReferenceSample,
+        params: &[f64],
+    ) -> Result<ControlOutput, ControlError> {
+        m.validate(CONTROLLED_JOINTS)?;
+        check_reference(r)?;
+        let p = self.model.num_params();
+        if params.len() != p {
+            return Err(ControlError::Length {
+                what: "params π̂",
+                expected: p,
+                got: params.len(),
+            });
+        }
+        check_finite("params π̂", params)?;
+        let g = self.gains;
+        let q = Vector3::new(m.q[0], m.q[1], m.q[2]);
+        let qd = Vector3::new(m.qd[0], m.qd[1], m.qd[2]);
+        let i = Vector3::new(m.current_a[0], m.current_a[1], m.current_a[2]);
+        let lambda = m.normal_force_n;
+
+        // 1. Compliance-frame model (spec §7.1, eq. 14) and the measured motor force.
+        self.model.evaluate(&q, &qd, params, &mut self.center)?;
+        let c = self.center;
+        let x_p = c.x_c.xy();
+        let xd_p = c.xd_c.xy();
+        let h11: Matrix2<f64> = c.hc.fixed_view::<2, 2>(0, 0).into_owned();
+        let h21: RowVector2<f64> = c.hc.fixed_view::<1, 2>(2, 0).into_owned();
+        let n1 = c.nc.xy();
+        let n2 = c.nc.z;
+        let tau = Vector3::from_fn(|j, _| self.motors.torque(j, i[j]));
+        let f_ce = c.jc_inv.transpose() * tau;
+        let f1 = f_ce.xy();
+        let f2 = f_ce.z;
+
+        // 2. Position backstepping (spec §7.2, eqs. 20–23, 31–32).
+        let e = PositionErrors::new(
+            &x_p,
+            &xd_p,
+            &r.position_m,
+            &r.velocity_mps,
+            &r.acceleration_mps2,
+            &g,
+        );
+        let h11_inv = h11
+            .cholesky()
+            .ok_or(ControlError::Singular {
+                what: "Ĥ11 (not positive definite: estimates out of range?)",
+            })?
+            .inverse();
+        let alpha2 = h11 * e.a_r + n1;
+        let xi3 = h11_inv * (f1 - alpha2);
+        let xdd_est = e.a_r + xi3;
+        let qdd_est = c.jc_inv * (Vector3::new(xdd_est.x, xdd_est.y, 0.0) - c.jc_dot_qd);
+
+        // 3. Derivatives along the estimated flow (1, q̇, q̈_est) at frozen π̂.
+        let d = self.delta_s;
+        self.model
+            .evaluate(&(q + qd * d), &(qd + qdd_est * d), params, &mut self.plus)?;
+        self.model
+            .evaluate(&(q - qd * d), &(qd - qdd_est * d), params, &mut self.minus)?;
+        let hc_dot = (self.plus.hc - self.minus.hc) / (2.0 * d);
+        let nc_dot = (self.plus.nc - self.minus.nc) / (2.0 * d);
+        let h11_dot: Matrix2<f64> = hc_dot.fixed_view::<2, 2>(0, 0).into_owned();
+        let h21_dot: RowVector2<f64> = hc_dot.fixed_view::<1, 2>(2, 0).into_owned();
+        let a_r_dot = e.a_r_rate(&xdd_est, &r.acceleration_mps2, &r.jerk_mps3, &g);
+        let alpha2_dot = h11_dot * e.a_r + h11 * a_r_dot + nc_dot.xy();
+        let w1 = in_plane_force_rate(&alpha2_dot, &h11, &h11_dot, &e.xi2, &xi3, &g);
+
+        // 4. Force law (spec §7.3, eqs. 24–28).
+        let f2_star = self.force.interaction_force(&h21, &xdd_est, n2);
+        let f2_star_rate =
+            ForceLaw::interaction_force_rate(&h21, &h21_dot, &xdd_est, &a_r_dot, nc_dot.z);
+        let f2c = self.force.commanded_force(f2_star, lambda);
+        let w2 = self.force.normal_force_rate(f2c, f2, f2_star_rate);
+
+        // 5. Motor inversion over one period (spec §7.4).
+        let w = Vector3::new(w1.x, w1.y, w2);
+        let jc_dot = self.model.jc_dot(&q, &qd);
+        let tau_rate = c.jc.transpose() * w + jc_dot.transpose() * f_ce;
+        let mut out = ControlOutput {
+            dof: CONTROLLED_JOINTS,
+            voltages_v: [0.0; MAX_JOINTS],
+            signals: AdaptationSignals::default(),
+            diagnostics: ControlDiagnostics::default(),
+        };
+        for j in 0..CONTROLLED_JOINTS {
+            let target = self.motors.target_current(j, tau[j], tau_rate[j]);
+            out.voltages_v[j] = self.motors.voltage(j, target, i[j], qd[j], qdd_est[j]);
+            out.diagnostics.target_current_a[j] = target;
+            out.diagnostics.qdd_est[j] = qdd_est[j];
+        }
+        if out.voltages_v.iter().any(|v| !v.is_finite()) {
+            return Err(ControlError::Diverged { what: "voltages" });
+        }
+
+        // 6. Adaptation signals (spec §7.5).
+        self.model
+            .compliance_regressor(&q, &qd, &qdd_est, &c.jc_inv, &mut self.yc);
+        // ∂α2/∂ẋ_p = −(K1 + K2)Ĥ11 + ∂n̂1/∂ẋ_p.
+        let mut dalpha_dxp = h11 * (-(g.k1 + g.k2));
+        for k in 0..2 {
+            let dir = c.jc_inv.column(k) * VELOCITY_PROBE_MPS;
+            let n_plus = self.model.nc_at_velocity(&q, &(qd + dir), &c, params);
+            let n_minus = self.model.nc_at_velocity(&q, &(qd - dir), &c, params);
+            let col = (n_plus - n_minus).xy() / (2.0 * VELOCITY_PROBE_MPS);
+            dalpha_dxp[(0, k)] += col.x;
+            dalpha_dxp[(1, k)] += col.y;
+        }
+        // −Ĥ11⁻¹W2 and −Ĥ11⁻¹W3 = −Ĥ11⁻¹(∂α2/∂ẋ_p)(−Ĥ11⁻¹W2).
+        let m3 = -(h11_inv * dalpha_dxp);
+        let s = &mut out.signals;
+        s.num_params = p;
+        for col in 0..p {
+            let w2c = Vector2::new(self.yc[(0, col)], self.yc[(1, col)]);
+            let nw2 = -(h11_inv * w2c);
+            let nw3 = m3 * nw2;
+            s.neg_h11_inv_w2[0][col] = nw2.x;
+            s.neg_h11_inv_w2[1][col] = nw2.y;
+            s.neg_h11_inv_w3[0][col] = nw3.x;
+            s.neg_h11_inv_w3[1][col] = nw3.y;
+            s.w4[col] = self.yc[(2, col)];
+        }
+        let xi = stack_xi(&e.e1, &e.xi2, &xi3);
+        s.xi.copy_from_slice(xi.as_slice());
+        s.force_error_n = lambda - self.force.desired_force_n;
+        s.period_s = self.period_s;
+        s.validate(p).map_err(|_| ControlError::Diverged {
+            what: "adaptation signals",
+        })?;
+
+        let dg = &mut out.diagnostics;
+        dg.in_plane_m = [x_p.x, x_p.y];
+        dg.in_plane_error_m = [e.e1.x, e.e1.y];
+        dg.normal_distance_m = c.x_c.z;
+        dg.xi.copy_from_slice(xi.as_slice());
+        dg.xdd_p_est_mps2 = [xdd_est.x, xdd_est.y];
+        dg.motor_force_n = f_ce.into();
+        dg.motor_force_rate_n_per_s = w.into();
+        dg.f2_star_n = f2_star;
+        dg.f2_star_rate_n_per_s = f2_star_rate;
+        dg.f2_command_n = f2c;
+        Ok(out)
+    }
+}
