@@ -25,6 +25,41 @@ pub const DEFAULT_SEED: u64 = 0x0bad_5eed_2024;
 /// Relative threshold on |R_kk| / |R_00| below which a pivot counts as zero.
 pub const RANK_TOLERANCE: f64 = 1e-9;
 
+/// A standard parameter with |φ_k| ≤ this · max(1, max|φ|) counts as a known zero.
+pub const ZERO_PARAM_TOLERANCE: f64 = 1e-12;
+
+/// Indices of the parameters of `phi` that are not known zeros.
+fn nonzero_mask(phi: &DVector<f64>) -> Vec<bool> {
+    let scale = phi.amax().max(1.0);
+    phi.iter()
+        .map(|v| v.abs() > ZERO_PARAM_TOLERANCE * scale)
+        .collect()
+}
+
+/// Options of the numeric reduction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReductionOptions {
+    /// Seed of the random states.
+    pub seed: u64,
+    /// Number of random states stacked.
+    pub samples: usize,
+    /// Treat standard parameters that are zero in the model (e.g. products of inertia of a
+    /// diagonal inertia, COM offsets off the COM axis) as known zeros (spec §3: for paper4dof
+    /// this gives the five base parameters; without it the structural rank is 9).
+    pub known_zeros: bool,
+}
+
+impl ReductionOptions {
+    /// Defaults for `model`: [`DEFAULT_SEED`], 10n + 20 states, known zeros on.
+    pub fn for_model(model: &Model) -> Self {
+        Self {
+            seed: DEFAULT_SEED,
+            samples: 10 * model.nv() + 20,
+            known_zeros: true,
+        }
+    }
+}
+
 /// Numeric base parameters of a model.
 #[derive(Debug, Clone)]
 pub struct BaseParameters {
@@ -85,14 +120,16 @@ fn pivoted_qr(mut a: DMatrix<f64>) -> (Vec<usize>, Vec<f64>) {
 }
 
 impl BaseParameters {
-    /// Reduction with the default seed and 20 states per standard parameter block.
+    /// Reduction with [`ReductionOptions::for_model`].
     pub fn compute_default(model: &Model) -> Self {
-        Self::compute(model, DEFAULT_SEED, 10 * model.nv() + 20)
+        Self::compute(model, &ReductionOptions::for_model(model))
     }
 
     /// Reduction over `samples` random states drawn with `seed`: q uniform in the joint limits
-    /// (±π where unlimited), q̇ and q̈ uniform in [−2, 2].
-    pub fn compute(model: &Model, seed: u64, samples: usize) -> Self {
+    /// (±π where unlimited), q̇ and q̈ uniform in [−2, 2]. Known-zero parameters (option) are
+    /// removed before the pivoted QR and end up as dependent columns with zero grouping.
+    pub fn compute(model: &Model, options: &ReductionOptions) -> Self {
+        let (seed, samples) = (options.seed, options.samples.max(1));
         let n = model.nv();
         let np = 10 * n;
         let mut data = Data::new(model);
@@ -103,8 +140,7 @@ impl BaseParameters {
         let mut qdd = DVector::zeros(n);
         for s in 0..samples {
             for (i, j) in model.joints.iter().enumerate() {
-                let (lo, hi) = if j.lower.is_finite() && j.upper.is_finite() && j.upper > j.lower
-                {
+                let (lo, hi) = if j.lower.is_finite() && j.upper.is_finite() && j.upper > j.lower {
                     (j.lower, j.upper)
                 } else {
                     (-std::f64::consts::PI, std::f64::consts::PI)
@@ -115,6 +151,14 @@ impl BaseParameters {
             }
             let y = joint_torque_regressor(model, &mut data, &q, &qd, &qdd);
             w.view_mut((s * n, 0), (n, np)).copy_from(y);
+        }
+        let phi = standard_parameters(model);
+        if options.known_zeros {
+            for (c, keep) in nonzero_mask(&phi).into_iter().enumerate() {
+                if !keep {
+                    w.column_mut(c).fill(0.0);
+                }
+            }
         }
         let (perm, pivots) = pivoted_qr(w.clone());
         let r00 = pivots.first().copied().unwrap_or(0.0);
@@ -149,7 +193,7 @@ impl BaseParameters {
         for (d, &c) in dependent.iter().enumerate() {
             base_map.column_mut(c).copy_from(&k_d.column(d));
         }
-        let values = &base_map * standard_parameters(model);
+        let values = &base_map * phi;
         let names = independent
             .iter()
             .map(|&c| {
@@ -191,7 +235,10 @@ pub fn link_to_body_map(model: &Model) -> DMatrix<f64> {
         for k in 0..10 {
             let mut e = [0.0; 10];
             e[k] = 1.0;
-            let mapped = link.placement.act_inertia(&Inertia::from_params(&e)).to_params();
+            let mapped = link
+                .placement
+                .act_inertia(&Inertia::from_params(&e))
+                .to_params();
             for (r, v) in mapped.iter().enumerate() {
                 p[(10 * b + r, 10 * l + k)] = *v;
             }
@@ -245,12 +292,20 @@ impl NamedBaseParameters {
                 link_rows[(k, 10 * l + f)] += c;
             }
         }
-        let g = &base.base_map * link_to_body_map(model); // r × 10L
+        // Only the links' parameters that are not known zeros are free: a combination must be a
+        // function of π_b for every value of those (its terms on known zeros do not matter).
+        let phi_link = link_parameters(model);
+        let free: Vec<usize> = nonzero_mask(&phi_link)
+            .into_iter()
+            .enumerate()
+            .filter_map(|(k, keep)| keep.then_some(k))
+            .collect();
+        let g = (&base.base_map * link_to_body_map(model)).select_columns(free.iter()); // r × free
         let r = g.nrows();
         let gt_svd = g.transpose().svd(true, true);
         let mut t = DMatrix::zeros(p, r);
         for (k, par) in spec.params.iter().enumerate() {
-            let row = link_rows.row(k).transpose();
+            let row = link_rows.row(k).transpose().select_rows(free.iter());
             let c = gt_svd
                 .solve(&row, 1e-12)
                 .map_err(|e| ModelError::NamedParam {
@@ -272,7 +327,9 @@ impl NamedBaseParameters {
         }
         if p != r {
             return Err(ModelError::NamedParamsBasis {
-                reason: format!("the file defines {p} parameters, the model has {r} base parameters"),
+                reason: format!(
+                    "the file defines {p} parameters, the model has {r} base parameters"
+                ),
             });
         }
         let sv = t.clone().svd(false, false).singular_values;
@@ -285,10 +342,13 @@ impl NamedBaseParameters {
                 ),
             });
         }
-        let t_inv = t.clone().try_inverse().ok_or_else(|| ModelError::NamedParamsBasis {
-            reason: "T is not invertible".into(),
-        })?;
-        let values = &link_rows * link_parameters(model);
+        let t_inv = t
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| ModelError::NamedParamsBasis {
+                reason: "T is not invertible".into(),
+            })?;
+        let values = &link_rows * phi_link;
         Ok(Self {
             names: spec.names(),
             descriptions: spec.params.iter().map(|p| p.description.clone()).collect(),
