@@ -67,7 +67,11 @@ pub struct BaseParameters {
     pub independent: Vec<usize>,
     /// The other columns (ascending).
     pub dependent: Vec<usize>,
-    /// Grouping matrix (r × (10n − r)): Y[:, dependent] = Y_b K_d.
+    /// Columns whose parameter is a known zero of the model (a subset of `dependent`, with zero
+    /// grouping); empty when [`ReductionOptions::known_zeros`] is off.
+    pub known_zeros: Vec<usize>,
+    /// Grouping matrix (r × (10n − r)): Y[:, dependent] = Y_b K_d for the dependent columns
+    /// that are not known zeros (the columns of known zeros are zero).
     pub k_d: DMatrix<f64>,
     /// π_b = base_map φ (r × 10n).
     pub base_map: DMatrix<f64>,
@@ -153,10 +157,12 @@ impl BaseParameters {
             w.view_mut((s * n, 0), (n, np)).copy_from(y);
         }
         let phi = standard_parameters(model);
+        let mut known_zeros = Vec::new();
         if options.known_zeros {
             for (c, keep) in nonzero_mask(&phi).into_iter().enumerate() {
                 if !keep {
                     w.column_mut(c).fill(0.0);
+                    known_zeros.push(c);
                 }
             }
         }
@@ -207,6 +213,7 @@ impl BaseParameters {
         Self {
             independent,
             dependent,
+            known_zeros,
             k_d,
             base_map,
             values,

@@ -315,7 +315,8 @@ fn build(robot: &urdf_rs::Robot, locks: &[JointLock]) -> Result<Model, ModelErro
         let Some((body, placement)) = place[li] else {
             continue;
         };
-        for &ji in children[li].iter().rev() {
+        let first_pushed = stack.len();
+        for &ji in children[li].iter() {
             let p = &pending[ji];
             let ci = link_idx[p.child.as_str()];
             let pl = placement.compose(&p.origin);
@@ -363,6 +364,8 @@ fn build(robot: &urdf_rs::Robot, locks: &[JointLock]) -> Result<Model, ModelErro
             }
             stack.push(ci);
         }
+        // Visit children in URDF order.
+        stack[first_pushed..].reverse();
     }
     if let Some(i) = place.iter().position(|p| p.is_none()) {
         return Err(ModelError::NotATree {
