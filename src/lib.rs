@@ -6,6 +6,7 @@
 //!   base parameters) and the [`dynamics::ArmDynamics`] interface the plant and controllers use.
 #![forbid(unsafe_op_in_unsafe_fn)]
 
+pub mod cli;
 pub mod config;
 pub mod control;
 pub mod dynamics;

@@ -14,14 +14,14 @@
 
 use crate::config::{Config, ControllerKind};
 use crate::control::{
-    estimator::prior_params, AdaptationSignals, AdaptiveController, ControlError, Estimator,
+    baseline_params, AdaptationSignals, AdaptiveController, ControlError, Estimator,
     HybridController, Measurement,
 };
 use crate::dynamics::{Arm, ArmDynamics};
 use crate::model::JointLock;
-use crate::plant::{Plant, PlantError, SensorReading};
+use crate::plant::{InitialStateOptions, Plant, PlantError, SensorReading};
 use crate::task::{ComplianceFrame, Plane, Reference, ReferenceSample};
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::Vector3;
 
 /// A node could not be built from the configuration; names the config key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -81,27 +81,19 @@ pub fn frame_from_config(cfg: &Config) -> Result<(Plane, ComplianceFrame), NodeE
 /// The parameter vector a non-adaptive controller uses, and the initial estimate of the
 /// adaptive one: π for `known`, the prior π ∘ prior_scale otherwise (spec §7.6, §8).
 pub fn initial_estimate(cfg: &Config, true_params: &[f64]) -> Result<Vec<f64>, NodeError> {
-    match cfg.controller.kind {
-        ControllerKind::Known => Ok(true_params.to_vec()),
-        _ => prior_params(true_params, &cfg.adaptation).map_err(control_err),
-    }
+    baseline_params(cfg.controller.kind, true_params, &cfg.adaptation).map_err(control_err)
 }
 
 /// The simulated arm (owns the [`Plant`]): holds the last command over the period.
 pub struct PlantNode {
     plant: Plant,
     period_s: f64,
-    supply_v: Vec<f64>,
+    reading: SensorReading,
     command_v: Vec<f64>,
     applied_v: Vec<f64>,
+    supply_v: Vec<f64>,
     saturated: bool,
-    truth: Arm,
     plane: Plane,
-    q: DVector<f64>,
-    qd: DVector<f64>,
-    p: Vector3<f64>,
-    jv: DMatrix<f64>,
-    jdq: Vector3<f64>,
 }
 
 /// Ground truth of the plant at a sample time (for telemetry and metrics; the controller
@@ -112,31 +104,36 @@ pub struct PlantTruth {
     pub tool_position_m: Vector3<f64>,
     /// Signed distance of the tool point to the plane φ (m).
     pub phi_m: f64,
+    /// True normal force λ (N).
+    pub normal_force_n: f64,
 }
 
 impl PlantNode {
-    /// The plant of `cfg` (robot, motors, contact, step, sensors), started at the spec §4
-    /// initial state, with zero voltage held.
+    /// The plant of `cfg` (robot of the `robot` section, motors, contact, step, sensors),
+    /// moved to the spec §4 start (vertex A, q̇ = 0, equilibrium currents of the true robot),
+    /// with zero voltage held until the first [`PlantNode::apply`].
     pub fn from_config(cfg: &Config) -> Result<PlantNode, NodeError> {
-        let plant = Plant::from_config(cfg).map_err(|e| NodeError::new("plant", e))?;
-        let truth = load_arm(cfg)?;
+        let arm = load_arm(cfg)?;
+        let limits = InitialStateOptions::from_config(cfg).with_limits_of(arm.model());
+        let mut plant =
+            Plant::from_config(Box::new(arm), cfg).map_err(|e| plant_err("plant", e))?;
+        plant
+            .reset_to_start(&cfg.task, &limits)
+            .map_err(|e| plant_err("task", e))?;
         let (plane, _) = frame_from_config(cfg)?;
-        let n = truth.dof();
+        let n = plant.dof();
         let supply_v = cfg.motors.iter().map(|m| m.supply_voltage_v).collect();
+        let mut reading = SensorReading::zeros(n);
+        plant.read_sensors(&mut reading);
         Ok(PlantNode {
             plant,
             period_s: cfg.controller.period_s,
-            supply_v,
+            reading,
             command_v: vec![0.0; n],
             applied_v: vec![0.0; n],
+            supply_v,
             saturated: false,
-            truth,
             plane,
-            q: DVector::zeros(n),
-            qd: DVector::zeros(n),
-            p: Vector3::zeros(),
-            jv: DMatrix::zeros(3, n),
-            jdq: Vector3::zeros(),
         })
     }
 
@@ -145,17 +142,24 @@ impl PlantNode {
         self.command_v.len()
     }
 
-    /// The measurement at the current time t_k (with the configured sensor models).
-    pub fn sample(&self) -> SensorReading {
-        self.plant.sensors()
+    /// The measurement at the current time t_k (with the configured sensor models). No
+    /// allocation.
+    pub fn sample(&mut self) -> &SensorReading {
+        self.plant.read_sensors(&mut self.reading);
+        &self.reading
+    }
+
+    /// The measurement at t_k into a caller's buffer (no allocation once `out` has n joints).
+    pub fn sample_into(&mut self, out: &mut SensorReading) {
+        self.plant.read_sensors(out);
     }
 
     /// Simulated time (s).
     pub fn time_s(&self) -> f64 {
-        self.plant.sensors().t_s
+        self.plant.t_s()
     }
 
-    /// Hold `command_v` (V) from now on; it is saturated at ±supply (spec §2). A command of the
+    /// Hold `command_v` (V) from now on, saturated at ±supply (spec §2). A command of the
     /// wrong length or with a NaN/inf entry is replaced by zero voltage (returns false).
     pub fn apply(&mut self, command_v: &[f64]) -> bool {
         let ok = command_v.len() == self.command_v.len() && command_v.iter().all(|u| u.is_finite());
@@ -171,7 +175,7 @@ impl PlantNode {
         ok
     }
 
-    /// The voltages actually held (after saturation).
+    /// The voltages held over the current period (after saturation).
     pub fn applied_v(&self) -> &[f64] {
         &self.applied_v
     }
@@ -181,27 +185,36 @@ impl PlantNode {
         self.saturated
     }
 
-    /// Integrate over one control period with the held voltages (RK4 at `plant.step_s`).
+    /// Integrate over one control period with the held voltages (RK4 at `plant.step_s`, ZOH).
     pub fn advance_period(&mut self) -> Result<(), PlantError> {
         self.plant.advance(&self.applied_v, self.period_s)
     }
 
-    /// Ground truth at the current time: tool point and φ from the true state.
+    /// Ground truth at the current time: tool point, φ and λ from the true state.
     pub fn truth(&mut self) -> PlantTruth {
-        let st = self.plant.state();
-        self.q.copy_from(&st.q);
-        self.qd.copy_from(&st.qd);
-        self.truth
-            .tool_point(&self.q, &self.qd, &mut self.p, &mut self.jv, &mut self.jdq);
+        let p = self.plant.tool_point_m();
         PlantTruth {
-            tool_position_m: self.p,
-            phi_m: self.plane.signed_distance(&self.p),
+            tool_position_m: p,
+            phi_m: self.plane.signed_distance(&p),
+            normal_force_n: self.plant.contact_state().force_n,
         }
     }
 
     /// The underlying plant.
     pub fn plant(&self) -> &Plant {
         &self.plant
+    }
+
+    /// The underlying plant, mutable (fault injection in tests and services).
+    pub fn plant_mut(&mut self) -> &mut Plant {
+        &mut self.plant
+    }
+}
+
+fn plant_err(key: &str, e: PlantError) -> NodeError {
+    match e {
+        PlantError::Config { key, message } => NodeError { key, message },
+        other => NodeError::new(key, other),
     }
 }
 
@@ -215,7 +228,7 @@ enum Law {
 }
 
 /// What [`ControllerNode::step`] produced for one period.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct ControllerStep<'a> {
     /// Demanded voltages for [t_k, t_{k+1}) (V, before saturation); zero after a fault.
     pub voltages_v: &'a [f64],
@@ -248,7 +261,7 @@ impl ControllerNode {
         let params = initial_estimate(cfg, &true_params)?;
         let law = match kind {
             ControllerKind::Hybrid => Law::Hybrid(Box::new(
-                HybridController::from_config(cfg, Box::new(arm), &params).map_err(control_err)?,
+                HybridController::from_config(cfg, Box::new(arm)).map_err(control_err)?,
             )),
             _ => Law::Paper {
                 controller: Box::new(

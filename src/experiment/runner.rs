@@ -16,6 +16,7 @@ use super::telemetry::{
 use crate::config::{Config, ConfigError, ContactModel, ControllerKind};
 use crate::dynamics::ArmDynamics;
 use crate::model::JointKind;
+use crate::plant::SensorReading;
 use crate::task::ComplianceFrame;
 use std::path::{Path, PathBuf};
 
@@ -90,6 +91,7 @@ pub struct Experiment {
     plant: PlantNode,
     controller: ControllerNode,
     estimator: EstimatorNode,
+    reading: SensorReading,
     frame: ComplianceFrame,
     desired_force_n: f64,
     periods: usize,
@@ -146,6 +148,7 @@ impl Experiment {
         };
         Ok(Experiment {
             telemetry: Telemetry::with_capacity(layout, periods + 1),
+            reading: SensorReading::zeros(plant.dof()),
             plant,
             controller,
             estimator,
@@ -164,10 +167,9 @@ impl Experiment {
     /// Run to the end (or to the first plant failure) and compute the metrics.
     pub fn run(mut self) -> RunOutput {
         for k in 0..=self.periods {
-            let sample = self.plant.sample();
-            let step = self
-                .controller
-                .step(&sample, self.estimator.estimate());
+            self.plant.sample_into(&mut self.reading);
+            let sample = &self.reading;
+            let step = self.controller.step(sample, self.estimator.estimate());
             let mut faults = 0;
             if step.fault.is_some() {
                 faults |= FAULT_CONTROLLER;

@@ -1,0 +1,3 @@
+//! The `hfpc` subcommands, one file per group; `src/main.rs` only dispatches.
+
+pub mod simulate;

@@ -1,0 +1,350 @@
+//! End-to-end tests of the single-process experiment (issue 4 targets, spec §9–§10).
+//!
+//! Deterministic: ideal sensors, no wall clock. The full 6.2 s runs of the comparison take a
+//! few seconds; the other tests use shorter runs.
+
+use hfpc::config::{Config, ContactModel, ControllerKind};
+use hfpc::experiment::runner::{Comparison, Experiment, RunOutput};
+use hfpc::experiment::{Summary, Telemetry};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+fn paper_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("config/paper.toml")
+}
+
+fn config(overrides: &[&str]) -> Config {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Config::load(&paper_path(), &o).expect("paper config loads")
+}
+
+fn run(overrides: &[&str]) -> RunOutput {
+    Experiment::from_config(&config(overrides))
+        .expect("experiment builds")
+        .run()
+}
+
+fn tmp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hfpc-exp-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// The four controllers on the rigid contact, full 6.2 s runs (computed once, shared).
+fn comparison_rigid() -> &'static Vec<Summary> {
+    static RUNS: OnceLock<Vec<Summary>> = OnceLock::new();
+    RUNS.get_or_init(|| {
+        let out = Comparison::prepare(&config(&["contact.model=rigid"]))
+            .expect("comparison builds")
+            .run();
+        for r in &out.runs {
+            eprintln!("{}", r.summary.table());
+        }
+        out.runs.into_iter().map(|r| r.summary).collect()
+    })
+}
+
+fn summary_of(kind: &str) -> &'static Summary {
+    comparison_rigid()
+        .iter()
+        .find(|s| s.controller == kind)
+        .expect("controller in comparison")
+}
+
+fn assert_finite_summary(s: &Summary) {
+    for (k, v) in [
+        ("position_error_max_m", s.position_error_max_m),
+        ("position_error_rms_m", s.position_error_rms_m),
+        (
+            "position_error_max_after_transients_m",
+            s.position_error_max_after_transients_m,
+        ),
+        ("force_error_rms_n", s.force_error_rms_n),
+        (
+            "force_error_rms_after_transients_n",
+            s.force_error_rms_after_transients_n,
+        ),
+        ("force_min_n", s.force_min_n),
+        ("force_max_n", s.force_max_n),
+        ("contact_lost_s", s.contact_lost_s),
+    ] {
+        assert!(v.is_finite(), "{}: {k} = {v}", s.controller);
+    }
+    for v in s
+        .voltage_max_v
+        .iter()
+        .chain(&s.current_max_a)
+        .chain(&s.params_final)
+        .chain(&s.params_true)
+    {
+        assert!(v.is_finite(), "{}: {v}", s.controller);
+    }
+    assert_eq!(s.voltage_max_v.len(), 3);
+    assert_eq!(s.current_max_a.len(), 3);
+    assert_eq!(s.params_final.len(), 5);
+    assert_eq!(s.params_true.len(), 5);
+}
+
+#[test]
+fn every_controller_runs_end_to_end_on_a_short_run() {
+    for kind in ["adaptive", "known", "fixed", "hybrid"] {
+        let kind_override = format!("controller.kind={kind}");
+        let out = run(&[&kind_override, "experiment.duration_s=0.8"]);
+        let s = &out.summary;
+        assert_eq!(s.controller, kind);
+        assert_eq!(s.samples, 801, "{kind}");
+        assert_eq!(out.telemetry.len(), 801);
+        assert!(s.completed, "{kind}: {:?}", s.fault);
+        assert!(s.stable, "{kind}:\n{}", s.table());
+        assert_finite_summary(s);
+        // Samples at t = kT.
+        assert!((out.telemetry.row(800).t_s() - 0.8).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn adaptive_rigid_meets_the_issue_targets() {
+    let s = summary_of("adaptive");
+    assert_finite_summary(s);
+    assert!(s.stable, "{}", s.table());
+    assert!(s.contact_kept && s.contact_lost_s == 0.0, "{}", s.table());
+    assert!(s.position_error_max_m <= 0.6e-3, "{}", s.table());
+    assert!(
+        s.position_error_max_after_transients_m <= 0.2e-3,
+        "{}",
+        s.table()
+    );
+    assert!(s.force_error_rms_after_transients_n <= 0.5, "{}", s.table());
+    assert!(
+        s.voltage_max_v.iter().all(|u| *u <= 48.0),
+        "{}",
+        s.table()
+    );
+    // π1 and π2 converge (spec §10).
+    for k in 0..2 {
+        assert!(
+            (s.params_final[k] / s.params_true[k] - 1.0).abs() < 0.05,
+            "{}",
+            s.table()
+        );
+    }
+}
+
+#[test]
+fn known_parameters_track_within_a_tenth_of_a_millimetre() {
+    let s = summary_of("known");
+    assert!(s.stable && s.contact_kept, "{}", s.table());
+    assert!(s.position_error_max_m <= 0.1e-3, "{}", s.table());
+    assert_eq!(s.params_final, s.params_true);
+}
+
+#[test]
+fn fixed_and_hybrid_baselines_are_clearly_worse() {
+    let a = summary_of("adaptive");
+    for kind in ["fixed", "hybrid"] {
+        let b = summary_of(kind);
+        assert_finite_summary(b);
+        assert!(
+            b.position_error_max_after_transients_m
+                > 5.0 * a.position_error_max_after_transients_m,
+            "{kind}:\n{}\nadaptive:\n{}",
+            b.table(),
+            a.table()
+        );
+        assert!(
+            b.position_error_rms_m > 5.0 * a.position_error_rms_m,
+            "{kind}:\n{}",
+            b.table()
+        );
+        assert!(
+            b.force_error_rms_after_transients_n > 2.0 * a.force_error_rms_after_transients_n,
+            "{kind}:\n{}",
+            b.table()
+        );
+    }
+}
+
+#[test]
+fn adaptive_compliant_meets_the_issue_targets() {
+    let out = run(&["contact.model=compliant"]);
+    let s = &out.summary;
+    assert_eq!(s.contact, "compliant");
+    assert!(s.stable && s.contact_kept, "{}", s.table());
+    assert!(s.position_error_max_m <= 0.6e-3, "{}", s.table());
+    assert!(
+        s.position_error_max_after_transients_m <= 0.2e-3,
+        "{}",
+        s.table()
+    );
+    assert!(s.force_error_rms_after_transients_n <= 0.5, "{}", s.table());
+    assert!(s.voltage_max_v.iter().all(|u| *u <= 48.0), "{}", s.table());
+}
+
+#[test]
+fn same_run_twice_is_bit_identical() {
+    let a = run(&["experiment.duration_s=1.0"]);
+    let b = run(&["experiment.duration_s=1.0"]);
+    assert_eq!(a.summary.to_json(), b.summary.to_json());
+    assert_eq!(a.telemetry, b.telemetry);
+}
+
+#[test]
+fn outputs_are_written_and_telemetry_round_trips() {
+    let out = run(&["experiment.duration_s=0.7"]);
+    let dir = tmp_dir("outputs");
+    hfpc::experiment::runner::prepare_output_dir(&dir).unwrap();
+    let files = out.write(&dir).unwrap();
+    assert!(files.len() >= 10, "{files:?}");
+    let back = Telemetry::read_csv(&dir.join("telemetry.csv")).unwrap();
+    assert_eq!(back, out.telemetry);
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for key in [
+        "position_error_max_m",
+        "position_error_rms_m",
+        "position_error_max_after_transients_m",
+        "force_error_rms_n",
+        "force_error_rms_after_transients_n",
+        "force_min_n",
+        "force_max_n",
+        "contact_lost_s",
+        "voltage_max_v",
+        "current_max_a",
+        "params_final",
+        "params_true",
+        "stable",
+    ] {
+        assert!(json.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(Summary::from_json(&text).unwrap(), out.summary);
+    for png in [
+        "path_3d.png",
+        "positions.png",
+        "tracking_error.png",
+        "params.png",
+        "force.png",
+        "currents.png",
+        "voltages.png",
+        "overview.png",
+    ] {
+        let bytes = std::fs::read(dir.join(png)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{png}");
+        assert!(bytes.len() > 20_000, "{png}: {} bytes", bytes.len());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn estimator_is_one_period_behind_the_controller() {
+    // π̂ recorded at period k is the estimate the controller used; the first period uses the
+    // prior and the estimate moves only from k = 1 on.
+    let out = run(&["experiment.duration_s=0.05"]);
+    let prior: Vec<f64> = out
+        .summary
+        .params_true
+        .iter()
+        .zip([0.7, 1.3, 0.7, 1.3, 0.7])
+        .map(|(p, s)| p * s)
+        .collect();
+    assert_eq!(out.telemetry.row(0).params(), prior.as_slice());
+    assert!(out
+        .telemetry
+        .rows()
+        .skip(1)
+        .any(|r| r.params() != prior.as_slice()));
+}
+
+#[test]
+fn known_and_fixed_do_not_adapt() {
+    for (kind, scale) in [("known", [1.0; 5]), ("fixed", [0.7, 1.3, 0.7, 1.3, 0.7])] {
+        let k = format!("controller.kind={kind}");
+        let out = run(&[&k, "experiment.duration_s=0.2"]);
+        let expected: Vec<f64> = out
+            .summary
+            .params_true
+            .iter()
+            .zip(scale)
+            .map(|(p, s)| p * s)
+            .collect();
+        assert!(out.telemetry.rows().all(|r| r.params() == expected.as_slice()));
+    }
+}
+
+#[test]
+fn config_kinds_are_the_spec_ones() {
+    let c = config(&["controller.kind=hybrid", "contact.model=compliant"]);
+    assert_eq!(c.controller.kind, ControllerKind::Hybrid);
+    assert_eq!(c.contact.model, ContactModel::Compliant);
+}
+
+fn hfpc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hfpc"))
+}
+
+#[test]
+fn cli_bad_config_exits_2_names_the_key_and_writes_nothing() {
+    let dir = tmp_dir("cli-bad");
+    let out = hfpc()
+        .args(["simulate", "--config"])
+        .arg(paper_path())
+        .args(["--set", "controller.force_gain=-1", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("controller.force_gain"), "{err}");
+    assert!(!dir.exists(), "nothing may be written on a bad config");
+}
+
+#[test]
+fn cli_unwritable_output_fails_before_running() {
+    // A regular file where the output directory should be.
+    let base = tmp_dir("cli-unwritable");
+    std::fs::create_dir_all(&base).unwrap();
+    let file = base.join("not-a-dir");
+    std::fs::write(&file, b"x").unwrap();
+    let out = hfpc()
+        .args(["simulate", "--config"])
+        .arg(paper_path())
+        .args(["--set", "experiment.duration_s=0.01", "--out"])
+        .arg(file.join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("output directory"), "{err}");
+    // No metrics were printed: nothing ran.
+    assert!(!String::from_utf8_lossy(&out.stdout).contains("in-plane error"));
+    std::fs::remove_dir_all(&base).unwrap();
+}
+
+#[test]
+fn cli_short_run_writes_summary_and_prints_the_table() {
+    let dir = tmp_dir("cli-run");
+    let out = hfpc()
+        .args(["simulate", "--config"])
+        .arg(paper_path())
+        .args([
+            "--controller",
+            "known",
+            "--contact",
+            "compliant",
+            "--set",
+            "experiment.duration_s=0.3",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("in-plane error"), "{stdout}");
+    let s = Summary::from_json(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+        .unwrap();
+    assert_eq!(s.controller, "known");
+    assert_eq!(s.contact, "compliant");
+    assert!(dir.join("overview.png").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
