@@ -245,6 +245,10 @@ fn default_damping() -> f64 {
 pub struct PlantConfig {
     /// RK4 integration step (s); the control period must be a whole multiple of it.
     pub step_s: f64,
+    /// Seed of the inverse kinematics of the start configuration (one value per active
+    /// joint): selects the IK branch. Default: the midpoint of the joint limits.
+    #[serde(default)]
+    pub ik_seed: Option<Vec<f64>>,
     /// Sensor models.
     #[serde(default)]
     pub sensors: SensorConfig,
@@ -621,6 +625,21 @@ impl Config {
 
         let p = &self.plant;
         positive("plant.step_s", p.step_s)?;
+        if let Some(seed) = &p.ik_seed {
+            if seed.len() != self.motors.len() {
+                return Err(ConfigError::key(
+                    "plant.ik_seed",
+                    format!(
+                        "needs one value per active joint ({}), got {}",
+                        self.motors.len(),
+                        seed.len()
+                    ),
+                ));
+            }
+            for (i, v) in seed.iter().enumerate() {
+                finite(&format!("plant.ik_seed[{i}]"), *v)?;
+            }
+        }
         let s = &p.sensors;
         non_negative("plant.sensors.position_noise_std", s.position_noise_std)?;
         non_negative("plant.sensors.velocity_noise_std", s.velocity_noise_std)?;

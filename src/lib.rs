@@ -9,4 +9,5 @@
 pub mod config;
 pub mod dynamics;
 pub mod model;
+pub mod plant;
 pub mod task;

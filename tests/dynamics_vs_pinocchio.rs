@@ -5,8 +5,8 @@
 use hfpc::dynamics::{
     aba, compute_coriolis_matrix, compute_frame_jacobian, compute_generalized_gravity, crba,
     forward_kinematics, frame_classical_acceleration, frame_jacobian_time_variation,
-    frame_placement, joint_torque_regressor, kinetic_energy, nonlinear_effects,
-    potential_energy, rnea, Data,
+    frame_placement, joint_torque_regressor, kinetic_energy, nonlinear_effects, potential_energy,
+    rnea, Data,
 };
 use hfpc::model::{load_urdf, JointLock, Model};
 use nalgebra::{DMatrix, DVector};
@@ -15,7 +15,10 @@ use serde_json::Value;
 const TOL: f64 = 1e-9;
 
 fn fixture() -> Value {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/pinocchio_paper4dof.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/pinocchio_paper4dof.json"
+    );
     let text = std::fs::read_to_string(path).expect("fixture present");
     serde_json::from_str(&text).expect("fixture is JSON")
 }
@@ -91,7 +94,12 @@ fn all_quantities_match_pinocchio() {
             check("tau", ci, tau.as_slice(), vector(&c["tau"]).as_slice());
             let cm = compute_coriolis_matrix(&model, &mut data, &q, &qd).clone();
             check_m("C", ci, &cm, &matrix(&c["C"]));
-            check("C qd", ci, (&cm * &qd).as_slice(), vector(&c["c"]).as_slice());
+            check(
+                "C qd",
+                ci,
+                (&cm * &qd).as_slice(),
+                vector(&c["c"]).as_slice(),
+            );
             let ddq = aba(&model, &mut data, &q, &qd, &vector(&c["tau_in"]));
             check("ddq", ci, ddq.as_slice(), vector(&c["ddq"]).as_slice());
             forward_kinematics(&model, &mut data, &q);
@@ -109,13 +117,33 @@ fn all_quantities_match_pinocchio() {
             frame_jacobian_time_variation(&model, &mut data, &q, &qd, tool, &mut jdot);
             check_m("jacobian_dot", ci, &jdot, &matrix(&c["jacobian_dot"]));
             let jdqd = &jdot * &qd;
-            check("jdot*qd", ci, jdqd.as_slice(), vector(&c["jdot_qd"]).as_slice());
+            check(
+                "jdot*qd",
+                ci,
+                jdqd.as_slice(),
+                vector(&c["jdot_qd"]).as_slice(),
+            );
             let acc = frame_classical_acceleration(&model, &mut data, &q, &qd, tool);
-            check("jdot_qd", ci, acc.as_slice(), vector(&c["jdot_qd"]).as_slice());
+            check(
+                "jdot_qd",
+                ci,
+                acc.as_slice(),
+                vector(&c["jdot_qd"]).as_slice(),
+            );
             let ke = kinetic_energy(&model, &mut data, &q, &qd);
-            check("kinetic_energy", ci, &[ke], &[c["kinetic_energy"].as_f64().unwrap()]);
+            check(
+                "kinetic_energy",
+                ci,
+                &[ke],
+                &[c["kinetic_energy"].as_f64().unwrap()],
+            );
             let pe = potential_energy(&model, &mut data, &q);
-            check("potential_energy", ci, &[pe], &[c["potential_energy"].as_f64().unwrap()]);
+            check(
+                "potential_energy",
+                ci,
+                &[pe],
+                &[c["potential_energy"].as_f64().unwrap()],
+            );
             let y = joint_torque_regressor(&model, &mut data, &q, &qd, &qdd);
             check_m("regressor", ci, y, &matrix(&c["regressor"]));
             checked += 1;

@@ -103,8 +103,7 @@ impl BaseParameters {
         let mut qdd = DVector::zeros(n);
         for s in 0..samples {
             for (i, j) in model.joints.iter().enumerate() {
-                let (lo, hi) = if j.lower.is_finite() && j.upper.is_finite() && j.upper > j.lower
-                {
+                let (lo, hi) = if j.lower.is_finite() && j.upper.is_finite() && j.upper > j.lower {
                     (j.lower, j.upper)
                 } else {
                     (-std::f64::consts::PI, std::f64::consts::PI)
@@ -191,7 +190,10 @@ pub fn link_to_body_map(model: &Model) -> DMatrix<f64> {
         for k in 0..10 {
             let mut e = [0.0; 10];
             e[k] = 1.0;
-            let mapped = link.placement.act_inertia(&Inertia::from_params(&e)).to_params();
+            let mapped = link
+                .placement
+                .act_inertia(&Inertia::from_params(&e))
+                .to_params();
             for (r, v) in mapped.iter().enumerate() {
                 p[(10 * b + r, 10 * l + k)] = *v;
             }
@@ -272,7 +274,9 @@ impl NamedBaseParameters {
         }
         if p != r {
             return Err(ModelError::NamedParamsBasis {
-                reason: format!("the file defines {p} parameters, the model has {r} base parameters"),
+                reason: format!(
+                    "the file defines {p} parameters, the model has {r} base parameters"
+                ),
             });
         }
         let sv = t.clone().svd(false, false).singular_values;
@@ -285,9 +289,12 @@ impl NamedBaseParameters {
                 ),
             });
         }
-        let t_inv = t.clone().try_inverse().ok_or_else(|| ModelError::NamedParamsBasis {
-            reason: "T is not invertible".into(),
-        })?;
+        let t_inv = t
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| ModelError::NamedParamsBasis {
+                reason: "T is not invertible".into(),
+            })?;
         let values = &link_rows * link_parameters(model);
         Ok(Self {
             names: spec.names(),

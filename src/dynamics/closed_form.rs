@@ -68,12 +68,7 @@ impl Paper4dof {
         let pi1 = m1 + m2 + m3 + m4;
         let pi2 = m3 * self.y3 + m4 * a4;
         let common = m3 * self.y3 * self.y3 + m4 * a4 * a4;
-        let pi3 = iz2
-            + m2 * self.x2 * self.x2
-            + (m3 + m4) * self.l2 * self.l2
-            + common
-            + ix3
-            + ix4;
+        let pi3 = iz2 + m2 * self.x2 * self.x2 + (m3 + m4) * self.l2 * self.l2 + common + ix3 + ix4;
         let pi4 = common + ix3 + ix4 - iy3 - iz4;
         let pi5 = iz3 + iy4 + common;
         [pi1, pi2, pi3, pi4, pi5]

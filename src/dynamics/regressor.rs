@@ -95,8 +95,7 @@ pub fn joint_torque_regressor<'a>(
 pub fn standard_parameters(model: &Model) -> DVector<f64> {
     let mut phi = DVector::zeros(10 * model.nv());
     for (i, ine) in model.inertias.iter().enumerate() {
-        phi.rows_mut(10 * i, 10)
-            .copy_from_slice(&ine.to_params());
+        phi.rows_mut(10 * i, 10).copy_from_slice(&ine.to_params());
     }
     phi
 }

@@ -138,7 +138,9 @@ pub enum ModelError {
         moments: [f64; 3],
     },
     /// Principal moments violate `I1 + I2 ≥ I3`.
-    #[error("inertia of link '{link}' violates the triangle inequality (principal moments {moments:?})")]
+    #[error(
+        "inertia of link '{link}' violates the triangle inequality (principal moments {moments:?})"
+    )]
     TriangleInequality {
         /// Link name.
         link: String,

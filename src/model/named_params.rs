@@ -96,10 +96,7 @@ impl NamedBaseParamsSpec {
         if let Some(robot) = &file.robot {
             if robot != &model.name {
                 return Err(ModelError::NamedParamsBasis {
-                    reason: format!(
-                        "file is for robot '{robot}', the model is '{}'",
-                        model.name
-                    ),
+                    reason: format!("file is for robot '{robot}', the model is '{}'", model.name),
                 });
             }
         }
@@ -128,12 +125,15 @@ impl NamedBaseParamsSpec {
                 let li = model
                     .link_index(link)
                     .ok_or_else(|| err(format!("term '{key}': unknown link '{link}'")))?;
-                let fi = PARAM_FIELDS.iter().position(|f| *f == field).ok_or_else(|| {
-                    err(format!(
-                        "term '{key}': unknown field '{field}' (expected one of {})",
-                        PARAM_FIELDS.join(", ")
-                    ))
-                })?;
+                let fi = PARAM_FIELDS
+                    .iter()
+                    .position(|f| *f == field)
+                    .ok_or_else(|| {
+                        err(format!(
+                            "term '{key}': unknown field '{field}' (expected one of {})",
+                            PARAM_FIELDS.join(", ")
+                        ))
+                    })?;
                 if !coef.is_finite() {
                     return Err(err(format!("term '{key}': non-finite coefficient {coef}")));
                 }

@@ -309,10 +309,7 @@ impl Se3 {
         Inertia {
             mass: i.mass,
             h: rh + self.trans * i.mass,
-            i_o: self.rot * i.i_o * self.rot.transpose()
-                - px * rhx
-                - rhx * px
-                - (px * px) * i.mass,
+            i_o: self.rot * i.i_o * self.rot.transpose() - px * rhx - rhx * px - (px * px) * i.mass,
         }
     }
 
@@ -458,7 +455,10 @@ mod tests {
 
     #[test]
     fn act_inertia_matches_parallel_axis() {
-        let x = Se3::new(axis_angle(&Vector3::new(0.6, 0.0, 0.8), 0.7), Vector3::new(0.3, -0.2, 0.5));
+        let x = Se3::new(
+            axis_angle(&Vector3::new(0.6, 0.0, 0.8), 0.7),
+            Vector3::new(0.3, -0.2, 0.5),
+        );
         let i = Inertia::from_com(
             2.0,
             Vector3::new(0.1, 0.2, -0.3),

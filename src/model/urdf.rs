@@ -88,7 +88,9 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, ModelError> {
         ],
     )?;
     let mass = ine.mass.value;
-    let i_local = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
+    let i_local = Matrix3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    );
     if mass < 0.0 {
         return Err(ModelError::InvalidMass {
             link: name.clone(),
@@ -364,7 +366,10 @@ fn build(robot: &urdf_rs::Robot, locks: &[JointLock]) -> Result<Model, ModelErro
     }
     if let Some(i) = place.iter().position(|p| p.is_none()) {
         return Err(ModelError::NotATree {
-            reason: format!("link '{}' is not reachable from the root", robot.links[i].name),
+            reason: format!(
+                "link '{}' is not reachable from the root",
+                robot.links[i].name
+            ),
         });
     }
     if joints.is_empty() {
