@@ -6,5 +6,6 @@
 //!   base parameters) and the [`dynamics::ArmDynamics`] interface the plant and controllers use.
 #![forbid(unsafe_op_in_unsafe_fn)]
 
+pub mod cli;
 pub mod dynamics;
 pub mod model;

@@ -1,0 +1,46 @@
+//! The `hfpc` command line: one module per subcommand group; `src/main.rs` only dispatches.
+
+pub mod model;
+
+/// An error of a subcommand: printed on stderr, exit code 2 (bad input).
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// The robot model or its parameter file is invalid.
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+    /// A command-line value is invalid.
+    #[error("invalid --{option}: {reason}")]
+    BadValue {
+        /// Option name without dashes.
+        option: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A computed value is not finite (inputs out of range).
+    #[error("result '{what}' is not finite (inputs out of range?)")]
+    NonFiniteResult {
+        /// Which output.
+        what: &'static str,
+    },
+}
+
+/// Parses a comma-separated list of finite numbers for option `option`.
+pub fn parse_list(option: &'static str, text: &str) -> Result<Vec<f64>, CliError> {
+    text.split(',')
+        .enumerate()
+        .map(|(i, s)| {
+            let v: f64 = s.trim().parse().map_err(|_| CliError::BadValue {
+                option,
+                reason: format!("item {} '{}' is not a number", i + 1, s.trim()),
+            })?;
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(CliError::BadValue {
+                    option,
+                    reason: format!("item {} is not finite ({v})", i + 1),
+                })
+            }
+        })
+        .collect()
+}
