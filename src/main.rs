@@ -17,6 +17,8 @@ struct Cli {
 enum Command {
     /// Robot model: inspect a URDF, evaluate its dynamics.
     Model(hfpc::cli::model::ModelArgs),
+    /// Simulated plant: open-loop runs.
+    Plant(hfpc::cli::plant::PlantArgs),
 }
 
 fn main() -> ExitCode {
@@ -24,6 +26,7 @@ fn main() -> ExitCode {
     let mut out = String::new();
     let result = match &cli.command {
         Command::Model(args) => hfpc::cli::model::run(args, &mut out),
+        Command::Plant(args) => hfpc::cli::plant::run(args, &mut out),
     };
     match result {
         Ok(()) => {

@@ -1,6 +1,7 @@
 //! The `hfpc` command line: one module per subcommand group; `src/main.rs` only dispatches.
 
 pub mod model;
+pub mod plant;
 
 /// An error of a subcommand: printed on stderr, exit code 2 (bad input).
 #[derive(Debug, thiserror::Error)]
@@ -8,6 +9,12 @@ pub enum CliError {
     /// The robot model or its parameter file is invalid.
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
+    /// The deployment config is invalid.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    /// The plant refused an input or could not run.
+    #[error(transparent)]
+    Plant(#[from] crate::plant::PlantError),
     /// A command-line value is invalid.
     #[error("invalid --{option}: {reason}")]
     BadValue {
