@@ -12,4 +12,5 @@ pub mod control;
 pub mod dynamics;
 pub mod experiment;
 pub mod model;
+pub mod plant;
 pub mod task;
