@@ -7,8 +7,12 @@
 #![forbid(unsafe_op_in_unsafe_fn)]
 
 pub mod bus;
+pub mod cli;
 pub mod config;
+pub mod control;
 pub mod dynamics;
+pub mod experiment;
 pub mod model;
+pub mod plant;
 pub mod rt;
 pub mod task;
