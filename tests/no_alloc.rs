@@ -54,7 +54,10 @@ fn count_allocations(f: impl FnOnce()) -> usize {
 #[test]
 fn hot_paths_do_not_allocate() {
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/config/robots/paper4dof.urdf");
-    let params = concat!(env!("CARGO_MANIFEST_DIR"), "/config/robots/paper4dof.base_params.toml");
+    let params = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/robots/paper4dof.base_params.toml"
+    );
     let locks = ["joint4=0".parse().unwrap()];
     let mut named = Arm::from_files(urdf.as_ref(), &locks, None, Some(params.as_ref())).unwrap();
     let mut numeric = Arm::from_files(urdf.as_ref(), &locks, None, None).unwrap();

@@ -341,7 +341,7 @@ impl NamedBaseParameters {
         }
         let sv = t.clone().svd(false, false).singular_values;
         let (smax, smin) = (sv.max(), sv.min());
-        if !(smin > 1e-10 * smax) {
+        if smin.is_nan() || smin <= 1e-10 * smax {
             return Err(ModelError::NamedParamsBasis {
                 reason: format!(
                     "the combinations are linearly dependent (singular values of T from \
