@@ -268,12 +268,21 @@ impl AdaptiveController {
             &r.acceleration_mps2,
             &g,
         );
-        let h11_inv = h11
-            .cholesky()
-            .ok_or(ControlError::Singular {
-                what: "Ĥ11 (not positive definite: estimates out of range?)",
-            })?
-            .inverse();
+        // Ĥ11 only needs to be invertible here; it need not be positive definite (D̂ from the
+        // spec's 30 % prior is indefinite where π̂1π̂5 < π̂2²cos²q3, yet Ĥ11 stays definite).
+        let det = h11.determinant();
+        let h11_inv = match h11.try_inverse() {
+            Some(inv)
+                if det.abs() > 1e-12 * h11.norm_squared() && inv.iter().all(|v| v.is_finite()) =>
+            {
+                inv
+            }
+            _ => {
+                return Err(ControlError::Singular {
+                    what: "Ĥ11 (estimates out of range?)",
+                })
+            }
+        };
         let alpha2 = h11 * e.a_r + n1;
         let xi3 = h11_inv * (f1 - alpha2);
         let xdd_est = e.a_r + xi3;
@@ -367,5 +376,260 @@ impl AdaptiveController {
         dg.f2_star_rate_n_per_s = f2_star_rate;
         dg.f2_command_n = f2c;
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::estimator::prior_params;
+    use crate::control::test_support::{paper_config, ClosedFormArm};
+    use nalgebra::Matrix3;
+
+    fn controller(cfg: &Config) -> AdaptiveController {
+        AdaptiveController::from_config(cfg, Box::new(ClosedFormArm::new())).unwrap()
+    }
+
+    fn state() -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        (
+            Vector3::new(0.342782, -2.677945, 0.618335),
+            Vector3::new(0.05, -0.4, 0.3),
+            Vector3::new(1.8, 0.1, -0.9),
+        )
+    }
+
+    fn sample(t: f64) -> ReferenceSample {
+        // A cubic reference: exact jerk, evaluable at any t.
+        let x0 = Vector2::new(0.001, -0.115);
+        let v = Vector2::new(0.2, 0.1);
+        let a = Vector2::new(-1.5, 3.0);
+        let j = Vector2::new(100.0, -60.0);
+        ReferenceSample {
+            position_m: x0 + v * t + a * (t * t / 2.0) + j * (t * t * t / 6.0),
+            velocity_mps: v + a * t + j * (t * t / 2.0),
+            acceleration_mps2: a + j * t,
+            jerk_mps3: j,
+        }
+    }
+
+    #[test]
+    fn compliance_model_identities() {
+        let cfg = paper_config(&[]);
+        let mut ctl = controller(&cfg);
+        let mut arm = ClosedFormArm::new();
+        let (q, qd, _) = state();
+        let pi = arm.pi;
+        let mut st = ComplianceState::default();
+        ctl.compliance_model()
+            .evaluate(&q, &qd, &pi, &mut st)
+            .unwrap();
+        // With π̂ = π: Ĥ_c = J_c⁻ᵀ D J_c⁻¹ and n̂_c = J_c⁻ᵀ(h − D J_c⁻¹ J̇_c q̇) from the model.
+        let d = arm.mass(&q);
+        let h = arm.bias(&q, &qd);
+        let rc = ctl.frame().rotation;
+        let jc = rc * arm.jv(&q);
+        let jci = jc.try_inverse().unwrap();
+        let hc = jci.transpose() * d * jci;
+        let jcdqd = rc * arm.jv_dot(&q, &qd) * qd;
+        let nc = jci.transpose() * (h - d * jci * jcdqd);
+        assert!((st.hc - hc).norm() < 1e-10 * hc.norm(), "{}", st.hc - hc);
+        assert!((st.nc - nc).norm() < 1e-10 * nc.norm());
+        assert!((st.jc - jc).norm() < 1e-14);
+        assert!((st.hc - st.hc.transpose()).norm() == 0.0);
+        assert!(st.hc.cholesky().is_some());
+        // With the 30 % prior Ĥ_c is symmetric, and its in-plane block Ĥ11 positive definite;
+        // Ĥ_c itself is not: D̂(prior) is indefinite here (π̂1π̂5 < π̂2²cos²q3 at q3 = 35°).
+        let prior = prior_params(&pi, &cfg.adaptation).unwrap();
+        ctl.compliance_model()
+            .evaluate(&q, &qd, &prior, &mut st)
+            .unwrap();
+        assert!((st.hc - st.hc.transpose()).norm() == 0.0);
+        let h11: Matrix2<f64> = st.hc.fixed_view::<2, 2>(0, 0).into_owned();
+        assert!(h11.cholesky().is_some());
+        assert!(prior[0] * prior[4] < (prior[1] * q[2].cos()).powi(2));
+        assert!(st.d_hat.symmetric_eigenvalues().min() < 0.0);
+        // Y_c π̂ = Ĥ_c ẍ_c + n̂_c for ẍ_c = J_c q̈ + J̇_c q̇.
+        let qdd = Vector3::new(0.3, -2.0, 1.5);
+        let mut yc = DMatrix::zeros(3, 5);
+        let jci = st.jc_inv;
+        ctl.compliance_model()
+            .compliance_regressor(&q, &qd, &qdd, &jci, &mut yc);
+        let lhs = &yc * nalgebra::DVector::from_column_slice(&prior);
+        let xdd_c = st.jc * qdd + st.jc_dot_qd;
+        let rhs = st.hc * xdd_c + st.nc;
+        assert!((Vector3::new(lhs[0], lhs[1], lhs[2]) - rhs).norm() < 1e-10 * rhs.norm());
+        let mut d_dyn = DMatrix::zeros(3, 3);
+        arm.mass_matrix(
+            &nalgebra::DVector::from_column_slice(q.as_slice()),
+            &mut d_dyn,
+        );
+        let d3: Matrix3<f64> = d;
+        assert!((d_dyn - d3).norm() == 0.0);
+    }
+
+    #[test]
+    fn non_finite_inputs_are_errors_not_panics() {
+        let cfg = paper_config(&[]);
+        let mut ctl = controller(&cfg);
+        let (q, qd, i) = state();
+        let pi = ctl.true_params().to_vec();
+        let r = sample(0.0);
+        let good = Measurement::new(q.as_slice(), qd.as_slice(), i.as_slice(), 10.0).unwrap();
+        assert!(ctl.step(&good, &r, &pi).is_ok());
+        for (field, k) in [(0, 1), (1, 2), (2, 0), (3, 0)] {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut m = good;
+                match field {
+                    0 => m.q[k] = bad,
+                    1 => m.qd[k] = bad,
+                    2 => m.current_a[k] = bad,
+                    _ => m.normal_force_n = bad,
+                }
+                let e = ctl.step(&m, &r, &pi).unwrap_err();
+                assert!(matches!(e, ControlError::NonFinite { .. }), "{e}");
+            }
+        }
+        let mut rr = r;
+        rr.jerk_mps3.x = f64::NAN;
+        assert!(matches!(
+            ctl.step(&good, &rr, &pi),
+            Err(ControlError::NonFinite { .. })
+        ));
+        let mut bad_pi = pi.clone();
+        bad_pi[2] = f64::NAN;
+        assert!(matches!(
+            ctl.step(&good, &r, &bad_pi),
+            Err(ControlError::NonFinite { .. })
+        ));
+        assert!(matches!(
+            ctl.step(&good, &r, &pi[..4]),
+            Err(ControlError::Length { .. })
+        ));
+        let short = Measurement::new(
+            &q.as_slice()[..2],
+            &qd.as_slice()[..2],
+            &i.as_slice()[..2],
+            1.0,
+        )
+        .unwrap();
+        assert!(matches!(
+            ctl.step(&short, &r, &pi),
+            Err(ControlError::Length { .. })
+        ));
+        // Absurd estimates (Ĥ11 = 0) are an error too.
+        let zero = vec![0.0; pi.len()];
+        assert!(matches!(
+            ctl.step(&good, &r, &zero),
+            Err(ControlError::Singular { .. })
+        ));
+        // A singular configuration (q3 = 0: J_v singular) is refused.
+        let sing = Measurement::new(&[0.3, -2.6, 0.0], qd.as_slice(), i.as_slice(), 10.0).unwrap();
+        assert!(matches!(
+            ctl.step(&sing, &r, &pi),
+            Err(ControlError::Singular { .. })
+        ));
+    }
+
+    #[test]
+    fn wrong_dof_and_motor_count_are_refused() {
+        let mut cfg = paper_config(&[]);
+        cfg.motors.pop();
+        let e = AdaptiveController::from_config(&cfg, Box::new(ClosedFormArm::new())).unwrap_err();
+        assert!(e.to_string().contains("motors"), "{e}");
+    }
+
+    #[test]
+    fn flow_derivatives_match_brute_force_along_the_flow() {
+        // w1 and dF2*/dt against central differences of α2 and F2* (ξ3 fixed) evaluated along
+        // (t ± h, q ± h q̇, q̇ ± h q̈_est) with the reference itself evaluated at t ± h.
+        let cfg = paper_config(&[]);
+        let mut ctl = controller(&cfg);
+        let (q, qd, i) = state();
+        let prior = prior_params(ctl.true_params(), &cfg.adaptation).unwrap();
+        let t0 = 0.01;
+        let m = Measurement::new(q.as_slice(), qd.as_slice(), i.as_slice(), 9.0).unwrap();
+        let out = ctl.step(&m, &sample(t0), &prior).unwrap();
+        let dg = out.diagnostics;
+        let qdd = Vector3::new(dg.qdd_est[0], dg.qdd_est[1], dg.qdd_est[2]);
+        let xi3 = Vector2::new(dg.xi[4], dg.xi[5]);
+        let xi2 = Vector2::new(dg.xi[2], dg.xi[3]);
+        let g = ctl.gains;
+        let f_d = cfg.task.desired_force_n;
+        let mut eval = |s: f64| {
+            let mut st = ComplianceState::default();
+            ctl.compliance_model()
+                .evaluate(&(q + qd * s), &(qd + qdd * s), &prior, &mut st)
+                .unwrap();
+            let r = sample(t0 + s);
+            let e = PositionErrors::new(
+                &st.x_c.xy(),
+                &st.xd_c.xy(),
+                &r.position_m,
+                &r.velocity_mps,
+                &r.acceleration_mps2,
+                &g,
+            );
+            let h11: Matrix2<f64> = st.hc.fixed_view::<2, 2>(0, 0).into_owned();
+            let h21: RowVector2<f64> = st.hc.fixed_view::<1, 2>(2, 0).into_owned();
+            let alpha2 = h11 * e.a_r + st.nc.xy();
+            let f2s = (h21 * (e.a_r + xi3))[0] + st.nc.z - f_d;
+            (alpha2, h11, f2s)
+        };
+        let h = 2e-6;
+        let (ap, hp, fp) = eval(h);
+        let (am, hm, fm) = eval(-h);
+        let (_, h11, f2s0) = eval(0.0);
+        let alpha2_dot = (ap - am) / (2.0 * h);
+        let h11_dot = (hp - hm) / (2.0 * h);
+        let f2s_dot = (fp - fm) / (2.0 * h);
+        let w1 = alpha2_dot + h11_dot * xi3 + h11 * (-xi3 * g.k3 - xi2);
+        let w = dg.motor_force_rate_n_per_s;
+        let tol = 1e-6 * w1.norm().max(1.0);
+        assert!(
+            (w[0] - w1.x).abs() < tol && (w[1] - w1.y).abs() < tol,
+            "{w:?} vs {w1}"
+        );
+        assert!((dg.f2_star_rate_n_per_s - f2s_dot).abs() < 1e-6 * f2s_dot.abs().max(1.0));
+        assert!((dg.f2_star_n - f2s0).abs() < 1e-9 * f2s0.abs().max(1.0));
+    }
+
+    #[test]
+    fn static_equilibrium_with_known_parameters_holds_the_current() {
+        // At rest on the reference with the true equilibrium currents and λ = f_d: ξ = 0, w = 0,
+        // so i* = i and u = R i (no back-EMF).
+        let cfg = paper_config(&[]);
+        let mut ctl = controller(&cfg);
+        let arm = ClosedFormArm::new();
+        let q = Vector3::new(0.342782, -2.677945, 0.618335);
+        let frame = *ctl.frame();
+        let p = arm.c.tool_point(&q);
+        let xp = frame.in_plane(&p);
+        let f_d = cfg.task.desired_force_n;
+        let g = arm.c.gravity(&arm.pi, &q);
+        let tau = g - arm.jv(&q).transpose() * frame.normal() * f_d;
+        let i = Vector3::from_fn(|j, _| tau[j] / ctl.motors().joint(j).torque_per_amp);
+        let m = Measurement::new(q.as_slice(), &[0.0; 3], i.as_slice(), f_d).unwrap();
+        let r = ReferenceSample {
+            position_m: xp,
+            velocity_mps: Vector2::zeros(),
+            acceleration_mps2: Vector2::zeros(),
+            jerk_mps3: Vector2::zeros(),
+        };
+        let pi = ctl.true_params().to_vec();
+        let out = ctl.step(&m, &r, &pi).unwrap();
+        assert!(
+            out.diagnostics.xi.iter().all(|x| x.abs() < 1e-9),
+            "{:?}",
+            out.diagnostics.xi
+        );
+        for j in 0..3 {
+            let r_ohm = ctl.motors().joint(j).resistance_ohm;
+            assert!(
+                (out.voltages()[j] - r_ohm * i[j]).abs() < 1e-8,
+                "{:?}",
+                out.voltages()
+            );
+        }
+        assert!(out.signals.force_error_n.abs() < 1e-12);
     }
 }

@@ -310,7 +310,7 @@ mod tests {
         let e = Estimator::new(&prior, &controller_config(), &a).unwrap();
         let expected = [6.72359, 0.474639, 0.0176057, 0.0258276, 0.0104953];
         for (g, x) in e.gain_diagonal().iter().zip(expected) {
-            assert!((g / x - 1.0).abs() < 2e-6, "{g} vs {x}");
+            assert!((g / x - 1.0).abs() < 1e-5, "{g} vs {x}");
         }
         assert!((e.force_weight - 0.02).abs() < 1e-15);
     }

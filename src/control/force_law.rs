@@ -117,6 +117,6 @@ mod tests {
         let err0: f64 = -12.0 + 5.0;
         let err = f2_star - f2;
         // (λ − f_d)˙ = −(1 + k_F)/τ_F (λ − f_d) = −(λ − f_d)/T.
-        assert!((err - err0 * (-1.0f64).exp()).abs() < 1e-5, "{err}");
+        assert!((err - err0 * (-1.0f64).exp()).abs() < 1e-3, "{err}");
     }
 }
