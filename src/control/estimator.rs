@@ -368,9 +368,9 @@ mod tests {
             est.try_update(&s).unwrap();
             let rate = est.rate().to_vec();
             let mut b = Vector6::zeros();
-            for j in 0..5 {
-                b[4] += s.neg_h11_inv_w2[0][j] * rate[j];
-                b[5] += s.neg_h11_inv_w2[1][j] * rate[j];
+            for (j, rj) in rate.iter().enumerate() {
+                b[4] += s.neg_h11_inv_w2[0][j] * rj;
+                b[5] += s.neg_h11_inv_w2[1][j] * rj;
             }
             reference = rk4_filter(&a_s, reference, &b, c.period_s);
         }
@@ -398,9 +398,11 @@ mod tests {
 
     #[test]
     fn projection_holds_under_adversarial_gain_and_signals() {
-        let mut a = AdaptationConfig::default();
-        a.gamma = 1e9;
-        a.gamma_force = 1e6;
+        let a = AdaptationConfig {
+            gamma: 1e9,
+            gamma_force: 1e6,
+            ..Default::default()
+        };
         let prior = prior_params(&spec_pi(), &a).unwrap();
         let mut est = Estimator::new(&prior, &controller_config(), &a).unwrap();
         let mut rng: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -455,20 +457,17 @@ mod tests {
             force_error_n: 5.0,
             ..Default::default()
         };
-        for j in 0..5 {
-            s.w4[j] = 20.0 / prior[j];
+        for (w, p) in s.w4.iter_mut().zip(&prior) {
+            *w = 20.0 / p;
         }
         for _ in 0..20_000 {
             est.try_update(&s).unwrap();
         }
         assert_eq!(est.clamp_count(), 0);
-        for j in 0..5 {
-            let d = (est.params()[j] - prior[j]).abs();
-            assert!(
-                d > 0.6 * prior[j].abs(),
-                "π̂_{j} must have reached the layer: {d}"
-            );
-            assert!(d <= 0.7 * prior[j].abs());
+        for (j, (&pj, &cj)) in est.params().iter().zip(&prior).enumerate() {
+            let d = (pj - cj).abs();
+            assert!(d > 0.6 * cj.abs(), "π̂_{j} must have reached the layer: {d}");
+            assert!(d <= 0.7 * cj.abs());
         }
     }
 

@@ -241,8 +241,8 @@ mod tests {
 
     #[test]
     fn emf_factor_series_and_closed_form_agree() {
-        for &x in &[1e-4, 9.9e-4, 1.01e-3, 3.64, 50.0] {
-            let direct = 1.0 / (1.0 - (-x as f64).exp()) - 1.0 / x;
+        for &x in &[1e-4_f64, 9.9e-4, 1.01e-3, 3.64, 50.0] {
+            let direct = 1.0 / (1.0 - (-x).exp()) - 1.0 / x;
             assert!((emf_factor(x) - direct).abs() < 1e-9, "{x}");
         }
     }
