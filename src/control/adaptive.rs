@@ -633,3 +633,56 @@ mod tests {
         assert!(out.signals.force_error_n.abs() < 1e-12);
     }
 }
+
+#[cfg(test)]
+mod generic_model_tests {
+    use super::*;
+    use crate::control::test_support::{paper_config, repo_path, ClosedFormArm};
+    use crate::dynamics::Arm;
+
+    /// The estimated model comes from the base regressor only, so with each model's own true
+    /// parameters the generic URDF model (numeric base parameters, a different parametrisation
+    /// from spec §3) and the closed form give the same control step.
+    #[test]
+    fn generic_urdf_model_gives_the_same_known_parameter_step() {
+        let cfg = paper_config(&[]);
+        let arm = Arm::from_files(
+            &repo_path("config/robots/paper4dof.urdf"),
+            &["joint4=0".parse().unwrap()],
+            Some("tool_tip"),
+            None,
+        )
+        .unwrap();
+        let mut generic = AdaptiveController::from_config(&cfg, Box::new(arm)).unwrap();
+        let mut closed =
+            AdaptiveController::from_config(&cfg, Box::new(ClosedFormArm::new())).unwrap();
+        let pi_g = generic.true_params().to_vec();
+        let pi_c = closed.true_params().to_vec();
+        let r = ReferenceSample {
+            position_m: Vector2::new(0.002, -0.113),
+            velocity_mps: Vector2::new(0.1, 0.2),
+            acceleration_mps2: Vector2::new(3.0, -1.0),
+            jerk_mps3: Vector2::new(50.0, 20.0),
+        };
+        let m = Measurement::new(
+            &[0.342782, -2.677945, 0.618335],
+            &[0.05, -0.4, 0.3],
+            &[1.8, 0.1, -0.9],
+            9.5,
+        )
+        .unwrap();
+        let a = generic.step(&m, &r, &pi_g).unwrap();
+        let b = closed.step(&m, &r, &pi_c).unwrap();
+        for j in 0..3 {
+            assert!(
+                (a.voltages()[j] - b.voltages()[j]).abs() < 1e-7 * b.voltages()[j].abs().max(1.0),
+                "{:?} vs {:?}",
+                a.voltages(),
+                b.voltages()
+            );
+        }
+        for k in 0..6 {
+            assert!((a.signals.xi[k] - b.signals.xi[k]).abs() < 1e-9);
+        }
+    }
+}

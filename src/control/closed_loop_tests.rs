@@ -11,6 +11,8 @@ use crate::task::{ComplianceFrame, Reference};
 use nalgebra::{Matrix3, Vector3};
 
 struct RigidPlant {
+    /// Compliant contact (k, c) instead of the rigid constraint.
+    compliant: Option<(f64, f64)>,
     arm: ClosedFormArm,
     frame: ComplianceFrame,
     offset: f64,
@@ -28,7 +30,12 @@ struct RigidPlant {
 type State = (Vector3<f64>, Vector3<f64>, Vector3<f64>);
 
 impl RigidPlant {
-    fn new(cfg: &Config, frame: ComplianceFrame, a_world: Vector3<f64>) -> RigidPlant {
+    fn new(
+        cfg: &Config,
+        frame: ComplianceFrame,
+        a_world: Vector3<f64>,
+        compliant: bool,
+    ) -> RigidPlant {
         let arm = ClosedFormArm::new();
         let m = &cfg.motors;
         let v = |f: &dyn Fn(usize) -> f64| Vector3::new(f(0), f(1), f(2));
@@ -41,11 +48,22 @@ impl RigidPlant {
             q -= arm.jv(&q).try_inverse().unwrap() * err;
         }
         assert!((arm.c.tool_point(&q) - a_world).norm() < 1e-12);
+        let compliant =
+            compliant.then_some((cfg.contact.stiffness_n_per_m, cfg.contact.damping_n_s_per_m));
+        if let Some((k, _)) = compliant {
+            // Pressed in by f_d/k along −n.
+            let target = a_world - n * (cfg.task.desired_force_n / k);
+            for _ in 0..50 {
+                let err = arm.c.tool_point(&q) - target;
+                q -= arm.jv(&q).try_inverse().unwrap() * err;
+            }
+        }
         let torque_per_amp = v(&|j| m[j].gear_ratio * m[j].torque_constant_nm_per_a);
         let tau =
             arm.c.gravity(&arm.pi, &q) - arm.jv(&q).transpose() * n * cfg.task.desired_force_n;
         let i = tau.component_div(&torque_per_amp);
         RigidPlant {
+            compliant,
             frame,
             offset,
             omega: cfg.contact.baumgarte_omega_rad_s,
@@ -76,8 +94,13 @@ impl RigidPlant {
         let phid = (jn * qd)[0];
         let jdqd = n.dot(&(self.arm.jv_dot(q, qd) * qd));
         let w = self.omega;
-        let lambda = (-2.0 * w * phid - w * w * phi - jdqd - (jn * qdd_free)[0])
-            / (jn * d_inv * jn.transpose())[0];
+        let lambda = match self.compliant {
+            Some((k, c)) => (-k * phi - c * phid).max(0.0),
+            None => {
+                (-2.0 * w * phid - w * w * phi - jdqd - (jn * qdd_free)[0])
+                    / (jn * d_inv * jn.transpose())[0]
+            }
+        };
         let qdd = qdd_free + d_inv * jn.transpose() * lambda;
         let di = (u - self.r.component_mul(i) - self.emf.component_mul(qd)).component_div(&self.l);
         (qdd, di, lambda)
@@ -119,12 +142,12 @@ struct Metrics {
     final_ratio: Vec<f64>,
 }
 
-fn run(kind: ControllerKind) -> Metrics {
+fn run(kind: ControllerKind, compliant: bool) -> Metrics {
     let cfg = paper_config(&[]);
     let reference = Reference::from_config(&cfg.task).unwrap();
     let frame = *reference.frame();
     let a_world = frame.to_world(&reference.sample(0.0).position_m);
-    let mut plant = RigidPlant::new(&cfg, frame, a_world);
+    let mut plant = RigidPlant::new(&cfg, frame, a_world, compliant);
     let t = cfg.controller.period_s;
     let sub = (t / cfg.plant.step_s).round() as usize;
     let h = t / sub as f64;
@@ -212,13 +235,13 @@ fn run(kind: ControllerKind) -> Metrics {
         params
     };
     m.final_ratio = fin.iter().zip(&true_pi).map(|(a, b)| a / b).collect();
-    println!("{kind:?}: {m:?}");
+    println!("{kind:?} (compliant: {compliant}): {m:?}");
     m
 }
 
 #[test]
 fn known_parameters_track() {
-    let m = run(ControllerKind::Known);
+    let m = run(ControllerKind::Known, false);
     assert_eq!(m.errors, 0);
     assert!(m.max_err_mm <= 0.1, "{m:?}");
     assert!(m.force_rms_after_n <= 0.1, "{m:?}");
@@ -227,7 +250,7 @@ fn known_parameters_track() {
 
 #[test]
 fn adaptive_with_30_percent_prior_tracks() {
-    let m = run(ControllerKind::Adaptive);
+    let m = run(ControllerKind::Adaptive, false);
     assert_eq!(m.errors, 0);
     assert!(m.max_err_mm <= 0.6, "{m:?}");
     assert!(m.max_err_after_mm <= 0.2, "{m:?}");
@@ -236,10 +259,19 @@ fn adaptive_with_30_percent_prior_tracks() {
 
 #[test]
 fn fixed_prior_and_hybrid_are_clearly_worse() {
-    let fixed = run(ControllerKind::Fixed);
-    let hybrid = run(ControllerKind::Hybrid);
+    let fixed = run(ControllerKind::Fixed, false);
+    let hybrid = run(ControllerKind::Hybrid, false);
     for m in [&fixed, &hybrid] {
         assert!(m.max_err_mm > 2.0, "{m:?}");
         assert!(m.force_rms_after_n > 1.0, "{m:?}");
     }
+}
+
+#[test]
+fn adaptive_on_compliant_contact_tracks() {
+    let m = run(ControllerKind::Adaptive, true);
+    assert_eq!(m.errors, 0);
+    assert!(m.max_err_mm <= 0.6, "{m:?}");
+    assert!(m.max_err_after_mm <= 0.2, "{m:?}");
+    assert!(m.force_rms_after_n <= 0.5, "{m:?}");
 }

@@ -26,7 +26,9 @@ pub struct Projection {
 
 impl Projection {
     /// c = π̂(0), r = radius_fraction·|π̂(0)|, ε = epsilon_fraction·|π̂(0)| (spec §7.5).
-    /// Every π̂_j(0) must be nonzero (otherwise r_j = ε_j = 0 and f_j is undefined).
+    /// A zero π̂_j(0) (a base combination whose prior value is 0, as the numeric base parameters
+    /// of a generic model can have) gives r_j = ε_j = 0: that parameter is frozen at 0 (its
+    /// gain γπ̂_j(0)² is 0 as well).
     pub fn new(
         prior: &[f64],
         radius_fraction: f64,
@@ -45,10 +47,10 @@ impl Projection {
             ));
         }
         for (j, &c) in prior.iter().enumerate() {
-            if !(c.is_finite() && c != 0.0) {
+            if !c.is_finite() {
                 return Err(ControlError::config(
                     format!("adaptation.prior_scale[{j}]"),
-                    format!("the prior π̂_{j}(0) = {c} must be finite and nonzero (it sets the projection radius)"),
+                    format!("the prior π̂_{j}(0) = {c} must be finite"),
                 ));
             }
         }
@@ -89,6 +91,11 @@ impl Projection {
     /// Apply eq. (45)–(46) per parameter to the update direction `rate` at `params` in place.
     pub fn project_rate(&self, params: &[f64], rate: &mut [f64]) {
         for (j, v) in rate.iter_mut().enumerate() {
+            if self.bound(j) == 0.0 {
+                // Degenerate set {c_j}: frozen parameter.
+                *v = 0.0;
+                continue;
+            }
             let f = self.boundary(j, params[j]);
             if f > 0.0 && (params[j] - self.center[j]) * *v > 0.0 {
                 *v *= 1.0 - f;
@@ -155,8 +162,15 @@ mod tests {
     }
 
     #[test]
-    fn zero_prior_is_refused() {
-        let e = Projection::new(&[1.0, 0.0], 0.6, 0.1).unwrap_err();
+    fn zero_prior_freezes_and_non_finite_prior_is_refused() {
+        let p = Projection::new(&[1.0, 0.0], 0.6, 0.1).unwrap();
+        let mut v = [1.0, 3.0];
+        p.project_rate(&[1.0, 0.0], &mut v);
+        assert_eq!(v, [1.0, 0.0]);
+        let mut x = [1.0, 0.2];
+        assert_eq!(p.clamp(&mut x), 1);
+        assert_eq!(x, [1.0, 0.0]);
+        let e = Projection::new(&[1.0, f64::NAN], 0.6, 0.1).unwrap_err();
         assert!(e.to_string().contains("prior_scale[1]"), "{e}");
     }
 }

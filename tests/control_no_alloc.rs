@@ -1,0 +1,77 @@
+//! The control steps and the estimator update allocate nothing (NOTES: no heap allocation in
+//! hot paths). A counting global allocator wraps the system one in this test binary.
+
+use hfpc::config::Config;
+use hfpc::control::{
+    baseline_params, AdaptiveController, Estimator, HybridController, Measurement,
+};
+use hfpc::dynamics::{Arm, ArmDynamics};
+use hfpc::task::Reference;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn arm() -> Box<dyn ArmDynamics + Send> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    Box::new(
+        Arm::from_files(
+            &root.join("config/robots/paper4dof.urdf"),
+            &["joint4=0".parse().unwrap()],
+            Some("tool_tip"),
+            None,
+        )
+        .unwrap(),
+    )
+}
+
+#[test]
+fn steps_do_not_allocate() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut cfg = Config::load(&root.join("config/paper.toml"), &[]).unwrap();
+    let mut ctl = AdaptiveController::from_config(&cfg, arm()).unwrap();
+    // The generic model's numeric base parameters: a neutral prior scale of matching length.
+    cfg.adaptation.prior_scale = vec![0.8; ctl.num_params()];
+    let mut hybrid = HybridController::from_config(&cfg, arm()).unwrap();
+    let prior = baseline_params(cfg.controller.kind, ctl.true_params(), &cfg.adaptation).unwrap();
+    let mut est = Estimator::new(&prior, &cfg.controller, &cfg.adaptation).unwrap();
+    let reference = Reference::from_config(&cfg.task).unwrap();
+    let m = Measurement::new(
+        &[0.342782, -2.677945, 0.618335],
+        &[0.05, -0.4, 0.3],
+        &[1.8, 0.1, -0.9],
+        9.5,
+    )
+    .unwrap();
+    let r = reference.sample(0.7);
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    for _ in 0..10 {
+        let out = ctl.step(&m, &r, est.params()).unwrap();
+        est.try_update(&out.signals).unwrap();
+        hybrid.step(&m, &r).unwrap();
+    }
+    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    assert_eq!(after - before, 0, "allocations in the control hot path");
+}
