@@ -139,11 +139,16 @@ struct Metrics {
     max_u_v: f64,
     max_i_a: f64,
     errors: usize,
+    diverged_at_s: Option<f64>,
     final_ratio: Vec<f64>,
 }
 
 fn run(kind: ControllerKind, compliant: bool) -> Metrics {
-    let cfg = paper_config(&[]);
+    run_with(kind, compliant, &[])
+}
+
+fn run_with(kind: ControllerKind, compliant: bool, overrides: &[&str]) -> Metrics {
+    let cfg = paper_config(overrides);
     let reference = Reference::from_config(&cfg.task).unwrap();
     let frame = *reference.frame();
     let a_world = frame.to_world(&reference.sample(0.0).position_m);
@@ -235,7 +240,7 @@ fn run(kind: ControllerKind, compliant: bool) -> Metrics {
         params
     };
     m.final_ratio = fin.iter().zip(&true_pi).map(|(a, b)| a / b).collect();
-    println!("{kind:?} (compliant: {compliant}): {m:?}");
+    println!("{kind:?} (compliant: {compliant}, {overrides:?}): {m:?}");
     m
 }
 
@@ -243,6 +248,7 @@ fn run(kind: ControllerKind, compliant: bool) -> Metrics {
 fn known_parameters_track() {
     let m = run(ControllerKind::Known, false);
     assert_eq!(m.errors, 0);
+    assert_eq!(m.diverged_at_s, None);
     assert!(m.max_err_mm <= 0.1, "{m:?}");
     assert!(m.force_rms_after_n <= 0.1, "{m:?}");
     assert_eq!(m.out_of_contact_s, 0.0);
@@ -252,6 +258,7 @@ fn known_parameters_track() {
 fn adaptive_with_30_percent_prior_tracks() {
     let m = run(ControllerKind::Adaptive, false);
     assert_eq!(m.errors, 0);
+    assert_eq!(m.diverged_at_s, None);
     assert!(m.max_err_mm <= 0.6, "{m:?}");
     assert!(m.max_err_after_mm <= 0.2, "{m:?}");
     assert!(m.force_rms_after_n <= 0.5, "{m:?}");
@@ -271,7 +278,21 @@ fn fixed_prior_and_hybrid_are_clearly_worse() {
 fn adaptive_on_compliant_contact_tracks() {
     let m = run(ControllerKind::Adaptive, true);
     assert_eq!(m.errors, 0);
+    assert_eq!(m.diverged_at_s, None);
     assert!(m.max_err_mm <= 0.6, "{m:?}");
     assert!(m.max_err_after_mm <= 0.2, "{m:?}");
     assert!(m.force_rms_after_n <= 0.5, "{m:?}");
+}
+
+#[test]
+#[ignore = "ablation study (spec §7.5), run by hand"]
+fn ablations() {
+    for o in [
+        "adaptation.error_filter=false",
+        "adaptation.w3_row=false",
+        "adaptation.gamma_force=0.0",
+        "adaptation.gamma=0.15",
+    ] {
+        run_with(ControllerKind::Adaptive, false, &[o]);
+    }
 }
