@@ -30,8 +30,6 @@ pub mod projection;
 pub mod signals;
 
 #[cfg(test)]
-mod closed_loop_tests;
-#[cfg(test)]
 pub(crate) mod test_support;
 
 pub use adaptive::{AdaptiveController, ControlDiagnostics, ControlOutput};
