@@ -21,7 +21,7 @@
 //!    the flow), F2c = F2* + k_F(λ − f_d), w2 = (F2c − F2)/τ_F + dF2*/dt;
 //! 5. motor inversion (spec §7.4): τ̇* = J_cᵀw + J̇_cᵀF_ce, i* = (τ + Tτ̇*)/(N K_T),
 //!    u = R(i* − a i)/(1 − a) + K_e N(q̇ + c_E T q̈_est);
-//! 6. adaptation signals (spec §7.5): Y_c = J_c⁻ᵀY_b(q, q̇, q̈_est), W2 = Y_c[0:2], W4 = Y_c[2],
+//! 6. adaptation signals (spec §7.5): Y_c = J_c⁻ᵀY_b(q, q̇, q̈_est), W2 = Y_c\[0:2\], W4 = Y_c\[2\],
 //!    W3 = −(∂α2/∂ẋ_p)Ĥ11⁻¹W2 with the full partial ∂α2/∂ẋ_p = −(K1 + K2)Ĥ11 + ∂n̂1/∂ẋ_p
 //!    (n̂1 is quadratic in q̇ = J_c⁻¹ẋ_c, so its central difference along J_c⁻¹e_k is exact).
 
@@ -48,7 +48,7 @@ pub struct ControlDiagnostics {
     pub in_plane_m: [f64; 2],
     /// e1 = x_p − x_pd (m).
     pub in_plane_error_m: [f64; 2],
-    /// Normal coordinate x_c[2] = n·(p − C0) (m), 0 on the plane.
+    /// Normal coordinate x_c\[2\] = n·(p − C0) (m), 0 on the plane.
     pub normal_distance_m: f64,
     /// ξ = (ξ1, ξ2, ξ3).
     pub xi: [f64; 6],

@@ -133,7 +133,7 @@ pub fn stack_xi(xi1: &Vector2<f64>, xi2: &Vector2<f64>, xi3: &Vector2<f64>) -> V
 
 /// Exact zero-order-hold discretisation of ẋ = A x + b (b constant over T):
 /// returns (e^{AT}, A⁻¹(e^{AT} − I)) from the exponential of the augmented matrix
-/// [[A, I], [0, 0]]·T (Padé scaling-and-squaring; no cancellation in A⁻¹(e^{AT} − I)).
+/// [[A, I], \[0, 0\]]·T (Padé scaling-and-squaring; no cancellation in A⁻¹(e^{AT} − I)).
 pub fn zoh_discretise(a: &Matrix6<f64>, period_s: f64) -> (Matrix6<f64>, Matrix6<f64>) {
     let mut m = SMatrix::<f64, 12, 12>::zeros();
     for r in 0..6 {

@@ -21,7 +21,7 @@ const MIN_RELATIVE_DET: f64 = 1e-9;
 /// The estimated model evaluated at one (q, q̇) (spec §7.1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ComplianceState {
-    /// x_c = R_c(p(q) − C0): in-plane coordinates x_p = x_c[0:2] and the normal distance x_c[2].
+    /// x_c = R_c(p(q) − C0): in-plane coordinates x_p = x_c\[0:2\] and the normal distance x_c\[2\].
     pub x_c: Vector3<f64>,
     /// ẋ_c = J_c q̇.
     pub xd_c: Vector3<f64>,

@@ -6,7 +6,7 @@ use super::{check_finite, ControlError, MAX_BASE_PARAMS};
 /// The adaptation signals of one period k (spec §7.5, eq. 37), computed by the controller with
 /// π̂_k at q̈_est (certainty equivalence).
 ///
-/// With Y_c = J_c⁻ᵀ Y_b(q, q̇, q̈_est), W2 = Y_c[0:2], W4 = Y_c[2] and
+/// With Y_c = J_c⁻ᵀ Y_b(q, q̇, q̈_est), W2 = Y_c\[0:2\], W4 = Y_c\[2\] and
 /// W3 = −(∂α2/∂ẋ_p)Ĥ11⁻¹W2, the regressor of the error system is W = [0; −Ĥ11⁻¹W2; −Ĥ11⁻¹W3]
 /// (6×p). Only the first `num_params` columns are meaningful.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,7 +20,7 @@ pub struct AdaptationSignals {
     pub neg_h11_inv_w2: [[f64; MAX_BASE_PARAMS]; 2],
     /// −Ĥ11⁻¹W3 (2×p): the ξ3 rows of W.
     pub neg_h11_inv_w3: [[f64; MAX_BASE_PARAMS]; 2],
-    /// W4 = Y_c[2] (1×p): the force row (eq. 36, spec §7.5).
+    /// W4 = Y_c\[2\] (1×p): the force row (eq. 36, spec §7.5).
     pub w4: [f64; MAX_BASE_PARAMS],
     /// Force error λ − f_d (N).
     pub force_error_n: f64,
