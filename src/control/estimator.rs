@@ -472,6 +472,40 @@ mod tests {
     }
 
     #[test]
+    fn a_longer_period_uses_its_own_exact_transition() {
+        // A missed cycle (signals for 2T): ε̂ and π̂ advance over 2T, not T.
+        let a = AdaptationConfig::default();
+        let prior = prior_params(&spec_pi(), &a).unwrap();
+        let c = controller_config();
+        let mut est = Estimator::new(&prior, &c, &a).unwrap();
+        let mut s = AdaptationSignals {
+            num_params: 5,
+            period_s: 2.0 * c.period_s,
+            xi: [0.0, 0.0, 1e-3, -2e-3, 0.0, 0.0],
+            ..Default::default()
+        };
+        for j in 0..5 {
+            s.neg_h11_inv_w2[0][j] = 0.2;
+            s.neg_h11_inv_w2[1][j] = -0.1;
+        }
+        est.try_update(&s).unwrap();
+        let rate = est.rate().to_vec();
+        for j in 0..5 {
+            assert!((est.params()[j] - (prior[j] + 2e-3 * rate[j])).abs() < 1e-15);
+        }
+        // ε̂_0 = 0, so ε̂_1 = A_s⁻¹(e^{2A_sT} − I) b.
+        let a_s = BacksteppingGains::from_config(&c).unwrap().error_matrix();
+        let (_, gam) = zoh_discretise(&a_s, 2e-3);
+        let mut b = Vector6::zeros();
+        for r in rate.iter() {
+            b[4] += 0.2 * r;
+            b[5] -= 0.1 * r;
+        }
+        let expected = gam * b;
+        assert!((Vector6::from(est.error_augmentation()) - expected).norm() < 1e-15);
+    }
+
+    #[test]
     fn invalid_signals_are_refused_and_state_held() {
         let a = AdaptationConfig::default();
         let prior = prior_params(&spec_pi(), &a).unwrap();
