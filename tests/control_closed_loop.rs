@@ -49,6 +49,7 @@ struct Metrics {
     max_i_a: f64,
     controller_errors: usize,
     diverged: bool,
+    projection_clamps: u64,
     final_ratio: Vec<f64>,
 }
 
@@ -141,6 +142,7 @@ fn run_with(kind: ControllerKind, contact: ContactModel, overrides: &[&str]) -> 
     } else {
         params
     };
+    m.projection_clamps = estimator.clamp_count();
     m.final_ratio = fin.iter().zip(&true_pi).map(|(a, b)| a / b).collect();
     println!("{kind:?} on {contact:?} {overrides:?}: {m:?}");
     m
@@ -155,6 +157,8 @@ fn adaptive_with_30_percent_prior_meets_the_targets() {
     assert!(m.max_err_after_mm <= 0.2, "{m:?}");
     assert!(m.force_rms_after_n <= 0.5, "{m:?}");
     assert_eq!(m.out_of_contact_s, 0.0);
+    // The discrete-time projection safeguard never acts in the nominal run.
+    assert_eq!(m.projection_clamps, 0);
     // π1, π2 converge (spec §10).
     assert!((m.final_ratio[0] - 1.0).abs() < 0.01 && (m.final_ratio[1] - 1.0).abs() < 0.01);
 }
