@@ -18,7 +18,7 @@ impl Plane {
     pub fn new(a: [f64; 3], d: f64) -> Option<Plane> {
         let a = Vector3::from(a);
         let norm = a.norm();
-        if !(norm > 1e-12) || !d.is_finite() {
+        if norm.is_nan() || norm <= 1e-12 || !d.is_finite() {
             return None;
         }
         Some(Plane {
