@@ -39,10 +39,10 @@ fn plant(cfg: &Config, contact: ContactModel) -> (Plant, Vec<f64>) {
 
 /// Voltages around the equilibrium (so the arm moves along the plane).
 fn command(u0: &[f64], k: usize, out: &mut [f64; 3]) {
-    let t = k as f64 * 1e-4;
-    out[0] = u0[0] + 2.0 * (6.283 * t).sin();
-    out[1] = u0[1] + 6.0 * (8.168 * t).sin();
-    out[2] = u0[2] + 3.0 * (4.398 * t).cos() - 3.0;
+    let wt = std::f64::consts::TAU * k as f64 * 1e-4;
+    out[0] = u0[0] + 2.0 * wt.sin();
+    out[1] = u0[1] + 6.0 * (1.3 * wt).sin();
+    out[2] = u0[2] + 3.0 * (0.7 * wt).cos() - 3.0;
 }
 
 /// Median over `repeats` of the mean time per step of `steps` steps (µs).
@@ -70,7 +70,10 @@ fn time_step(cfg: &Config, contact: ContactModel, steps: usize, repeats: usize) 
 fn main() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/paper.toml");
     let cfg = Config::load(path.as_ref(), &[]).expect("config/paper.toml");
-    println!("plant benchmark (paper4dof URDF model, RK4, step {} s)", cfg.plant.step_s);
+    println!(
+        "plant benchmark (paper4dof URDF model, RK4, step {} s)",
+        cfg.plant.step_s
+    );
     println!("anchor: reference Python simulation: {ANCHOR_US} µs per step; goal ≤ {GOAL_US} µs");
     for contact in [ContactModel::Rigid, ContactModel::Compliant] {
         let us = time_step(&cfg, contact, 20_000, 7);
