@@ -116,11 +116,7 @@ fn adaptive_rigid_meets_the_issue_targets() {
         s.table()
     );
     assert!(s.force_error_rms_after_transients_n <= 0.5, "{}", s.table());
-    assert!(
-        s.voltage_max_v.iter().all(|u| *u <= 48.0),
-        "{}",
-        s.table()
-    );
+    assert!(s.voltage_max_v.iter().all(|u| *u <= 48.0), "{}", s.table());
     // π1 and π2 converge (spec §10).
     for k in 0..2 {
         assert!(
@@ -146,8 +142,7 @@ fn fixed_and_hybrid_baselines_are_clearly_worse() {
         let b = summary_of(kind);
         assert_finite_summary(b);
         assert!(
-            b.position_error_max_after_transients_m
-                > 5.0 * a.position_error_max_after_transients_m,
+            b.position_error_max_after_transients_m > 5.0 * a.position_error_max_after_transients_m,
             "{kind}:\n{}\nadaptive:\n{}",
             b.table(),
             a.table()
@@ -267,7 +262,10 @@ fn known_and_fixed_do_not_adapt() {
             .zip(scale)
             .map(|(p, s)| p * s)
             .collect();
-        assert!(out.telemetry.rows().all(|r| r.params() == expected.as_slice()));
+        assert!(out
+            .telemetry
+            .rows()
+            .all(|r| r.params() == expected.as_slice()));
     }
 }
 
@@ -338,11 +336,15 @@ fn cli_short_run_writes_summary_and_prints_the_table() {
         .arg(&dir)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("in-plane error"), "{stdout}");
-    let s = Summary::from_json(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
-        .unwrap();
+    let s =
+        Summary::from_json(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s.controller, "known");
     assert_eq!(s.contact, "compliant");
     assert!(dir.join("overview.png").exists());

@@ -8,6 +8,6 @@ pub mod runner;
 pub mod telemetry;
 
 pub use metrics::{summarize, RunInfo, Summary};
-pub use telemetry::{Telemetry, TelemetryLayout, TelemetrySample};
 pub use nodes::{ControllerNode, ControllerStep, EstimatorNode, NodeError, PlantNode, PlantTruth};
 pub use runner::{Comparison, ComparisonOutput, Experiment, ExperimentError, RunOutput};
+pub use telemetry::{Telemetry, TelemetryLayout, TelemetrySample};

@@ -255,8 +255,7 @@ impl ControllerNode {
         let arm = load_arm(cfg)?;
         let n = arm.dof();
         let true_params = arm.base_params().to_vec();
-        let reference =
-            Reference::from_config(&cfg.task).map_err(|e| NodeError::new("task", e))?;
+        let reference = Reference::from_config(&cfg.task).map_err(|e| NodeError::new("task", e))?;
         let kind = cfg.controller.kind;
         let params = initial_estimate(cfg, &true_params)?;
         let law = match kind {

@@ -780,15 +780,18 @@ pub fn write_compare_plot(
             )
         })
         .collect();
-    let (t_lo, t_hi) = padded_range(
+    let times = || {
         runs.iter()
-            .flat_map(|r| r.telemetry.rows().map(|row| row.t_s())),
-    );
+            .flat_map(|r| r.telemetry.rows().map(|row| row.t_s()))
+            .filter(|t| t.is_finite())
+    };
+    let t_lo = times().fold(f64::INFINITY, f64::min);
+    let t_hi = times().fold(f64::NEG_INFINITY, f64::max);
     force.push(
         Series::new(
             "f_d",
             BLACK,
-            vec![(t_lo.max(0.0), desired_force_n), (t_hi, desired_force_n)],
+            vec![(t_lo, desired_force_n), (t_hi, desired_force_n)],
         )
         .dashed(),
     );
