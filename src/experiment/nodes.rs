@@ -164,13 +164,17 @@ impl PlantNode {
     pub fn apply(&mut self, command_v: &[f64]) -> bool {
         let ok = command_v.len() == self.command_v.len() && command_v.iter().all(|u| u.is_finite());
         self.saturated = false;
-        for j in 0..self.command_v.len() {
+        for (j, (held, applied)) in self
+            .command_v
+            .iter_mut()
+            .zip(self.applied_v.iter_mut())
+            .enumerate()
+        {
             let u = if ok { command_v[j] } else { 0.0 };
-            self.command_v[j] = u;
+            *held = u;
             let s = self.supply_v[j];
-            let a = u.clamp(-s, s);
-            self.saturated |= a != u;
-            self.applied_v[j] = a;
+            *applied = u.clamp(-s, s);
+            self.saturated |= *applied != u;
         }
         ok
     }

@@ -95,6 +95,7 @@ pub struct Experiment {
     frame: ComplianceFrame,
     desired_force_n: f64,
     periods: usize,
+    next: usize,
     info: RunInfo,
     telemetry: Telemetry,
 }
@@ -155,6 +156,7 @@ impl Experiment {
             frame,
             desired_force_n: cfg.task.desired_force_n,
             periods,
+            next: 0,
             info,
         })
     }
@@ -164,64 +166,90 @@ impl Experiment {
         self.periods
     }
 
+    /// Index of the next period to run (0 before the first).
+    pub fn next_period(&self) -> usize {
+        self.next
+    }
+
+    /// Run one control period k (node order of [`super::nodes`]): sample at t_k, controller
+    /// with π̂_k, command held over [t_k, t_{k+1}), telemetry row k, estimator → π̂_{k+1}, plant
+    /// integrated to t_{k+1} (not after the last sample). Returns false when the run is over
+    /// (end reached or the plant stopped). No allocation.
+    ///
+    /// Telemetry: q, q̇, i are the sensor readings the controller saw; the tool point, φ and λ
+    /// are the plant's ground truth (identical with the paper's ideal sensors).
+    pub fn step_period(&mut self) -> bool {
+        if self.next > self.periods || self.info.fault.is_some() {
+            return false;
+        }
+        let k = self.next;
+        self.next += 1;
+        self.plant.sample_into(&mut self.reading);
+        let sample = &self.reading;
+        let step = self.controller.step(sample, self.estimator.estimate());
+        let mut faults = 0;
+        if step.fault.is_some() {
+            faults |= FAULT_CONTROLLER;
+        }
+        if !self.plant.apply(step.voltages_v) {
+            faults |= FAULT_CONTROLLER;
+        }
+        if self.plant.saturated() {
+            faults |= FAULT_SATURATED;
+        }
+        let truth = self.plant.truth();
+        if truth.normal_force_n.is_nan() || truth.normal_force_n <= 0.0 {
+            faults |= FAULT_CONTACT_LOST;
+        }
+        let reference = step.reference;
+        let row = TelemetrySample {
+            t_s: sample.t_s,
+            q: sample.q.as_slice(),
+            qd: sample.qd.as_slice(),
+            current_a: sample.current_a.as_slice(),
+            voltage_demanded_v: step.voltages_v,
+            voltage_applied_v: self.plant.applied_v(),
+            tool_position_m: truth.tool_position_m,
+            reference_position_m: self.frame.to_world(&reference.position_m),
+            tool_in_plane_m: self.frame.in_plane(&truth.tool_position_m),
+            reference_in_plane_m: reference.position_m,
+            normal_force_n: truth.normal_force_n,
+            desired_force_n: self.desired_force_n,
+            phi_m: truth.phi_m,
+            params: self.estimator.estimate(),
+            faults,
+        };
+        // The layout is built from the same model as the nodes: dimensions always match.
+        if let Err(e) = self.telemetry.push(&row) {
+            self.info.fault = Some(e.to_string());
+            return false;
+        }
+        // The estimator consumes signals_k → π̂_{k+1} (spec §7.5 order).
+        if let Some(signals) = step.signals {
+            self.estimator.update(signals);
+        }
+        if k == self.periods {
+            return false;
+        }
+        if let Err(e) = self.plant.advance_period() {
+            self.info.fault = Some(format!(
+                "plant stopped after t = {:.4} s: {e}",
+                self.reading.t_s
+            ));
+            self.telemetry.add_faults_to_last(FAULT_PLANT);
+            return false;
+        }
+        true
+    }
+
+    /// The telemetry recorded so far.
+    pub fn telemetry(&self) -> &Telemetry {
+        &self.telemetry
+    }
+
     /// Run to the end (or to the first plant failure) and compute the metrics.
     pub fn run(mut self) -> RunOutput {
-        for k in 0..=self.periods {
-            self.plant.sample_into(&mut self.reading);
-            let sample = &self.reading;
-            let step = self.controller.step(sample, self.estimator.estimate());
-            let mut faults = 0;
-            if step.fault.is_some() {
-                faults |= FAULT_CONTROLLER;
-            }
-            if !self.plant.apply(step.voltages_v) {
-                faults |= FAULT_CONTROLLER;
-            }
-            if self.plant.saturated() {
-                faults |= FAULT_SATURATED;
-            }
-            if sample.normal_force_n.is_nan() || sample.normal_force_n <= 0.0 {
-                faults |= FAULT_CONTACT_LOST;
-            }
-            let truth = self.plant.truth();
-            let reference = step.reference;
-            let tool_in_plane = self.frame.in_plane(&truth.tool_position_m);
-            let row = TelemetrySample {
-                t_s: sample.t_s,
-                q: sample.q.as_slice(),
-                qd: sample.qd.as_slice(),
-                current_a: sample.current_a.as_slice(),
-                voltage_demanded_v: step.voltages_v,
-                voltage_applied_v: self.plant.applied_v(),
-                tool_position_m: truth.tool_position_m,
-                reference_position_m: self.frame.to_world(&reference.position_m),
-                tool_in_plane_m: tool_in_plane,
-                reference_in_plane_m: reference.position_m,
-                normal_force_n: sample.normal_force_n,
-                desired_force_n: self.desired_force_n,
-                phi_m: truth.phi_m,
-                params: self.estimator.estimate(),
-                faults,
-            };
-            // The layout is built from the same model as the nodes: dimensions always match.
-            if let Err(e) = self.telemetry.push(&row) {
-                self.info.fault = Some(e.to_string());
-                break;
-            }
-            // The estimator consumes signals_k → π̂_{k+1} (spec §7.5 order).
-            if let Some(signals) = step.signals {
-                let signals = *signals;
-                self.estimator.update(&signals);
-            }
-            if k == self.periods {
-                break;
-            }
-            if let Err(e) = self.plant.advance_period() {
-                self.info.fault = Some(format!("plant stopped at t = {:.4} s: {e}", sample.t_s));
-                self.telemetry.add_faults_to_last(FAULT_PLANT);
-                break;
-            }
-        }
+        while self.step_period() {}
         let summary = summarize(&self.telemetry, &self.info);
         RunOutput {
             summary,

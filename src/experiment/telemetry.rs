@@ -555,7 +555,7 @@ mod tests {
                 desired_force_n: 10.0,
                 phi_m: -1e-7,
                 params: &p,
-                faults: FAULT_SATURATED | (k as u32 & 1) * FAULT_CONTACT_LOST,
+                faults: FAULT_SATURATED | ((k as u32 & 1) * FAULT_CONTACT_LOST),
             })
             .unwrap();
         }
