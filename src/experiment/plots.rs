@@ -142,10 +142,20 @@ struct Panel<'a> {
 }
 
 fn draw_time_panel(area: &Area<'_>, series: &[Series], o: &Panel<'_>) -> Result<(), String> {
-    let (t0, t1) = {
-        let (lo, hi) = padded_range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
-        (lo.max(series_t_min(series)), hi)
+    // The time axis spans the samples exactly.
+    let ts = || {
+        series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0))
+            .filter(|t| t.is_finite())
     };
+    let (mut t0, mut t1) = (
+        ts().fold(f64::INFINITY, f64::min),
+        ts().fold(f64::NEG_INFINITY, f64::max),
+    );
+    if !(t0.is_finite() && t1 > t0) {
+        (t0, t1) = padded_range(ts());
+    }
     let mut chart_builder = ChartBuilder::on(area);
     chart_builder
         .caption(o.title, (FONT, 18))
@@ -258,13 +268,6 @@ fn draw_time_panel(area: &Area<'_>, series: &[Series], o: &Panel<'_>) -> Result<
         .draw()
         .map_err(|e| format!("{e:?}"))?;
     Ok(())
-}
-
-fn series_t_min(series: &[Series]) -> f64 {
-    series
-        .iter()
-        .flat_map(|s| s.points.iter().map(|p| p.0))
-        .fold(f64::INFINITY, f64::min)
 }
 
 /// Per-figure series extracted from a telemetry table.
