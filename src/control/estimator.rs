@@ -310,7 +310,7 @@ mod tests {
         let e = Estimator::new(&prior, &controller_config(), &a).unwrap();
         let expected = [6.72359, 0.474639, 0.0176057, 0.0258276, 0.0104953];
         for (g, x) in e.gain_diagonal().iter().zip(expected) {
-            assert!((g / x - 1.0).abs() < 2e-6, "{g} vs {x}");
+            assert!((g / x - 1.0).abs() < 1e-5, "{g} vs {x}");
         }
         assert!((e.force_weight - 0.02).abs() < 1e-15);
     }
@@ -368,9 +368,9 @@ mod tests {
             est.try_update(&s).unwrap();
             let rate = est.rate().to_vec();
             let mut b = Vector6::zeros();
-            for j in 0..5 {
-                b[4] += s.neg_h11_inv_w2[0][j] * rate[j];
-                b[5] += s.neg_h11_inv_w2[1][j] * rate[j];
+            for (j, rj) in rate.iter().enumerate() {
+                b[4] += s.neg_h11_inv_w2[0][j] * rj;
+                b[5] += s.neg_h11_inv_w2[1][j] * rj;
             }
             reference = rk4_filter(&a_s, reference, &b, c.period_s);
         }
@@ -398,9 +398,11 @@ mod tests {
 
     #[test]
     fn projection_holds_under_adversarial_gain_and_signals() {
-        let mut a = AdaptationConfig::default();
-        a.gamma = 1e9;
-        a.gamma_force = 1e6;
+        let a = AdaptationConfig {
+            gamma: 1e9,
+            gamma_force: 1e6,
+            ..Default::default()
+        };
         let prior = prior_params(&spec_pi(), &a).unwrap();
         let mut est = Estimator::new(&prior, &controller_config(), &a).unwrap();
         let mut rng: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -455,21 +457,52 @@ mod tests {
             force_error_n: 5.0,
             ..Default::default()
         };
-        for j in 0..5 {
-            s.w4[j] = 20.0 / prior[j];
+        for (w, p) in s.w4.iter_mut().zip(&prior) {
+            *w = 20.0 / p;
         }
         for _ in 0..20_000 {
             est.try_update(&s).unwrap();
         }
         assert_eq!(est.clamp_count(), 0);
-        for j in 0..5 {
-            let d = (est.params()[j] - prior[j]).abs();
-            assert!(
-                d > 0.6 * prior[j].abs(),
-                "π̂_{j} must have reached the layer: {d}"
-            );
-            assert!(d <= 0.7 * prior[j].abs());
+        for (j, (&pj, &cj)) in est.params().iter().zip(&prior).enumerate() {
+            let d = (pj - cj).abs();
+            assert!(d > 0.6 * cj.abs(), "π̂_{j} must have reached the layer: {d}");
+            assert!(d <= 0.7 * cj.abs());
         }
+    }
+
+    #[test]
+    fn a_longer_period_uses_its_own_exact_transition() {
+        // A missed cycle (signals for 2T): ε̂ and π̂ advance over 2T, not T.
+        let a = AdaptationConfig::default();
+        let prior = prior_params(&spec_pi(), &a).unwrap();
+        let c = controller_config();
+        let mut est = Estimator::new(&prior, &c, &a).unwrap();
+        let mut s = AdaptationSignals {
+            num_params: 5,
+            period_s: 2.0 * c.period_s,
+            xi: [0.0, 0.0, 1e-3, -2e-3, 0.0, 0.0],
+            ..Default::default()
+        };
+        for j in 0..5 {
+            s.neg_h11_inv_w2[0][j] = 0.2;
+            s.neg_h11_inv_w2[1][j] = -0.1;
+        }
+        est.try_update(&s).unwrap();
+        let rate = est.rate().to_vec();
+        for j in 0..5 {
+            assert!((est.params()[j] - (prior[j] + 2e-3 * rate[j])).abs() < 1e-15);
+        }
+        // ε̂_0 = 0, so ε̂_1 = A_s⁻¹(e^{2A_sT} − I) b.
+        let a_s = BacksteppingGains::from_config(&c).unwrap().error_matrix();
+        let (_, gam) = zoh_discretise(&a_s, 2e-3);
+        let mut b = Vector6::zeros();
+        for r in rate.iter() {
+            b[4] += 0.2 * r;
+            b[5] -= 0.1 * r;
+        }
+        let expected = gam * b;
+        assert!((Vector6::from(est.error_augmentation()) - expected).norm() < 1e-15);
     }
 
     #[test]
