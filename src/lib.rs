@@ -12,6 +12,7 @@ pub mod cli;
 pub mod config;
 pub mod control;
 pub mod dynamics;
+pub mod experiment;
 pub mod model;
 pub mod plant;
 pub mod task;

@@ -19,6 +19,8 @@ enum Command {
     Model(hfpc::cli::model::ModelArgs),
     /// Simulated plant: open-loop runs.
     Plant(hfpc::cli::plant::PlantArgs),
+    /// Run the paper's experiment in one process (metrics, telemetry, figures).
+    Simulate(hfpc::cli::simulate::SimulateArgs),
 }
 
 fn main() -> ExitCode {
@@ -27,6 +29,8 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Model(args) => hfpc::cli::model::run(args, &mut out),
         Command::Plant(args) => hfpc::cli::plant::run(args, &mut out),
+        // Exit codes of its own (2 bad config, 1 output/run failure).
+        Command::Simulate(args) => return hfpc::cli::simulate::run(args),
     };
     match result {
         Ok(()) => {

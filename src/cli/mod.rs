@@ -2,6 +2,7 @@
 
 pub mod model;
 pub mod plant;
+pub mod simulate;
 
 /// An error of a subcommand: printed on stderr, exit code 2 (bad input).
 #[derive(Debug, thiserror::Error)]
