@@ -11,9 +11,9 @@ pub mod validate;
 
 pub use messages::*;
 pub use services::{
-    create_listener, create_node, create_notifier, create_publisher, create_subscriber, drain,
+    create_listener, create_node, create_notifier, create_publisher, create_subscriber, create_subscriber_with_buffer, drain,
     iceoryx_config, notify, open_event, open_latest, open_latest_existing, open_queue, publish, take_latest, take_next,
-    SIGNALS_QUEUE_DEPTH,
+    RECORDER_BUFFER_DEPTH, SIGNALS_QUEUE_DEPTH,
     BusError, Event, IoxNode, Listener, Notifier, Pub, PubSub, Role, ServiceNames, Sub,
 };
 pub use validate::{Limits, Refusal};

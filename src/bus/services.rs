@@ -30,6 +30,12 @@ pub const MAX_SUBSCRIBERS: usize = 16;
 pub const MAX_NODES: usize = 32;
 /// Queue depth of the adaptation-signal service (the estimator consumes every message).
 pub const SIGNALS_QUEUE_DEPTH: usize = 8;
+/// `subscriber_max_buffer_size` of every service: the deepest subscriber queue a party may
+/// ask for. The live parties ask for 1 ("latest value", [`create_subscriber`]) or
+/// [`SIGNALS_QUEUE_DEPTH`] (the estimator); a recorder (`hfpc record`, issue 7) asks for this
+/// depth so that it loses no message while it writes (iceoryx2 fixes the maximum when the
+/// service is created, so every party must agree on it).
+pub const RECORDER_BUFFER_DEPTH: usize = 1024;
 
 /// The three services of a deployment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
@@ -184,15 +190,16 @@ fn service_name(name: &str) -> Result<ServiceName, BusError> {
     ServiceName::new(name).map_err(|e| BusError::iox("name service", name, e))
 }
 
-/// "Latest value" state service: buffer 1, safe overflow, history 1 for late joiners, one
-/// publisher.
+/// "Latest value" state service: subscribers of buffer 1 ([`create_subscriber`]), safe
+/// overflow, history 1 for late joiners, one publisher; a recorder may ask for up to
+/// [`RECORDER_BUFFER_DEPTH`].
 pub fn open_latest<T: Debug + ZeroCopySend + Copy + 'static>(
     node: &IoxNode,
     name: &str,
 ) -> Result<PubSub<T>, BusError> {
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
-        .subscriber_max_buffer_size(1)
+        .subscriber_max_buffer_size(RECORDER_BUFFER_DEPTH)
         .history_size(1)
         .enable_safe_overflow(true)
         .max_publishers(1)
@@ -211,7 +218,7 @@ pub fn open_latest_existing<T: Debug + ZeroCopySend + Copy + 'static>(
     match node
         .service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
-        .subscriber_max_buffer_size(1)
+        .subscriber_max_buffer_size(RECORDER_BUFFER_DEPTH)
         .history_size(1)
         .enable_safe_overflow(true)
         .max_publishers(1)
@@ -225,8 +232,9 @@ pub fn open_latest_existing<T: Debug + ZeroCopySend + Copy + 'static>(
     }
 }
 
-/// Queue service: buffer `depth`, safe overflow (the oldest is dropped), no history, one
-/// publisher.
+/// Queue service: subscribers of buffer `depth` ([`create_subscriber_with_buffer`]), safe
+/// overflow (the oldest is dropped), no history, one publisher; a recorder may ask for up to
+/// [`RECORDER_BUFFER_DEPTH`].
 pub fn open_queue<T: Debug + ZeroCopySend + Copy + 'static>(
     node: &IoxNode,
     name: &str,
@@ -234,7 +242,7 @@ pub fn open_queue<T: Debug + ZeroCopySend + Copy + 'static>(
 ) -> Result<PubSub<T>, BusError> {
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
-        .subscriber_max_buffer_size(depth)
+        .subscriber_max_buffer_size(depth.max(RECORDER_BUFFER_DEPTH))
         .history_size(0)
         .enable_safe_overflow(true)
         .max_publishers(1)
@@ -271,13 +279,23 @@ pub fn create_publisher<T: Debug + ZeroCopySend + Copy + 'static>(
     })
 }
 
-/// Create a subscriber.
+/// Create a "latest value" subscriber (buffer 1: a new sample replaces an unread one).
 pub fn create_subscriber<T: Debug + ZeroCopySend + Copy + 'static>(
     service: &PubSub<T>,
+) -> Result<Sub<T>, BusError> {
+    create_subscriber_with_buffer(service, 1)
+}
+
+/// Create a subscriber with a queue of `depth` samples (at most the service's
+/// `subscriber_max_buffer_size`, [`RECORDER_BUFFER_DEPTH`] for hfpc services).
+pub fn create_subscriber_with_buffer<T: Debug + ZeroCopySend + Copy + 'static>(
+    service: &PubSub<T>,
+    depth: usize,
 ) -> Result<Sub<T>, BusError> {
     let name = service.name().to_string();
     service
         .subscriber_builder()
+        .buffer_size(depth)
         .create()
         .map_err(|e| BusError::iox("create subscriber", &name, e))
 }

@@ -139,9 +139,12 @@ class NodeDiagnostics(ctypes.Structure):
 
 
 def latest_value(builder):
-    """Apply the bus's "latest value" QoS (docs/bus.md) to a publish-subscribe builder."""
+    """Apply the bus's "latest value" QoS (docs/bus.md) to a publish-subscribe builder.
+
+    The service allows subscriber queues up to 1024 (RECORDER_BUFFER_DEPTH, for recorders);
+    a live subscriber asks for 1 with `subscriber_builder().buffer_size(1)`."""
     return (
-        builder.subscriber_max_buffer_size(1)
+        builder.subscriber_max_buffer_size(1024)
         .history_size(1)
         .enable_safe_overflow(True)
         .max_publishers(1)

@@ -29,7 +29,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         SIGNALS_QUEUE_DEPTH,
     )?;
     let sig_event = open_event(&cx.node, &cx.names.adaptation_signals())?;
-    let sig_sub = create_subscriber(&sig_service)?;
+    let sig_sub = create_subscriber_with_buffer(&sig_service, SIGNALS_QUEUE_DEPTH)?;
     let sig_listener = create_listener(&sig_event)?;
     let est_service = open_latest::<ParameterEstimate>(&cx.node, &cx.names.parameter_estimate())?;
     let est_event = open_event(&cx.node, &cx.names.parameter_estimate())?;
