@@ -21,6 +21,10 @@ enum Command {
     Plant(hfpc::cli::plant::PlantArgs),
     /// Run the paper's experiment in one process (metrics, telemetry, figures).
     Simulate(hfpc::cli::simulate::SimulateArgs),
+    /// Run the experiment across the three service processes (plant, controller, estimator).
+    Run(hfpc::cli::run::RunArgs),
+    /// Live per-service diagnostics of a running deployment.
+    Stats(hfpc::cli::stats::StatsArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +35,8 @@ fn main() -> ExitCode {
         Command::Plant(args) => hfpc::cli::plant::run(args, &mut out),
         // Exit codes of its own (2 bad config, 1 output/run failure).
         Command::Simulate(args) => return hfpc::cli::simulate::run(args),
+        Command::Run(args) => return hfpc::cli::run::run(args),
+        Command::Stats(args) => return hfpc::cli::stats::run(args),
     };
     match result {
         Ok(()) => {

@@ -47,7 +47,7 @@ fn python_reads_rust_joint_state_and_answers() {
     let mut js = JointState::zeroed();
     js.header.seq = seq;
     js.header.stamp_ns = 7;
-    js.header.sim_time_ns = 1_000_000 * seq;
+    js.header.sim_time_s = 1e-3 * seq as f64;
     js.n_joints = 3;
     for i in 0..3 {
         js.q[i] = 0.1 * (i + 1) as f64;
@@ -109,5 +109,5 @@ fn python_reads_rust_joint_state_and_answers() {
     assert_eq!(c.answers_seq, seq);
     assert_eq!(c.enable, 1);
     assert_eq!(&c.voltage_v[..3], &[1.0, -2.0, 3.5]);
-    assert_eq!(c.header.sim_time_ns, 1_000_000 * seq);
+    assert_eq!(c.header.sim_time_s, 1e-3 * seq as f64);
 }

@@ -26,8 +26,9 @@ pub struct Header {
     /// Instant the data refers to (ns): `CLOCK_MONOTONIC` in real-time mode, simulated time in
     /// lockstep mode.
     pub stamp_ns: u64,
-    /// Experiment time of the data (ns since the start of the run), in both modes.
-    pub sim_time_ns: u64,
+    /// Experiment time of the data (s since the start of the run), in both modes: exactly the
+    /// plant's simulation clock (the controller evaluates the reference at it).
+    pub sim_time_s: f64,
     /// `CLOCK_MONOTONIC` when the message was published (ns), in both modes (latency figures).
     pub sent_ns: u64,
 }
@@ -74,7 +75,7 @@ pub struct ForceSensor {
 #[type_name("hfpc.MotorCommand.v1")]
 #[repr(C)]
 pub struct MotorCommand {
-    /// Sequence number and time (`stamp_ns`/`sim_time_ns` of the sample it answers).
+    /// Sequence number and time (`stamp_ns`/`sim_time_s` of the sample it answers).
     pub header: Header,
     /// Sequence number of the joint state this command answers.
     pub answers_seq: u64,
@@ -225,7 +226,7 @@ pub const FLAG_LOCKSTEP: u32 = 16;
 #[type_name("hfpc.NodeDiagnostics.v1")]
 #[repr(C)]
 pub struct NodeDiagnostics {
-    /// Sequence number and time (`sim_time_ns` = the service's current experiment time).
+    /// Sequence number and time (`sim_time_s` = the service's current experiment time).
     pub header: Header,
     /// [`crate::bus::Role`] as u32 (1 plant, 2 controller, 3 estimator).
     pub role: u32,
@@ -275,7 +276,7 @@ impl JointState {
             header: Header {
                 seq: 0,
                 stamp_ns: 0,
-                sim_time_ns: 0,
+                sim_time_s: 0.0,
                 sent_ns: 0,
             },
             n_joints: 0,
@@ -294,7 +295,7 @@ impl ForceSensor {
             header: Header {
                 seq: 0,
                 stamp_ns: 0,
-                sim_time_ns: 0,
+                sim_time_s: 0.0,
                 sent_ns: 0,
             },
             normal_force_n: 0.0,
@@ -312,7 +313,7 @@ impl MotorCommand {
             header: Header {
                 seq: 0,
                 stamp_ns: 0,
-                sim_time_ns: 0,
+                sim_time_s: 0.0,
                 sent_ns: 0,
             },
             answers_seq: 0,
@@ -330,7 +331,7 @@ impl AdaptationSignals {
             header: Header {
                 seq: 0,
                 stamp_ns: 0,
-                sim_time_ns: 0,
+                sim_time_s: 0.0,
                 sent_ns: 0,
             },
             answers_seq: 0,
@@ -353,7 +354,7 @@ impl ParameterEstimate {
             header: Header {
                 seq: 0,
                 stamp_ns: 0,
-                sim_time_ns: 0,
+                sim_time_s: 0.0,
                 sent_ns: 0,
             },
             answers_seq: 0,
@@ -375,7 +376,7 @@ impl NodeDiagnostics {
             header: Header {
                 seq: 0,
                 stamp_ns: 0,
-                sim_time_ns: 0,
+                sim_time_s: 0.0,
                 sent_ns: 0,
             },
             role,

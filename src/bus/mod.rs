@@ -13,7 +13,7 @@ pub use messages::*;
 pub use services::{
     create_listener, create_node, create_notifier, create_publisher, create_subscriber, drain,
     iceoryx_config, notify, open_event, open_latest, open_latest_existing, open_queue, publish, take_latest, take_next,
-    SIGNALS_QUEUE_DEPTH,
+    update_connections, wait_event, SIGNALS_QUEUE_DEPTH,
     BusError, Event, IoxNode, Listener, Notifier, Pub, PubSub, Role, ServiceNames, Sub,
 };
 pub use validate::{Limits, Refusal};

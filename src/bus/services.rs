@@ -4,6 +4,7 @@
 //! (iceoryx2 refuses an open with a different QoS or type with a typed error).
 
 use core::fmt::Debug;
+use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::publisher::PublisherCreateError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::prelude::*;
@@ -346,6 +347,26 @@ pub fn drain(listener: &Listener) -> Result<u64, BusError> {
     listener
         .try_wait(|_| {})
         .map_err(|e| BusError::iox("try_wait", "listener", e))
+}
+
+/// Wait up to `timeout` for an event and drain the pending ones. A signal interrupting the
+/// wait is not an error (the caller polls its termination flag).
+pub fn wait_event(listener: &Listener, timeout: core::time::Duration) -> Result<(), BusError> {
+    match listener.timed_wait(|_| {}, timeout) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(e) => Err(BusError::iox("timed_wait", "listener", e)),
+    }
+}
+
+/// Deliver the history to subscribers that connected since the last send (iceoryx2 does it
+/// only on send otherwise).
+pub fn update_connections<T: Debug + ZeroCopySend + Copy + 'static>(
+    publisher: &Pub<T>,
+) -> Result<(), BusError> {
+    use iceoryx2::port::update_connections::UpdateConnections;
+    publisher
+        .update_connections()
+        .map_err(|e| BusError::iox("update_connections", "publisher", e))
 }
 
 /// Notify the listeners of an event service.

@@ -2,7 +2,10 @@
 
 pub mod model;
 pub mod plant;
+pub mod run;
+pub mod run_summary;
 pub mod simulate;
+pub mod stats;
 
 /// An error of a subcommand: printed on stderr, exit code 2 (bad input).
 #[derive(Debug, thiserror::Error)]

@@ -299,8 +299,18 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
             .unwrap_or(false)
     });
     let timing = timing_json(&finals);
-    let summary = crate::cli::run_summary::write(&cfg, a.mode, &out, &telemetry, timing)
-        .map_err(RunError::Output)?;
+    let fault = finals
+        .iter()
+        .filter_map(|(role, d)| {
+            let bits = d.map(|d| d.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION))?;
+            (bits != 0).then(|| format!("{}: {}", role.name(), fault_names(bits).join(", ")))
+        })
+        .collect::<Vec<_>>();
+    let fault = (!fault.is_empty()).then(|| fault.join("; "));
+    let summary = crate::cli::run_summary::write(
+        &cfg, a.duration, a.mode, &out, &telemetry, timing, fault,
+    )
+    .map_err(RunError::Output)?;
     if !a.quiet {
         println!("{summary}");
     }
@@ -336,6 +346,9 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
         Mode::Lockstep => 120.0 + 60.0 * duration_s,
     };
     let mut last_print = 0_u64;
+    use std::io::IsTerminal as _;
+    let tty = std::io::stderr().is_terminal();
+    let print_every_ns = if tty { 250_000_000 } else { 2_000_000_000 };
     loop {
         for d in daemons.iter_mut() {
             d.poll()?;
@@ -348,7 +361,7 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
             })
         };
         if done(Role::Plant) && done(Role::Controller) {
-            if !a.quiet {
+            if !a.quiet && tty {
                 eprintln!();
             }
             return Ok(());
@@ -362,7 +375,7 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
                 "the run did not finish within {limit_s:.0} s"
             )));
         }
-        if !a.quiet && now - last_print > 250_000_000 {
+        if !a.quiet && now - last_print > print_every_ns {
             last_print = now;
             let mut line = String::new();
             for d in daemons.iter() {
@@ -371,14 +384,18 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
                         " {} {} t={:.2}s cyc={} miss={}",
                         d.role.name(),
                         x.service_state().name(),
-                        x.header.sim_time_ns as f64 * 1e-9,
+                        x.header.sim_time_s,
                         x.cycles,
                         x.deadline_misses
                     ));
                 }
             }
-            eprint!("\rhfpc run [{}] {duration_s:.2} s:{line}   ", a.mode.name());
-            let _ = std::io::stderr().flush();
+            if tty {
+                eprint!("\rhfpc run [{}] {duration_s:.2} s:{line}   ", a.mode.name());
+                let _ = std::io::stderr().flush();
+            } else {
+                eprintln!("hfpc run [{}] {duration_s:.2} s:{line}", a.mode.name());
+            }
         }
         std::thread::sleep(Duration::from_millis(10));
     }

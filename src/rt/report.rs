@@ -144,7 +144,7 @@ impl ServiceRow {
             role: Role::from_u32(d.role).map(Role::name).unwrap_or("unknown"),
             state: d.service_state().name(),
             pid: d.pid,
-            sim_time_s: d.header.sim_time_ns as f64 * 1e-9,
+            sim_time_s: d.header.sim_time_s,
             rate_hz,
             timing: d.into(),
             consecutive_misses: d.consecutive_misses,

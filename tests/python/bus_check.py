@@ -80,8 +80,8 @@ def main() -> None:
             v = getattr(got, field)[i]
             if abs(v - want) > 1e-15:
                 fail(f"{field}[{i}] = {v}, expected {want}")
-    if got.header.sim_time_ns != 1_000_000 * a.seq:
-        fail(f"sim_time_ns {got.header.sim_time_ns}")
+    if got.header.sim_time_s != 1e-3 * a.seq:
+        fail(f"sim_time_s {got.header.sim_time_s}")
     print(f"bus_check: read JointState seq {got.header.seq} q={list(got.q)[:3]}")
 
     seq = 0
@@ -90,7 +90,7 @@ def main() -> None:
         cmd = MotorCommand()
         cmd.header.seq = seq
         cmd.header.stamp_ns = got.header.stamp_ns
-        cmd.header.sim_time_ns = got.header.sim_time_ns
+        cmd.header.sim_time_s = got.header.sim_time_s
         cmd.header.sent_ns = time.monotonic_ns()
         cmd.answers_seq = got.header.seq
         cmd.n_joints = 3

@@ -17,7 +17,7 @@ class Header(ctypes.Structure):
     _fields_ = [
         ("seq", ctypes.c_uint64),
         ("stamp_ns", ctypes.c_uint64),
-        ("sim_time_ns", ctypes.c_uint64),
+        ("sim_time_s", ctypes.c_double),
         ("sent_ns", ctypes.c_uint64),
     ]
 

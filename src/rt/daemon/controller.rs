@@ -3,38 +3,47 @@
 //! Wakes on the plant's sample event (WaitSet), computes the command with the newest parameter
 //! estimate, publishes it (and the adaptation signals for the estimator). A timerfd in the same
 //! WaitSet is the controller's own deadline timer: a sample that is not there T/2 after its
-//! nominal instant counts as a miss. A command published after the next sample's instant is a
-//! miss too. When the estimator is absent or stale for `runtime.estimator_timeout_s`, the
+//! nominal instant counts as a miss; so does a command published after the next sample's
+//! instant. When the estimator is absent or stale for `runtime.estimator_timeout_s`, the
 //! controller keeps its last estimate, flags "adaptation frozen" and goes on (real time).
 //! In lockstep mode the adaptive controller waits for the estimate of the previous period.
+//! The controller records the run's telemetry (one row per sample) and writes it to
+//! `--telemetry FILE` at the end of the run, or on SIGTERM.
 
-use super::{core_err, Context, Mode, ServiceArgs, ServiceError, EXIT_FAULT};
+use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use crate::bus::*;
+use crate::rt::cores::ControllerCore;
 use crate::rt::{monotonic_ns, signals, DeadlineMonitor, TimerFd};
 use core::time::Duration;
 use iceoryx2::prelude::{ipc, CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 
 const POLL: Duration = Duration::from_millis(50);
 
-fn iox(op: &'static str, service: String) -> impl Fn(String) -> BusError {
-    move |message| BusError::Iceoryx {
+fn iox(op: &'static str, service: String, e: impl core::fmt::Debug) -> BusError {
+    BusError::Iceoryx {
         op,
-        service: service.clone(),
-        message,
+        service,
+        message: format!("{e:?}"),
     }
+}
+
+fn setup(e: impl core::fmt::Display) -> ServiceError {
+    ServiceError::Setup(e.to_string())
 }
 
 /// Run the controller service; returns the exit code.
 pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut cx = Context::new(Role::Controller, args)?;
+    let rows = cx.periods as usize + 1;
     let mut core =
-        crate::rt::wiring::controller_core(&cx.cfg).map_err(core_err(Role::Controller))?;
+        crate::rt::wiring::controller_core(&cx.cfg, rows).map_err(core_err(Role::Controller))?;
     let limits = Limits::from_config(&cx.cfg);
     let n = core.n_joints();
     let p = core.n_params();
     if n as u32 != limits.n_joints || n > MAX_JOINTS || p > MAX_BASE_PARAMS {
         return Err(ServiceError::Setup(format!(
-            "controller has {n} joints and {p} parameters; the bus carries {MAX_JOINTS} / {MAX_BASE_PARAMS}, the config {} joints",
+            "controller has {n} joints and {p} parameters; the bus carries {MAX_JOINTS} / \
+             {MAX_BASE_PARAMS}, the config {} joints",
             limits.n_joints
         )));
     }
@@ -42,7 +51,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut pi_hat = [0.0; MAX_BASE_PARAMS];
     core.initial_estimate(&mut pi_hat[..p]);
 
-    // Inputs first (so the plant, which waits for our command publisher, finds them connected).
+    // Inputs first (the plant waits for our command publisher and then finds them connected).
     let js_service = open_latest::<JointState>(&cx.node, &cx.names.joint_state())?;
     let fs_service = open_latest::<ForceSensor>(&cx.node, &cx.names.force_sensor())?;
     let js_event = open_event(&cx.node, &cx.names.joint_state())?;
@@ -66,23 +75,24 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let cmd_pub = create_publisher(&cmd_service, Role::Controller)?;
     let cmd_notifier = create_notifier(&cmd_event)?;
 
-    let deadline_timer = TimerFd::new().map_err(|e| ServiceError::Setup(e.to_string()))?;
+    let deadline_timer = TimerFd::new().map_err(setup)?;
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
-        .map_err(|e| ServiceError::Setup(format!("WaitSet: {e:?}")))?;
+        .map_err(|e| setup(format!("WaitSet: {e:?}")))?;
     let sample_guard = waitset
         .attach_notification(&sample_listener)
-        .map_err(|e| ServiceError::Setup(format!("WaitSet attach: {e:?}")))?;
+        .map_err(|e| setup(format!("WaitSet attach: {e:?}")))?;
     let timer_guard = waitset
         .attach_notification(&deadline_timer)
-        .map_err(|e| ServiceError::Setup(format!("WaitSet attach: {e:?}")))?;
+        .map_err(|e| setup(format!("WaitSet attach: {e:?}")))?;
 
     cx.apply_sched();
     let lockstep = cx.args.mode == Mode::Lockstep;
     let timeout_periods = ((cx.cfg.runtime.estimator_timeout_s / cx.cfg.controller.period_s)
         .round() as u64)
         .max(1);
+    let last_seq_of_run = cx.periods + 1;
     let mut mon = DeadlineMonitor::new(cx.period_ns);
     let mut js = JointState::zeroed();
     let mut cmd = MotorCommand::zeroed();
@@ -91,7 +101,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut have_est = false;
     let mut cmd_seq = 0_u64;
     let mut last_seq = 0_u64;
-    let mut sim_ns = 0_u64;
+    // Sample seq of the last adaptation signals sent (lockstep waits for their estimate).
+    let mut last_signals_seq = 0_u64;
+    let mut sim_s = 0.0;
     let mut timer_armed_for = 0_u64;
     let mut timer_missed_upto = 0_u64;
     let mut latest_js: Option<JointState> = None;
@@ -106,10 +118,10 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         periods = cx.periods,
         "controller ready"
     );
-    cx.diag.set_state(ServiceState::Ready, &mon, 0)?;
+    cx.diag.set_state(ServiceState::Ready, &mon, 0.0)?;
 
     let mut finished = false;
-    let mut faulted = false;
+    let mut telemetry_written = false;
     let mut last_wait_log = monotonic_ns();
     while !signals::termination_requested() {
         let mut sample_event = false;
@@ -127,7 +139,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 },
                 POLL,
             )
-            .map_err(|e| iox("WaitSet wait", cx.names.joint_state())(format!("{e:?}")))?;
+            .map_err(|e| iox("WaitSet wait", cx.names.joint_state(), e))?;
         if timer_event {
             deadline_timer.drain();
             if !finished && timer_armed_for > last_seq {
@@ -138,20 +150,18 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 let at = js.header.stamp_ns
                     + (timer_armed_for - last_seq) * cx.period_ns
                     + cx.period_ns / 2;
-                deadline_timer
-                    .arm_at(at)
-                    .map_err(|e| ServiceError::Setup(e.to_string()))?;
+                deadline_timer.arm_at(at).map_err(setup)?;
             }
         }
         if sample_event {
             drain(&sample_listener)?;
         }
-        cx.diag.tick(&mon, sim_ns)?;
+        cx.diag.tick(&mon, sim_s)?;
         if finished {
             continue;
         }
-        // The newest sample, with the force sample of the same sequence number (the plant
-        // publishes force, then joints, then notifies; a race is retried).
+        // The newest sample with the force sample of the same sequence number (the plant
+        // publishes force, then joints, then notifies; a race with the next sample is retried).
         take_latest(&js_sub, &mut latest_js)?;
         let Some(j) = latest_js else { continue };
         if j.header.seq <= last_seq {
@@ -161,21 +171,21 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         let mut matched = false;
         for _ in 0..100 {
             take_latest(&fs_sub, &mut latest_fs)?;
-            if latest_fs.map(|f| f.header.seq) == Some(j.header.seq) {
-                matched = true;
-                break;
+            match latest_fs.map(|f| f.header.seq) {
+                Some(s) if s == j.header.seq => {
+                    matched = true;
+                    break;
+                }
+                Some(s) if s > j.header.seq => break,
+                _ => std::thread::yield_now(),
             }
-            if latest_fs.map(|f| f.header.seq > j.header.seq) == Some(true) {
-                break;
-            }
-            std::thread::yield_now();
         }
-        let (Some(f), true) = (latest_fs, matched) else {
+        let (Some(fs), true) = (latest_fs, matched) else {
             mon.stale();
             last_seq = j.header.seq;
             continue;
         };
-        if let Err(r) = j.validate(&limits).and_then(|_| f.validate(&limits)) {
+        if let Err(r) = j.validate(&limits).and_then(|_| fs.validate(&limits)) {
             mon.refused(r.code());
             tracing::warn!(seq = j.header.seq, reason = %r, "refused sample");
             last_seq = j.header.seq;
@@ -185,14 +195,13 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             mon.stale_inputs += j.header.seq - last_seq - 1;
         }
         js = j;
-        let fs = f;
         last_seq = js.header.seq;
-        sim_ns = js.header.sim_time_ns;
+        sim_s = js.header.sim_time_s;
         mon.wakeup(woke.saturating_sub(js.header.sent_ns));
 
-        // The estimate: lockstep waits for the one answering the previous period.
+        // The estimate: lockstep waits for the one answering the previous period's signals.
         if adaptive {
-            let want = js.header.seq - 1;
+            let want = last_signals_seq;
             loop {
                 take_latest(&est_sub, &mut latest_est)?;
                 if let Some(e) = latest_est.take() {
@@ -215,22 +224,21 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 if signals::termination_requested() {
                     break;
                 }
-                est_listener
-                    .timed_wait(|_| {}, POLL)
-                    .map_err(|e| iox("timed_wait", cx.names.parameter_estimate())(format!("{e:?}")))?;
-                cx.diag.tick(&mon, sim_ns)?;
+                wait_event(&est_listener, POLL)?;
+                cx.diag.tick(&mon, sim_s)?;
                 let now = monotonic_ns();
                 if now - last_wait_log > 5_000_000_000 {
                     tracing::warn!(want, "lockstep: still waiting for the parameter estimate");
                     last_wait_log = now;
                 }
             }
-            let frozen = !have_est || want > est.answers_seq + timeout_periods;
-            if have_est && est.answers_seq < want && !lockstep {
+            let behind = js.header.seq.saturating_sub(1);
+            let frozen = !have_est || behind > est.answers_seq + timeout_periods;
+            if have_est && est.answers_seq + 1 < js.header.seq && !lockstep {
                 mon.stale();
             }
-            let flag = cx.diag.msg.flags & FLAG_ADAPTATION_FROZEN != 0;
-            if frozen != flag {
+            let flagged = cx.diag.msg.flags & FLAG_ADAPTATION_FROZEN != 0;
+            if frozen != flagged {
                 if frozen {
                     tracing::warn!(
                         seq = js.header.seq,
@@ -247,32 +255,34 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             break;
         }
 
-        let t_s = sim_ns as f64 * 1e-9;
-        if let Err(e) = core.cycle(t_s, &js, &fs, &pi_hat[..p], &mut cmd, &mut sig) {
-            // Fail safe: a disabled command, fault latched.
-            tracing::error!(seq = js.header.seq, "control cycle failed: {e}");
-            cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
-            cmd.enable = 0;
-            cmd.n_joints = n as u32;
-            cmd.voltage_v = [0.0; MAX_JOINTS];
-            faulted = true;
-        }
+        let has_signals = match core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, &mut sig) {
+            Ok(s) => s,
+            Err(e) => {
+                // Zero volts this period (as in `hfpc simulate`); the run goes on.
+                if cx.diag.msg.fault_bits & FAULT_COMPUTATION == 0 {
+                    tracing::error!(seq = js.header.seq, "control cycle refused: {e}");
+                }
+                cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
+                false
+            }
+        };
         cmd_seq += 1;
         let now = monotonic_ns();
         cmd.header = Header {
             seq: cmd_seq,
             stamp_ns: js.header.stamp_ns,
-            sim_time_ns: sim_ns,
+            sim_time_s: sim_s,
             sent_ns: now,
         };
         cmd.answers_seq = js.header.seq;
         publish(&cmd_pub, cmd)?;
         notify(&cmd_notifier)?;
-        if adaptive && !faulted {
+        if adaptive && has_signals {
             sig.header = cmd.header;
             sig.answers_seq = js.header.seq;
             publish(&sig_pub, sig)?;
             notify(&sig_notifier)?;
+            last_signals_seq = js.header.seq;
         }
         let origin = if lockstep {
             js.header.sent_ns
@@ -288,26 +298,13 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         } else {
             mon.met();
         }
-        core.record(t_s, &js, &fs, &cmd, &pi_hat[..p]);
         mon.exec(monotonic_ns() - woke);
 
-        if js.header.seq >= cx.periods || faulted {
+        if js.header.seq >= last_seq_of_run {
             finished = true;
-            deadline_timer
-                .disarm()
-                .map_err(|e| ServiceError::Setup(e.to_string()))?;
-            if let Some(path) = cx.args.telemetry.clone() {
-                match core.write_telemetry(&path) {
-                    Ok(()) => tracing::info!(path = %path.display(), "telemetry written"),
-                    Err(e) => tracing::error!(path = %path.display(), "telemetry: {e}"),
-                }
-            }
-            let state = if faulted {
-                ServiceState::Fault
-            } else {
-                ServiceState::Finished
-            };
-            cx.diag.set_state(state, &mon, sim_ns)?;
+            deadline_timer.disarm().map_err(setup)?;
+            telemetry_written = write_telemetry(&cx, core.as_ref());
+            cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
             tracing::info!(
                 cycles = mon.cycles,
                 misses = mon.deadline_misses,
@@ -315,17 +312,36 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             );
         } else {
             if mon.cycles == 1 {
-                cx.diag.set_state(ServiceState::Running, &mon, sim_ns)?;
+                cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
             }
             if !lockstep {
                 timer_armed_for = js.header.seq + 1;
                 deadline_timer
                     .arm_at(js.header.stamp_ns + cx.period_ns + cx.period_ns / 2)
-                    .map_err(|e| ServiceError::Setup(e.to_string()))?;
+                    .map_err(setup)?;
             }
         }
     }
-    cx.diag.set_state(ServiceState::Stopping, &mon, sim_ns)?;
+    if !telemetry_written {
+        write_telemetry(&cx, core.as_ref());
+    }
+    cx.diag.set_state(ServiceState::Stopping, &mon, sim_s)?;
     tracing::info!("controller stopping");
-    Ok(if faulted { EXIT_FAULT } else { 0 })
+    Ok(0)
+}
+
+fn write_telemetry(cx: &Context, core: &dyn ControllerCore) -> bool {
+    let Some(path) = cx.args.telemetry.as_deref() else {
+        return true;
+    };
+    match core.write_telemetry(path) {
+        Ok(()) => {
+            tracing::info!(path = %path.display(), "telemetry written");
+            true
+        }
+        Err(e) => {
+            tracing::error!(path = %path.display(), "telemetry: {e}");
+            false
+        }
+    }
 }

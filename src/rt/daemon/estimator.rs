@@ -4,7 +4,7 @@
 //! every signals message of period k publishes π̂_{k+1} (answers_seq = the sample's seq) and
 //! notifies. Signals arrive through a queue of depth 8, so a short stall loses none.
 
-use super::{core_err, Context, Mode, ServiceArgs, ServiceError, EXIT_FAULT};
+use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use crate::bus::*;
 use crate::rt::{monotonic_ns, signals, DeadlineMonitor};
 use core::time::Duration;
@@ -48,26 +48,21 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     est.header = Header {
         seq,
         stamp_ns: if lockstep { 0 } else { now },
-        sim_time_ns: 0,
+        sim_time_s: 0.0,
         sent_ns: now,
     };
     publish(&est_pub, est)?;
     notify(&est_notifier)?;
     tracing::info!(params = p, mode = cx.args.mode.name(), "estimator ready");
-    cx.diag.set_state(ServiceState::Ready, &mon, 0)?;
+    cx.diag.set_state(ServiceState::Ready, &mon, 0.0)?;
 
     let mut last_answered = 0_u64;
-    let mut sim_ns = 0_u64;
-    let mut faulted = false;
+    let mut sim_s = 0.0;
     let mut out = [0.0; MAX_BASE_PARAMS];
     while !signals::termination_requested() {
-        sig_listener
-            .timed_wait(|_| {}, POLL)
-            .map_err(|e| BusError::Iceoryx {
-                op: "timed_wait",
-                service: cx.names.adaptation_signals(),
-                message: format!("{e:?}"),
-            })?;
+        wait_event(&sig_listener, POLL)?;
+        // A controller that connected late gets the current estimate (history).
+        update_connections(&est_pub)?;
         while let Some(s) = take_next(&sig_sub)? {
             let woke = monotonic_ns();
             if let Err(r) = s.validate(&limits) {
@@ -79,30 +74,26 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 mon.stale();
                 continue;
             }
-            if faulted {
-                continue;
-            }
             if last_answered > 0 && s.answers_seq > last_answered + 1 {
                 // Lost periods: the estimate integrates only what it receives.
                 mon.stale_inputs += s.answers_seq - last_answered - 1;
             }
             mon.wakeup(woke.saturating_sub(s.header.sent_ns));
+            // Refused signals leave π̂ unchanged (as in `hfpc simulate`) and are counted.
             if let Err(e) = core.update(&s, &mut out[..p]) {
-                tracing::error!(seq = s.answers_seq, "estimator update failed: {e}; estimate frozen");
-                cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
-                est.flags |= ESTIMATE_FROZEN;
-                faulted = true;
-            } else {
-                est.pi_hat[..p].copy_from_slice(&out[..p]);
+                mon.refused(1);
+                cx.diag.msg.fault_bits |= FAULT_REFUSED_INPUT;
+                tracing::warn!(seq = s.answers_seq, "{e}");
             }
+            est.pi_hat[..p].copy_from_slice(&out[..p]);
             last_answered = s.answers_seq;
-            sim_ns = s.header.sim_time_ns;
+            sim_s = s.header.sim_time_s;
             seq += 1;
             let now = monotonic_ns();
             est.header = Header {
                 seq,
                 stamp_ns: s.header.stamp_ns,
-                sim_time_ns: s.header.sim_time_ns,
+                sim_time_s: s.header.sim_time_s,
                 sent_ns: now,
             };
             est.answers_seq = s.answers_seq;
@@ -117,18 +108,15 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             }
             mon.exec(monotonic_ns() - woke);
             if mon.cycles == 1 {
-                cx.diag.set_state(ServiceState::Running, &mon, sim_ns)?;
+                cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
             }
-            if last_answered >= cx.periods && !faulted {
-                cx.diag.set_state(ServiceState::Finished, &mon, sim_ns)?;
+            if last_answered > cx.periods {
+                cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
             }
         }
-        if faulted && cx.diag.msg.state != ServiceState::Fault as u32 {
-            cx.diag.set_state(ServiceState::Fault, &mon, sim_ns)?;
-        }
-        cx.diag.tick(&mon, sim_ns)?;
+        cx.diag.tick(&mon, sim_s)?;
     }
-    cx.diag.set_state(ServiceState::Stopping, &mon, sim_ns)?;
+    cx.diag.set_state(ServiceState::Stopping, &mon, sim_s)?;
     tracing::info!(updates = mon.cycles, "estimator stopping");
-    Ok(if faulted { EXIT_FAULT } else { 0 })
+    Ok(0)
 }

@@ -220,22 +220,22 @@ impl Diagnostics {
     }
 
     /// Publish now.
-    pub fn publish(&mut self, mon: &DeadlineMonitor, sim_time_ns: u64) -> Result<(), BusError> {
+    pub fn publish(&mut self, mon: &DeadlineMonitor, sim_time_s: f64) -> Result<(), BusError> {
         let now = monotonic_ns();
         mon.fill(&mut self.msg);
         self.msg.header.seq += 1;
         self.msg.header.stamp_ns = now;
         self.msg.header.sent_ns = now;
-        self.msg.header.sim_time_ns = sim_time_ns;
+        self.msg.header.sim_time_s = sim_time_s;
         publish(&self.publisher, self.msg)?;
         self.next_ns = now + self.interval_ns;
         Ok(())
     }
 
     /// Publish if the interval has elapsed.
-    pub fn tick(&mut self, mon: &DeadlineMonitor, sim_time_ns: u64) -> Result<(), BusError> {
+    pub fn tick(&mut self, mon: &DeadlineMonitor, sim_time_s: f64) -> Result<(), BusError> {
         if monotonic_ns() >= self.next_ns {
-            self.publish(mon, sim_time_ns)?;
+            self.publish(mon, sim_time_s)?;
         }
         Ok(())
     }
@@ -245,13 +245,13 @@ impl Diagnostics {
         &mut self,
         state: ServiceState,
         mon: &DeadlineMonitor,
-        sim_time_ns: u64,
+        sim_time_s: f64,
     ) -> Result<(), BusError> {
         if self.msg.state != state as u32 {
             self.msg.state = state as u32;
             tracing::info!(role = ?Role::from_u32(self.msg.role), state = state.name(), "state");
         }
-        self.publish(mon, sim_time_ns)
+        self.publish(mon, sim_time_s)
     }
 }
 

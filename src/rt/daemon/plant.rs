@@ -1,15 +1,15 @@
 //! `hfpc-plant`: the simulated arm + motors, the clock master (docs/bus.md).
 //!
-//! Real time: samples k = 0, 1, … are scheduled at t_k = t0 + kT on absolute CLOCK_MONOTONIC
+//! Real time: samples k = 0 … N are scheduled at t_k = t0 + kT on absolute CLOCK_MONOTONIC
 //! deadlines. At the wakeup for t_k the plant integrates [t_{k−1}, t_k) in T/h physics steps;
 //! the newest valid command is applied from the first physics step that starts after it was
-//! published (so a command's transport and compute latency acts like on a real drive), then
+//! published (a command's transport and compute latency acts like on a real drive), then
 //! sample k (state at t_k) is published. A command for sample k−1 not there at t_k is a missed
 //! command; after `runtime.watchdog_missed_commands` consecutive misses the voltages are
 //! zeroed and the fault is latched.
 //!
 //! Lockstep: sample k is published at simulated time kT; the plant waits for the command that
-//! answers it, then advances one period with it (deterministic).
+//! answers it, then advances one period with it (deterministic, as `hfpc simulate`).
 
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError, EXIT_FAULT};
 use crate::bus::*;
@@ -20,7 +20,7 @@ use iceoryx2::prelude::PortFactory;
 
 /// Time the real-time grid starts after the controller was seen (ns).
 const START_LEAD_NS: u64 = 20_000_000;
-/// Poll slice while waiting (ms): bounds the reaction to SIGTERM.
+/// Poll slice while waiting: bounds the reaction to SIGTERM.
 const POLL: Duration = Duration::from_millis(50);
 
 struct Ports {
@@ -30,6 +30,12 @@ struct Ports {
     cmd_service: PubSub<MotorCommand>,
     cmd_sub: Sub<MotorCommand>,
     cmd_listener: Listener,
+}
+
+/// How the loop ended.
+struct Outcome {
+    terminated: bool,
+    sim_time_s: f64,
 }
 
 /// Run the plant service; returns the exit code.
@@ -67,24 +73,24 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         fifo = ?sched.fifo_priority,
         "plant ready"
     );
-    cx.diag.set_state(ServiceState::Ready, &mon, 0)?;
+    cx.diag.set_state(ServiceState::Ready, &mon, 0.0)?;
 
     // Wait for the controller (its command publisher exists once its sample subscriber does).
     while ports.cmd_service.dynamic_config().number_of_publishers() == 0 {
         if signals::termination_requested() {
-            return stop(&mut cx, &mon, 0);
+            return stop(&mut cx, &mon, 0.0);
         }
         std::thread::sleep(POLL);
-        cx.diag.tick(&mon, 0)?;
+        cx.diag.tick(&mon, 0.0)?;
     }
-    cx.diag.set_state(ServiceState::Running, &mon, 0)?;
+    cx.diag.set_state(ServiceState::Running, &mon, 0.0)?;
     let outcome = match cx.args.mode {
         Mode::Lockstep => lockstep(&mut cx, &ports, core.as_mut(), &limits, &mut mon)?,
         Mode::Realtime => realtime(&mut cx, &ports, core.as_mut(), &limits, &mut mon)?,
     };
-    let end_ns = outcome.sim_time_ns;
+    let end_s = outcome.sim_time_s;
     if outcome.terminated {
-        return stop(&mut cx, &mon, end_ns);
+        return stop(&mut cx, &mon, end_s);
     }
     let faulted = cx.diag.msg.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION) != 0;
     let state = if faulted {
@@ -92,7 +98,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     } else {
         ServiceState::Finished
     };
-    cx.diag.set_state(state, &mon, end_ns)?;
+    cx.diag.set_state(state, &mon, end_s)?;
     tracing::info!(
         cycles = mon.cycles,
         misses = mon.deadline_misses,
@@ -101,38 +107,34 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     );
     while !signals::termination_requested() {
         std::thread::sleep(POLL);
-        cx.diag.tick(&mon, end_ns)?;
+        cx.diag.tick(&mon, end_s)?;
     }
-    stop(&mut cx, &mon, end_ns)?;
+    stop(&mut cx, &mon, end_s)?;
     Ok(if faulted { EXIT_FAULT } else { 0 })
 }
 
-fn stop(cx: &mut Context, mon: &DeadlineMonitor, sim_ns: u64) -> Result<u8, ServiceError> {
-    cx.diag.set_state(ServiceState::Stopping, mon, sim_ns)?;
+fn stop(cx: &mut Context, mon: &DeadlineMonitor, sim_s: f64) -> Result<u8, ServiceError> {
+    cx.diag.set_state(ServiceState::Stopping, mon, sim_s)?;
     tracing::info!("plant stopping");
     Ok(0)
 }
 
-struct Outcome {
-    terminated: bool,
-    sim_time_ns: u64,
-}
-
+/// Sense, stamp and publish sample `seq` (force first, then joints, then the event).
 fn publish_sample(
     ports: &Ports,
     core: &mut dyn PlantCore,
     seq: u64,
-    stamp_ns: u64,
-    sim_ns: u64,
+    stamp_ns: Option<u64>,
     js: &mut JointState,
     fs: &mut ForceSensor,
-) -> Result<(), ServiceError> {
-    core.sense(js, fs).map_err(core_err(Role::Plant))?;
+) -> Result<f64, ServiceError> {
+    let t_s = core.sense(js, fs);
     let now = monotonic_ns();
     let h = Header {
         seq,
-        stamp_ns,
-        sim_time_ns: sim_ns,
+        // Lockstep: the simulated instant; real time: the scheduled CLOCK_MONOTONIC instant.
+        stamp_ns: stamp_ns.unwrap_or_else(|| crate::rt::s_to_ns(t_s)),
+        sim_time_s: t_s,
         sent_ns: now,
     };
     js.header = h;
@@ -140,7 +142,7 @@ fn publish_sample(
     publish(&ports.fs_pub, *fs)?;
     publish(&ports.js_pub, *js)?;
     notify(&ports.sample_notifier)?;
-    Ok(())
+    Ok(t_s)
 }
 
 /// Newest command from the subscriber, validated; refusals are counted.
@@ -148,7 +150,7 @@ fn newest_command(
     ports: &Ports,
     limits: &Limits,
     mon: &mut DeadlineMonitor,
-    diag_faults: &mut u32,
+    fault_bits: &mut u32,
 ) -> Result<Option<MotorCommand>, ServiceError> {
     let mut latest = None;
     take_latest(&ports.cmd_sub, &mut latest)?;
@@ -157,7 +159,7 @@ fn newest_command(
             Ok(()) => Some(c),
             Err(r) => {
                 mon.refused(r.code());
-                *diag_faults |= FAULT_REFUSED_INPUT;
+                *fault_bits |= FAULT_REFUSED_INPUT;
                 tracing::warn!(reason = %r, "refused motor command");
                 None
             }
@@ -182,22 +184,21 @@ fn lockstep(
     mon: &mut DeadlineMonitor,
 ) -> Result<Outcome, ServiceError> {
     let n = core.n_joints();
-    let steps = core.steps_per_period();
     let mut js = JointState::zeroed();
     let mut fs = ForceSensor::zeroed();
     let mut u = [0.0; MAX_JOINTS];
     let mut last_wait_log = monotonic_ns();
-    for k in 0..cx.periods {
+    let mut t_s = 0.0;
+    // Samples k = 0 … N, as `hfpc simulate`: no advance after the last one.
+    for k in 0..=cx.periods {
         let seq = k + 1;
-        let sim_ns = k * cx.period_ns;
-        publish_sample(ports, core, seq, sim_ns, sim_ns, &mut js, &mut fs)?;
+        t_s = publish_sample(ports, core, seq, None, &mut js, &mut fs)?;
         let sent = js.header.sent_ns;
-        // Wait for the command answering `seq`.
         let cmd = loop {
             if signals::termination_requested() {
                 return Ok(Outcome {
                     terminated: true,
-                    sim_time_ns: sim_ns,
+                    sim_time_s: t_s,
                 });
             }
             if let Some(c) = newest_command(ports, limits, mon, &mut cx.diag.msg.fault_bits)? {
@@ -206,15 +207,8 @@ fn lockstep(
                 }
                 mon.stale();
             }
-            ports
-                .cmd_listener
-                .timed_wait(|_| {}, POLL)
-                .map_err(|e| BusError::Iceoryx {
-                    op: "timed_wait",
-                    service: cx.names.motor_command(),
-                    message: format!("{e:?}"),
-                })?;
-            cx.diag.tick(mon, sim_ns)?;
+            wait_event(&ports.cmd_listener, POLL)?;
+            cx.diag.tick(mon, t_s)?;
             let now = monotonic_ns();
             if now - last_wait_log > 5_000_000_000 {
                 tracing::warn!(seq, "lockstep: still waiting for the command");
@@ -225,23 +219,23 @@ fn lockstep(
         mon.wakeup(t0.saturating_sub(cmd.header.sent_ns));
         mon.sample_to_command(cmd.header.sent_ns.saturating_sub(sent));
         mon.met();
-        voltages(&cmd, n, &mut u);
-        for _ in 0..steps {
-            if let Err(e) = core.step(&u[..n]) {
+        if k < cx.periods {
+            voltages(&cmd, n, &mut u);
+            if let Err(e) = core.advance_period(&u[..n]) {
                 cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
-                tracing::error!(seq, "plant step failed: {e}");
+                tracing::error!(seq, "plant stopped at t = {t_s:.4} s: {e}");
                 return Ok(Outcome {
                     terminated: false,
-                    sim_time_ns: sim_ns,
+                    sim_time_s: t_s,
                 });
             }
         }
         mon.exec(monotonic_ns() - t0);
-        cx.diag.tick(mon, sim_ns)?;
+        cx.diag.tick(mon, t_s)?;
     }
     Ok(Outcome {
         terminated: false,
-        sim_time_ns: cx.periods * cx.period_ns,
+        sim_time_s: t_s,
     })
 }
 
@@ -255,7 +249,7 @@ fn realtime(
     let n = core.n_joints();
     let steps = core.steps_per_period() as u64;
     let h_ns = cx.period_ns / steps.max(1);
-    let watchdog = cx.cfg.runtime.watchdog_missed_commands as u64;
+    let watchdog = u64::from(cx.cfg.runtime.watchdog_missed_commands);
     let mut js = JointState::zeroed();
     let mut fs = ForceSensor::zeroed();
     let mut applied = [0.0; MAX_JOINTS];
@@ -267,21 +261,21 @@ fn realtime(
     // Sample 0 at t0.
     let tick0 = timer.wait();
     mon.wakeup(tick0.latency_ns());
-    publish_sample(ports, core, 1, tick0.scheduled_ns, 0, &mut js, &mut fs)?;
+    let mut t_s = publish_sample(ports, core, 1, Some(tick0.scheduled_ns), &mut js, &mut fs)?;
     mon.exec(monotonic_ns() - tick0.woke_ns);
 
     for k in 1..=cx.periods {
         if signals::termination_requested() {
             return Ok(Outcome {
                 terminated: true,
-                sim_time_ns: (k - 1) * cx.period_ns,
+                sim_time_s: t_s,
             });
         }
         let tick = timer.wait();
         mon.wakeup(tick.latency_ns());
         let prev_ns = timer.deadline_ns(k - 1);
 
-        // The newest command; it takes effect from the first physics step starting after it
+        // The newest command takes effect from the first physics step that starts after it
         // was published.
         if let Some(c) = newest_command(ports, limits, mon, &mut cx.diag.msg.fault_bits)? {
             if c.answers_seq > last_answered {
@@ -319,29 +313,39 @@ fn realtime(
             }
             if let Err(e) = core.step(&applied[..n]) {
                 cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
-                tracing::error!(k, "plant step failed: {e}");
+                tracing::error!(k, "plant stopped at t = {t_s:.4} s: {e}");
                 return Ok(Outcome {
                     terminated: false,
-                    sim_time_ns: k * cx.period_ns,
+                    sim_time_s: t_s,
                 });
             }
         }
-        if k < cx.periods {
-            publish_sample(
-                ports,
-                core,
-                k + 1,
-                tick.scheduled_ns,
-                k * cx.period_ns,
-                &mut js,
-                &mut fs,
-            )?;
-        }
+        t_s = publish_sample(
+            ports,
+            core,
+            k + 1,
+            Some(tick.scheduled_ns),
+            &mut js,
+            &mut fs,
+        )?;
         mon.exec(monotonic_ns() - tick.woke_ns);
-        cx.diag.tick(mon, k * cx.period_ns)?;
+        cx.diag.tick(mon, t_s)?;
+    }
+    // Wait one more period for the command answering the last sample (the watchdog's view).
+    timer.wait();
+    if let Some(c) = newest_command(ports, limits, mon, &mut cx.diag.msg.fault_bits)? {
+        if c.answers_seq > last_answered {
+            mon.sample_to_command(c.header.sent_ns.saturating_sub(c.header.stamp_ns));
+            last_answered = c.answers_seq;
+        }
+    }
+    if last_answered > cx.periods {
+        mon.met();
+    } else {
+        mon.missed();
     }
     Ok(Outcome {
         terminated: false,
-        sim_time_ns: cx.periods * cx.period_ns,
+        sim_time_s: t_s,
     })
 }

@@ -1,0 +1,61 @@
+//! The summary of a multi-process run (`hfpc run`): the spec §9 metrics of the telemetry the
+//! controller recorded, computed by the same code as `hfpc simulate` (so the keys and the
+//! numbers agree), plus `mode` and the per-service `timing` block; and the figures.
+
+use crate::config::Config;
+use crate::dynamics::ArmDynamics;
+use crate::experiment::metrics::{summarize, RunInfo};
+use crate::experiment::nodes::load_arm;
+use crate::experiment::plots::write_run_plots;
+use crate::experiment::runner::{contact_name, controller_name};
+use crate::experiment::telemetry::Telemetry;
+use crate::rt::daemon::{run_duration_s, run_periods, Mode};
+use crate::task::Reference;
+use std::path::Path;
+
+/// The run description `hfpc simulate` uses, for `cfg` and `duration_s`.
+pub fn run_info(cfg: &Config, duration_s: f64, fault: Option<String>) -> Result<RunInfo, String> {
+    let arm = load_arm(cfg).map_err(|e| e.to_string())?;
+    let reference = Reference::from_config(&cfg.task).map_err(|e| format!("task: {e}"))?;
+    let periods = run_periods(duration_s, cfg.controller.period_s) as usize;
+    Ok(RunInfo {
+        controller: controller_name(cfg.controller.kind).into(),
+        contact: contact_name(cfg.contact.model).into(),
+        period_s: cfg.controller.period_s,
+        transient_window_s: cfg.experiment.transient_window_s,
+        corner_times_s: reference.corner_times_s().to_vec(),
+        desired_force_n: cfg.task.desired_force_n,
+        param_names: arm.base_param_names(),
+        params_true: arm.base_params().to_vec(),
+        expected_samples: periods + 1,
+        fault,
+    })
+}
+
+/// Read `telemetry`, write `dir/summary.json` and the figures; returns the summary text.
+pub fn write(
+    cfg: &Config,
+    duration_arg: Option<f64>,
+    mode: Mode,
+    dir: &Path,
+    telemetry: &Path,
+    timing: serde_json::Value,
+    fault: Option<String>,
+) -> Result<String, String> {
+    let duration_s = run_duration_s(cfg, duration_arg).map_err(|e| e.to_string())?;
+    let t = Telemetry::read_csv(telemetry).map_err(|e| e.to_string())?;
+    let info = run_info(cfg, duration_s, fault)?;
+    let summary = summarize(&t, &info);
+    let mut v = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
+    if let serde_json::Value::Object(o) = &mut v {
+        o.insert("mode".into(), mode.name().into());
+        o.insert("timing".into(), timing);
+    }
+    let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;
+    let path = dir.join("summary.json");
+    std::fs::write(&path, text.clone() + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+    if !t.is_empty() {
+        write_run_plots(&t, &summary, dir).map_err(|e| format!("figures: {e}"))?;
+    }
+    Ok(text)
+}
