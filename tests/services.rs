@@ -22,7 +22,14 @@ fn lockstep_run_across_processes_equals_simulate() {
     let (sim, run) = (dir.join("simulate"), dir.join("run"));
     let set_duration = "experiment.duration_s=0.4";
     let s = Command::new(hfpc())
-        .args(["simulate", "--config", CONFIG, "--set", set_duration, "--out"])
+        .args([
+            "simulate",
+            "--config",
+            CONFIG,
+            "--set",
+            set_duration,
+            "--out",
+        ])
         .arg(&sim)
         .output()
         .unwrap();
@@ -92,7 +99,9 @@ fn short_realtime_run_completes_without_fault() {
         assert!(w["p50"].as_u64().unwrap() <= w["p99"].as_u64().unwrap());
         assert!(w["p99"].as_u64().unwrap() <= w["max"].as_u64().unwrap());
     }
-    let s2c = t["controller"]["sample_to_command_ns"]["p50"].as_u64().unwrap();
+    let s2c = t["controller"]["sample_to_command_ns"]["p50"]
+        .as_u64()
+        .unwrap();
     assert!(s2c > 0);
     // Tracking stays bounded (spec §9 stability) even with real transport latency.
     assert!(a["position_error_max_m"].as_f64().unwrap() < 0.05);
@@ -177,14 +186,22 @@ fn stats_json_once_parses() {
         .arg(format!("runtime.iceoryx2_prefix={prefix}"))
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["service_root"], ROOT);
     let c = &v["services"]["controller"];
     assert_eq!(c["state"], "ready");
     assert_eq!(c["pid"], g.0[1].id());
     assert_eq!(c["period_ns"], 1_000_000);
-    assert!(c["flags"].as_array().unwrap().iter().any(|f| f == "lockstep"));
+    assert!(c["flags"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|f| f == "lockstep"));
     assert_eq!(v["services"]["estimator"]["state"], "ready");
     assert!(v["services"]["plant"].is_null(), "no plant is running");
     for c in g.0.iter_mut() {

@@ -12,8 +12,8 @@ pub mod validate;
 pub use messages::*;
 pub use services::{
     create_listener, create_node, create_notifier, create_publisher, create_subscriber, drain,
-    iceoryx_config, notify, open_event, open_latest, open_latest_existing, open_queue, publish, take_latest, take_next,
-    update_connections, wait_event, SIGNALS_QUEUE_DEPTH,
-    BusError, Event, IoxNode, Listener, Notifier, Pub, PubSub, Role, ServiceNames, Sub,
+    iceoryx_config, notify, open_event, open_latest, open_latest_existing, open_queue, publish,
+    take_latest, take_next, update_connections, wait_event, BusError, Event, IoxNode, Listener,
+    Notifier, Pub, PubSub, Role, ServiceNames, Sub, SIGNALS_QUEUE_DEPTH,
 };
 pub use validate::{Limits, Refusal};

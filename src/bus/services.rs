@@ -6,8 +6,8 @@
 use core::fmt::Debug;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::publisher::PublisherCreateError;
-use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 /// Publish-subscribe service of payload `T`.

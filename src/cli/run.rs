@@ -145,16 +145,27 @@ fn bin_dir(a: &RunArgs) -> Result<PathBuf, RunError> {
         .ok_or_else(|| RunError::Config("the hfpc executable has no directory".into()))
 }
 
-fn spawn(
-    role: Role,
-    dir: &Path,
-    a: &RunArgs,
-    config: &Path,
+/// What every child gets.
+struct Launch<'a> {
+    dir: &'a Path,
+    args: &'a RunArgs,
+    config: &'a Path,
     duration_s: f64,
-    out: &Path,
-    node: &IoxNode,
-    names: &ServiceNames,
-) -> Result<Daemon, RunError> {
+    out: &'a Path,
+    node: &'a IoxNode,
+    names: &'a ServiceNames,
+}
+
+fn spawn(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
+    let (dir, a, config, duration_s, out, node, names) = (
+        l.dir,
+        l.args,
+        l.config,
+        l.duration_s,
+        l.out,
+        l.node,
+        l.names,
+    );
     let exe = dir.join(role.executable());
     if !exe.is_file() {
         return Err(RunError::Config(format!(
@@ -244,7 +255,8 @@ pub fn run(a: &RunArgs) -> ExitCode {
 
 fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     let cfg = Config::load(&a.config, &a.set).map_err(|e| RunError::Config(e.to_string()))?;
-    let duration_s = run_duration_s(&cfg, a.duration).map_err(|e| RunError::Config(e.to_string()))?;
+    let duration_s =
+        run_duration_s(&cfg, a.duration).map_err(|e| RunError::Config(e.to_string()))?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| RunError::Output(format!("output directory {}: {e}", a.out.display())))?;
     let config = std::fs::canonicalize(&a.config)
@@ -260,10 +272,19 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         cfg.runtime.iceoryx2_prefix.as_deref(),
     )?;
 
+    let launch = Launch {
+        dir: &dir,
+        args: a,
+        config: &config,
+        duration_s,
+        out: &out,
+        node: &node,
+        names: &names,
+    };
     let mut daemons: Vec<Daemon> = Vec::new();
     let result = (|| -> Result<(), RunError> {
         for role in [Role::Estimator, Role::Controller, Role::Plant] {
-            let mut d = spawn(role, &dir, a, &config, duration_s, &out, &node, &names)?;
+            let mut d = spawn(role, &launch)?;
             let r = wait_ready(&mut d, a.ready_timeout);
             daemons.push(d);
             r?;
@@ -307,14 +328,17 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         })
         .collect::<Vec<_>>();
     let fault = (!fault.is_empty()).then(|| fault.join("; "));
-    let summary = crate::cli::run_summary::write(
-        &cfg, a.duration, a.mode, &out, &telemetry, timing, fault,
-    )
-    .map_err(RunError::Output)?;
+    let summary =
+        crate::cli::run_summary::write(&cfg, a.duration, a.mode, &out, &telemetry, timing, fault)
+            .map_err(RunError::Output)?;
     if !a.quiet {
         println!("{summary}");
     }
-    Ok(if faulted { crate::rt::daemon::EXIT_FAULT } else { 0 })
+    Ok(if faulted {
+        crate::rt::daemon::EXIT_FAULT
+    } else {
+        0
+    })
 }
 
 fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value {
@@ -322,11 +346,14 @@ fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value 
     for (role, d) in finals {
         let v = match d {
             Some(d) => {
-                let mut v = serde_json::to_value(ServiceTiming::from(d))
-                    .unwrap_or(serde_json::Value::Null);
+                let mut v =
+                    serde_json::to_value(ServiceTiming::from(d)).unwrap_or(serde_json::Value::Null);
                 if let serde_json::Value::Object(o) = &mut v {
                     o.insert("state".into(), d.service_state().name().into());
-                    o.insert("faults".into(), serde_json::json!(fault_names(d.fault_bits)));
+                    o.insert(
+                        "faults".into(),
+                        serde_json::json!(fault_names(d.fault_bits)),
+                    );
                 }
                 v
             }
@@ -357,7 +384,10 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
         let done = |r: Role| {
             daemons.iter().any(|d| {
                 d.role == r
-                    && matches!(d.state(), Some(ServiceState::Finished | ServiceState::Fault))
+                    && matches!(
+                        d.state(),
+                        Some(ServiceState::Finished | ServiceState::Fault)
+                    )
             })
         };
         if done(Role::Plant) && done(Role::Controller) {

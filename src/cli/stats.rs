@@ -47,7 +47,8 @@ struct Watch {
 
 fn open_watch(node: &IoxNode, names: &ServiceNames, w: &mut Watch) -> Result<(), BusError> {
     if w.sub.is_none() {
-        if let Some(s) = open_latest_existing::<NodeDiagnostics>(node, &names.diagnostics(w.role))? {
+        if let Some(s) = open_latest_existing::<NodeDiagnostics>(node, &names.diagnostics(w.role))?
+        {
             w.sub = Some(create_subscriber(&s)?);
             w._service = Some(s);
         }
@@ -96,8 +97,17 @@ fn table(root: &str, watches: &[Watch]) -> String {
     let mut s = format!(
         "hfpc stats — {root}   (latencies in µs: p50/p99/p99.9/max)\n\
          {:<11} {:<9} {:>7} {:>9} {:>8} {:>28} {:>28} {:>28} {:>7} {:>6} {:>6}  flags/faults\n",
-        "service", "state", "pid", "cycles", "rate Hz", "wakeup", "exec", "sample→cmd", "misses",
-        "stale", "refused"
+        "service",
+        "state",
+        "pid",
+        "cycles",
+        "rate Hz",
+        "wakeup",
+        "exec",
+        "sample→cmd",
+        "misses",
+        "stale",
+        "refused"
     );
     for w in watches {
         match &w.latest {
@@ -114,14 +124,16 @@ fn table(root: &str, watches: &[Watch]) -> String {
                     format!("{}/{}/{}/{}", us(x.p50), us(x.p99), us(x.p999), us(x.max))
                 };
                 let mut tags: Vec<&str> = r.flags.clone();
-                tags.extend(r.faults.iter().map(|f| *f));
+                tags.extend(r.faults.iter().copied());
                 s.push_str(&format!(
                     "{:<11} {:<9} {:>7} {:>9} {:>8} {:>28} {:>28} {:>28} {:>7} {:>6} {:>6}  {}\n",
                     r.role,
                     r.state,
                     r.pid,
                     r.timing.cycles,
-                    r.rate_hz.map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into()),
+                    r.rate_hz
+                        .map(|x| format!("{x:.1}"))
+                        .unwrap_or_else(|| "-".into()),
                     p(&r.timing.wakeup_latency_ns),
                     p(&r.timing.exec_time_ns),
                     p(&r.timing.sample_to_command_ns),

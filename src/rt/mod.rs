@@ -20,5 +20,5 @@ pub use stats::{DeadlineMonitor, LatencyHistogram};
 pub use timer::{PeriodicTimer, Tick, TimerFd};
 pub mod cores;
 pub mod daemon;
-pub mod wiring;
 pub mod report;
+pub mod wiring;

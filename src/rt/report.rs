@@ -137,8 +137,7 @@ impl ServiceRow {
     pub fn new(d: &NodeDiagnostics, earlier: Option<&NodeDiagnostics>) -> ServiceRow {
         let rate_hz = earlier.and_then(|e| {
             let dt = d.header.sent_ns.checked_sub(e.header.sent_ns)?;
-            (dt > 0 && d.cycles >= e.cycles)
-                .then(|| (d.cycles - e.cycles) as f64 * 1e9 / dt as f64)
+            (dt > 0 && d.cycles >= e.cycles).then(|| (d.cycles - e.cycles) as f64 * 1e9 / dt as f64)
         });
         ServiceRow {
             role: Role::from_u32(d.role).map(Role::name).unwrap_or("unknown"),

@@ -175,7 +175,10 @@ mod tests {
         assert!((p.p50_ns as f64 - 500_000.0).abs() <= 500.0, "{p:?}");
         assert!((p.p99_ns as f64 - 990_000.0).abs() <= 990.0, "{p:?}");
         assert!((p.max_ns as f64 - 1_000_000.0).abs() <= 1000.0, "{p:?}");
-        assert_eq!(LatencyHistogram::new().percentiles(), Percentiles::default());
+        assert_eq!(
+            LatencyHistogram::new().percentiles(),
+            Percentiles::default()
+        );
     }
 
     #[test]

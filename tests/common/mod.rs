@@ -134,7 +134,10 @@ impl Watcher {
     }
 
     pub fn get(&self, role: Role) -> Option<NodeDiagnostics> {
-        self.latest.iter().find(|(r, _)| *r == role).and_then(|(_, d)| *d)
+        self.latest
+            .iter()
+            .find(|(r, _)| *r == role)
+            .and_then(|(_, d)| *d)
     }
 
     /// Poll until `pred` holds for `role` (bounded).
@@ -203,7 +206,12 @@ fn remove_matching(dir: &Path, prefix: &str) {
 }
 
 /// Compare two JSON values; numbers to a relative/absolute tolerance. Returns the differences.
-pub fn json_diff(a: &serde_json::Value, b: &serde_json::Value, tol: f64, path: &str) -> Vec<String> {
+pub fn json_diff(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    tol: f64,
+    path: &str,
+) -> Vec<String> {
     use serde_json::Value::*;
     match (a, b) {
         (Object(x), Object(y)) => {

@@ -89,9 +89,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
 
     cx.apply_sched();
     let lockstep = cx.args.mode == Mode::Lockstep;
-    let timeout_periods = ((cx.cfg.runtime.estimator_timeout_s / cx.cfg.controller.period_s)
-        .round() as u64)
-        .max(1);
+    let timeout_periods =
+        ((cx.cfg.runtime.estimator_timeout_s / cx.cfg.controller.period_s).round() as u64).max(1);
     let last_seq_of_run = cx.periods + 1;
     let mut mon = DeadlineMonitor::new(cx.period_ns);
     let mut js = JointState::zeroed();

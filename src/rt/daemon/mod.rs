@@ -9,8 +9,8 @@ pub mod estimator;
 pub mod plant;
 
 use crate::bus::{
-    create_node, create_publisher, open_latest, publish, BusError, IoxNode, NodeDiagnostics,
-    ServiceState, Pub, Role, ServiceNames, FLAG_LOCKSTEP,
+    create_node, create_publisher, open_latest, publish, BusError, IoxNode, NodeDiagnostics, Pub,
+    Role, ServiceNames, ServiceState, FLAG_LOCKSTEP,
 };
 use crate::config::{Config, ConfigError};
 use crate::rt::cores::CoreError;
