@@ -145,16 +145,27 @@ fn bin_dir(a: &RunArgs) -> Result<PathBuf, RunError> {
         .ok_or_else(|| RunError::Config("the hfpc executable has no directory".into()))
 }
 
-fn spawn(
-    role: Role,
-    dir: &Path,
-    a: &RunArgs,
-    config: &Path,
+/// What every child gets.
+struct Launch<'a> {
+    dir: &'a Path,
+    args: &'a RunArgs,
+    config: &'a Path,
     duration_s: f64,
-    out: &Path,
-    node: &IoxNode,
-    names: &ServiceNames,
-) -> Result<Daemon, RunError> {
+    out: &'a Path,
+    node: &'a IoxNode,
+    names: &'a ServiceNames,
+}
+
+fn spawn(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
+    let (dir, a, config, duration_s, out, node, names) = (
+        l.dir,
+        l.args,
+        l.config,
+        l.duration_s,
+        l.out,
+        l.node,
+        l.names,
+    );
     let exe = dir.join(role.executable());
     if !exe.is_file() {
         return Err(RunError::Config(format!(
@@ -244,7 +255,8 @@ pub fn run(a: &RunArgs) -> ExitCode {
 
 fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     let cfg = Config::load(&a.config, &a.set).map_err(|e| RunError::Config(e.to_string()))?;
-    let duration_s = run_duration_s(&cfg, a.duration).map_err(|e| RunError::Config(e.to_string()))?;
+    let duration_s =
+        run_duration_s(&cfg, a.duration).map_err(|e| RunError::Config(e.to_string()))?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| RunError::Output(format!("output directory {}: {e}", a.out.display())))?;
     let config = std::fs::canonicalize(&a.config)
@@ -260,10 +272,19 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         cfg.runtime.iceoryx2_prefix.as_deref(),
     )?;
 
+    let launch = Launch {
+        dir: &dir,
+        args: a,
+        config: &config,
+        duration_s,
+        out: &out,
+        node: &node,
+        names: &names,
+    };
     let mut daemons: Vec<Daemon> = Vec::new();
     let result = (|| -> Result<(), RunError> {
         for role in [Role::Estimator, Role::Controller, Role::Plant] {
-            let mut d = spawn(role, &dir, a, &config, duration_s, &out, &node, &names)?;
+            let mut d = spawn(role, &launch)?;
             let r = wait_ready(&mut d, a.ready_timeout);
             daemons.push(d);
             r?;
@@ -299,12 +320,25 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
             .unwrap_or(false)
     });
     let timing = timing_json(&finals);
-    let summary = crate::cli::run_summary::write(&cfg, a.mode, &out, &telemetry, timing)
-        .map_err(RunError::Output)?;
+    let fault = finals
+        .iter()
+        .filter_map(|(role, d)| {
+            let bits = d.map(|d| d.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION))?;
+            (bits != 0).then(|| format!("{}: {}", role.name(), fault_names(bits).join(", ")))
+        })
+        .collect::<Vec<_>>();
+    let fault = (!fault.is_empty()).then(|| fault.join("; "));
+    let summary =
+        crate::cli::run_summary::write(&cfg, a.duration, a.mode, &out, &telemetry, timing, fault)
+            .map_err(RunError::Output)?;
     if !a.quiet {
         println!("{summary}");
     }
-    Ok(if faulted { crate::rt::daemon::EXIT_FAULT } else { 0 })
+    Ok(if faulted {
+        crate::rt::daemon::EXIT_FAULT
+    } else {
+        0
+    })
 }
 
 fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value {
@@ -312,11 +346,14 @@ fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value 
     for (role, d) in finals {
         let v = match d {
             Some(d) => {
-                let mut v = serde_json::to_value(ServiceTiming::from(d))
-                    .unwrap_or(serde_json::Value::Null);
+                let mut v =
+                    serde_json::to_value(ServiceTiming::from(d)).unwrap_or(serde_json::Value::Null);
                 if let serde_json::Value::Object(o) = &mut v {
                     o.insert("state".into(), d.service_state().name().into());
-                    o.insert("faults".into(), serde_json::json!(fault_names(d.fault_bits)));
+                    o.insert(
+                        "faults".into(),
+                        serde_json::json!(fault_names(d.fault_bits)),
+                    );
                 }
                 v
             }
@@ -336,6 +373,9 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
         Mode::Lockstep => 120.0 + 60.0 * duration_s,
     };
     let mut last_print = 0_u64;
+    use std::io::IsTerminal as _;
+    let tty = std::io::stderr().is_terminal();
+    let print_every_ns = if tty { 250_000_000 } else { 2_000_000_000 };
     loop {
         for d in daemons.iter_mut() {
             d.poll()?;
@@ -344,11 +384,14 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
         let done = |r: Role| {
             daemons.iter().any(|d| {
                 d.role == r
-                    && matches!(d.state(), Some(ServiceState::Finished | ServiceState::Fault))
+                    && matches!(
+                        d.state(),
+                        Some(ServiceState::Finished | ServiceState::Fault)
+                    )
             })
         };
         if done(Role::Plant) && done(Role::Controller) {
-            if !a.quiet {
+            if !a.quiet && tty {
                 eprintln!();
             }
             return Ok(());
@@ -362,7 +405,7 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
                 "the run did not finish within {limit_s:.0} s"
             )));
         }
-        if !a.quiet && now - last_print > 250_000_000 {
+        if !a.quiet && now - last_print > print_every_ns {
             last_print = now;
             let mut line = String::new();
             for d in daemons.iter() {
@@ -371,14 +414,18 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
                         " {} {} t={:.2}s cyc={} miss={}",
                         d.role.name(),
                         x.service_state().name(),
-                        x.header.sim_time_ns as f64 * 1e-9,
+                        x.header.sim_time_s,
                         x.cycles,
                         x.deadline_misses
                     ));
                 }
             }
-            eprint!("\rhfpc run [{}] {duration_s:.2} s:{line}   ", a.mode.name());
-            let _ = std::io::stderr().flush();
+            if tty {
+                eprint!("\rhfpc run [{}] {duration_s:.2} s:{line}   ", a.mode.name());
+                let _ = std::io::stderr().flush();
+            } else {
+                eprintln!("hfpc run [{}] {duration_s:.2} s:{line}", a.mode.name());
+            }
         }
         std::thread::sleep(Duration::from_millis(10));
     }

@@ -137,14 +137,13 @@ impl ServiceRow {
     pub fn new(d: &NodeDiagnostics, earlier: Option<&NodeDiagnostics>) -> ServiceRow {
         let rate_hz = earlier.and_then(|e| {
             let dt = d.header.sent_ns.checked_sub(e.header.sent_ns)?;
-            (dt > 0 && d.cycles >= e.cycles)
-                .then(|| (d.cycles - e.cycles) as f64 * 1e9 / dt as f64)
+            (dt > 0 && d.cycles >= e.cycles).then(|| (d.cycles - e.cycles) as f64 * 1e9 / dt as f64)
         });
         ServiceRow {
             role: Role::from_u32(d.role).map(Role::name).unwrap_or("unknown"),
             state: d.service_state().name(),
             pid: d.pid,
-            sim_time_s: d.header.sim_time_ns as f64 * 1e-9,
+            sim_time_s: d.header.sim_time_s,
             rate_hz,
             timing: d.into(),
             consecutive_misses: d.consecutive_misses,
