@@ -16,5 +16,6 @@ pub mod dynamics;
 pub mod experiment;
 pub mod model;
 pub mod plant;
+pub mod record;
 pub mod rt;
 pub mod task;

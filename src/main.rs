@@ -25,6 +25,12 @@ enum Command {
     Run(hfpc::cli::run::RunArgs),
     /// Live per-service diagnostics of a running deployment.
     Stats(hfpc::cli::stats::StatsArgs),
+    /// Record every message of a deployment to MCAP (Foxglove, PlotJuggler).
+    Record(hfpc::cli::record::RecordArgs),
+    /// Figures (paper's 2-7 and timing) from an MCAP recording.
+    Plot(hfpc::cli::plot::PlotArgs),
+    /// Republish a recording's plant messages on the bus.
+    Replay(hfpc::cli::replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +43,9 @@ fn main() -> ExitCode {
         Command::Simulate(args) => return hfpc::cli::simulate::run(args),
         Command::Run(args) => return hfpc::cli::run::run(args),
         Command::Stats(args) => return hfpc::cli::stats::run(args),
+        Command::Record(args) => return hfpc::cli::record::run(args),
+        Command::Plot(args) => return hfpc::cli::plot::run(args),
+        Command::Replay(args) => return hfpc::cli::replay::run(args),
     };
     match result {
         Ok(()) => {

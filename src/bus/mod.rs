@@ -14,7 +14,7 @@ pub use services::{
     create_listener, create_node, create_notifier, create_publisher, create_subscriber,
     create_subscriber_with_buffer, drain, iceoryx_config, notify, open_event, open_latest,
     open_latest_existing, open_queue, publish, take_latest, take_next, update_connections,
-    wait_event, BusError, Event, IoxNode, Listener, Notifier, Pub, PubSub, Role, ServiceNames,
-    Sub, RECORDER_BUFFER_DEPTH, SIGNALS_QUEUE_DEPTH,
+    wait_event, BusError, Event, IoxNode, Listener, Notifier, Pub, PubSub, Role, ServiceNames, Sub,
+    RECORDER_BUFFER_DEPTH, SIGNALS_QUEUE_DEPTH,
 };
 pub use validate::{Limits, Refusal};

@@ -2,6 +2,9 @@
 
 pub mod model;
 pub mod plant;
+pub mod plot;
+pub mod record;
+pub mod replay;
 pub mod run;
 pub mod run_summary;
 pub mod simulate;

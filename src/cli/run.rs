@@ -52,6 +52,10 @@ pub struct RunArgs {
     /// No progress line.
     #[arg(long)]
     pub quiet: bool,
+    /// Record every message of the run to this MCAP file (as `hfpc record`; report in
+    /// `DIR/recording.json`).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// Why a run failed.
@@ -272,6 +276,14 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         cfg.runtime.iceoryx2_prefix.as_deref(),
     )?;
 
+    // The recorder subscribes before any service starts, so it gets every message.
+    let recorder = match &a.record {
+        Some(file) => Some(
+            crate::cli::record::start_for_run(&cfg, a, duration_s, file)
+                .map_err(RunError::Output)?,
+        ),
+        None => None,
+    };
     let launch = Launch {
         dir: &dir,
         args: a,
@@ -300,6 +312,9 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     let finals: Vec<(Role, Option<NodeDiagnostics>)> =
         daemons.iter().map(|d| (d.role, d.latest)).collect();
     let exits = stop_all(&mut daemons);
+    if let Some(r) = recorder {
+        crate::cli::record::finish_for_run(r, &out, a.quiet).map_err(RunError::Output)?;
+    }
     result?;
     let mut unclean = Vec::new();
     for (role, status) in &exits {

@@ -23,7 +23,7 @@ use std::sync::OnceLock;
 
 /// The vendored font (DejaVu Sans).
 static FONT_TTF: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
 /// A plot could not be drawn or written.
 #[derive(Debug, thiserror::Error)]
@@ -44,7 +44,7 @@ pub enum PlotError {
     Empty,
 }
 
-fn ensure_font() -> Result<(), PlotError> {
+pub(crate) fn ensure_font() -> Result<(), PlotError> {
     static DONE: OnceLock<Result<(), String>> = OnceLock::new();
     DONE.get_or_init(|| {
         plotters::style::register_font(FONT, FontStyle::Normal, FONT_TTF)
@@ -54,7 +54,7 @@ fn ensure_font() -> Result<(), PlotError> {
     .map_err(PlotError::Font)
 }
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+pub(crate) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
 fn draw_err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> PlotError + '_ {
     move |e| PlotError::Draw {
@@ -94,7 +94,8 @@ pub struct Series {
 }
 
 impl Series {
-    fn new(label: impl Into<String>, color: RGBColor, points: Vec<(f64, f64)>) -> Series {
+    /// A solid curve.
+    pub fn new(label: impl Into<String>, color: RGBColor, points: Vec<(f64, f64)>) -> Series {
         Series {
             label: label.into(),
             color,
@@ -102,14 +103,15 @@ impl Series {
             points,
         }
     }
-    fn dashed(mut self) -> Series {
+    /// Drawn dashed.
+    pub fn dashed(mut self) -> Series {
         self.dashed = true;
         self
     }
 }
 
 /// Range of the finite values, padded by 5 % (a flat series gets a small band).
-fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+pub(crate) fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
         lo = lo.min(v);
@@ -129,19 +131,23 @@ fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// Options of a time panel.
 #[derive(Default)]
-struct Panel<'a> {
-    title: &'a str,
-    y_label: &'a str,
-    x_label: &'a str,
+pub(crate) struct Panel<'a> {
+    pub(crate) title: &'a str,
+    pub(crate) y_label: &'a str,
+    pub(crate) x_label: &'a str,
     /// Vertical grey lines (corner times).
-    vlines: &'a [f64],
+    pub(crate) vlines: &'a [f64],
     /// Logarithmic y axis (values ≤ floor are clipped to floor).
-    log_floor: Option<f64>,
+    pub(crate) log_floor: Option<f64>,
     /// Fixed y range.
-    y_range: Option<(f64, f64)>,
+    pub(crate) y_range: Option<(f64, f64)>,
 }
 
-fn draw_time_panel(area: &Area<'_>, series: &[Series], o: &Panel<'_>) -> Result<(), String> {
+pub(crate) fn draw_time_panel(
+    area: &Area<'_>,
+    series: &[Series],
+    o: &Panel<'_>,
+) -> Result<(), String> {
     // The time axis spans the samples exactly.
     let ts = || {
         series
@@ -522,7 +528,7 @@ fn draw_in_plane_path(area: &Area<'_>, tel: &Telemetry) -> Result<(), String> {
     Ok(())
 }
 
-fn render(
+pub(crate) fn render(
     path: &Path,
     size: (u32, u32),
     title: Option<&str>,
