@@ -47,7 +47,7 @@ pub struct ReplayArgs {
 pub fn run(a: &ReplayArgs) -> ExitCode {
     let _ = signals::install();
     crate::rt::logging::init(crate::config::LogFormat::Human);
-    if !(a.speed.is_finite() && a.speed > 0.0) || !(a.wait.is_finite() && a.wait >= 0.0) {
+    if !(a.speed.is_finite() && a.speed > 0.0 && a.wait.is_finite() && a.wait >= 0.0) {
         eprintln!("hfpc replay: --speed must be > 0 and --wait >= 0 (finite)");
         return ExitCode::from(2);
     }

@@ -1037,7 +1037,7 @@ mod tests {
         let mut buf = Vec::new();
         js.encode_json(&mut buf);
         let mut v: Value = serde_json::from_slice(&buf).unwrap();
-        v["q"] = json!([0.0; 9]);
+        v["q"] = json!(vec![0.0; 9]);
         let e = JointState::decode_json(v.to_string().as_bytes()).unwrap_err();
         assert!(e.to_string().contains("`q` has 9 entries"), "{e}");
     }

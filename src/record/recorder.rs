@@ -394,10 +394,10 @@ fn tap<T: BusMessage>(
     ))
 }
 
-fn open_taps(
-    node: &IoxNode,
-    specs: &[ChannelSpec],
-) -> Result<(Vec<Box<dyn Drain>>, Vec<ChannelStats>), BusError> {
+/// The drains of every channel, with their accounting.
+type Taps = (Vec<Box<dyn Drain>>, Vec<ChannelStats>);
+
+fn open_taps(node: &IoxNode, specs: &[ChannelSpec]) -> Result<Taps, BusError> {
     let mut taps = Vec::new();
     let mut stats = Vec::new();
     for s in specs {
