@@ -148,3 +148,71 @@ def latest_value(builder):
         .max_subscribers(16)
         .max_nodes(32)
     )
+
+
+# --- Contract constants and helpers (docs/bus.md; src/bus/messages.rs, services.rs) ---------
+
+#: Roles ([`NodeDiagnostics.role`]).
+ROLE_PLANT, ROLE_CONTROLLER, ROLE_ESTIMATOR = 1, 2, 3
+#: Service states ([`NodeDiagnostics.state`]).
+STATE_STARTING, STATE_READY, STATE_RUNNING, STATE_FINISHED, STATE_FAULT, STATE_STOPPING = range(6)
+#: Fault bits ([`NodeDiagnostics.fault_bits`]).
+FAULT_WATCHDOG, FAULT_COMPUTATION, FAULT_REFUSED_INPUT = 1, 2, 4
+#: Flags ([`NodeDiagnostics.flags`]).
+FLAG_ADAPTATION_FROZEN, FLAG_SCHED_FIFO, FLAG_MLOCKALL, FLAG_AFFINITY, FLAG_LOCKSTEP = 1, 2, 4, 8, 16
+#: Refusal codes ([`NodeDiagnostics.last_refusal`]).
+REFUSAL_NON_FINITE, REFUSAL_JOINT_COUNT, REFUSAL_PARAM_COUNT = 1, 2, 3
+REFUSAL_OUT_OF_RANGE, REFUSAL_BAD_FLAG, REFUSAL_NO_SEQUENCE = 4, 5, 6
+#: QoS limits every party opens the services with.
+MAX_SUBSCRIBERS, MAX_NODES, MAX_NOTIFIERS = 16, 32, 4
+
+
+class ServiceNames:
+    """Service names under `runtime.service_root` (e.g. `hfpc/paper4dof`)."""
+
+    def __init__(self, root: str):
+        self.root = root.strip("/")
+
+    def joint_state(self) -> str:
+        return f"{self.root}/joint_state"
+
+    def force_sensor(self) -> str:
+        return f"{self.root}/force_sensor"
+
+    def motor_command(self) -> str:
+        return f"{self.root}/motor_command"
+
+    def adaptation_signals(self) -> str:
+        return f"{self.root}/adaptation_signals"
+
+    def parameter_estimate(self) -> str:
+        return f"{self.root}/parameter_estimate"
+
+    def diagnostics(self, role: str) -> str:
+        return f"{self.root}/diagnostics/{role}"
+
+
+def event(builder):
+    """Apply the bus's event-service settings (docs/bus.md) to an event builder."""
+    return builder.max_notifiers(MAX_NOTIFIERS).max_listeners(MAX_SUBSCRIBERS).max_nodes(MAX_NODES)
+
+
+def validate_motor_command(cmd: "MotorCommand", n_joints: int, max_abs_voltage_v: float) -> int:
+    """0 when the command is acceptable, else the refusal code (src/bus/validate.rs): seq 0,
+    a joint count other than the model's, an enable flag other than 0/1, a non-finite voltage
+    or one beyond ±max_abs_voltage_v (10 × the supply)."""
+    import math
+
+    if cmd.header.seq == 0:
+        return REFUSAL_NO_SEQUENCE
+    if cmd.n_joints != n_joints or cmd.n_joints > MAX_JOINTS:
+        return REFUSAL_JOINT_COUNT
+    if cmd.enable > 1:
+        return REFUSAL_BAD_FLAG
+    for k in range(n_joints):
+        v = cmd.voltage_v[k]
+        if not math.isfinite(v):
+            return REFUSAL_NON_FINITE
+        if abs(v) > max_abs_voltage_v:
+            return REFUSAL_OUT_OF_RANGE
+    return 0
