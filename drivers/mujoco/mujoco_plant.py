@@ -29,16 +29,18 @@ Contact with the plane n·p + d = 0 (unit n towards the robot, φ = n·p + d):
 - compliant: λ = max(0, −kφ − cφ̇) (k = 1e5 N/m, c = 1000 N·s/m), φ and φ̇ from the `tool` site's
   position and velocity (MuJoCo kinematics + site Jacobian) at the start of each step, applied as
   the external force λn at the tool point with `mj_applyFT` (held over the step).
-- rigid: MuJoCo's own contact between a sphere centred at the tool point and a plane geom one
-  radius below the task plane (so MuJoCo's contact distance is φ), frictionless (condim 1),
-  solved by MuJoCo's constraint solver as a hard constraint: solref = (1/ω, 1) with
-  ω = `contact.baumgarte_omega_rad_s` and solimp ≈ 1 (0.9999, MuJoCo's maximum impedance) make
-  its reference dynamics φ̈ + 2ωφ̇ + ω²φ = 0 up to a 1e-4 softness — the spec's
-  Baumgarte-stabilised rigid contact — except that MuJoCo's contact is unilateral: it pushes
-  (λ ≥ 0) and releases instead of pulling (the spec's bilateral λ < 0, "contact loss", shows here
-  as λ = 0 and a separation). A MuJoCo contact is active only while its distance is negative,
-  so the start is 1 nm inside the plane (`RIGID_START_PENETRATION_M`). λ is the contact's
-  normal force (`mj_contactForce`).
+- rigid (bilateral, as the spec's): a MuJoCo `connect` equality between the `tool` site and a
+  site on a light slider body (2 slide joints along t1, t2 of the plane, `SLIDER_MASS_KG`,
+  gravity compensated): the tool point is held on the plane, free to slide in it
+  (frictionless). solref = (1/ω, 1) with ω = `contact.baumgarte_omega_rad_s` and solimp ≈ 1
+  (0.9999, MuJoCo's maximum impedance) make MuJoCo's reference dynamics of the constraint
+  φ̈ + 2ωφ̇ + ω²φ = 0 up to a 1e-4 softness — the spec's Baumgarte-stabilised rigid contact,
+  solved by MuJoCo's constraint solver (which, unlike the spec's λ, leaves the J̇q̇ drift to
+  the Baumgarte feedback). λ is the normal component of the constraint force on the tool
+  (`efc_force`); λ < 0 means the tool would pull on the surface (counted as contact loss by
+  the metrics). (A MuJoCo sphere-plane contact — unilateral, active only at negative
+  distance — chatters at the nanometre level with such a hard setting and reads λ = 0 at
+  ~15 % of the samples; hence the equality.)
 - none: free motion.
 The force sensor reads λ (> 0 pressing), penetration = −φ, in_contact = λ > 0.
 
@@ -58,14 +60,11 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-#: Radius of the rigid contact's tool sphere (m); the collision plane is shifted by it, so the
-#: value does not change the physics (the contact distance is φ of the tool point).
-RIGID_SPHERE_RADIUS_M = 0.005
-#: Contact margin = gap of the rigid contact (m): detected from φ < 5 mm on, active (r = φ).
-RIGID_MARGIN_M = 0.005
-#: Start of the rigid contact this far inside the plane (m): MuJoCo activates a contact only at
-#: a negative distance. The Baumgarte term ω²φ makes that a 4e-5 m/s² push, negligible.
-RIGID_START_PENETRATION_M = 1e-9
+#: Mass of the rigid contact's slider (kg), gravity compensated: the tool carries 1 g along the
+#: plane (the arm: 16.6 kg). Its inverse weight is excluded from the constraint's regularisation
+#: (see `MujocoPlant.__init__`), so it does not soften the contact.
+SLIDER_MASS_KG = 1e-3
+SLIDER_INERTIA_KG_M2 = 1e-9
 #: MuJoCo's maximum constraint impedance (mjMAXIMP): the rigid contact is as hard as MuJoCo
 #: allows, its residual softness (1 − d)/d = 1e-4.
 MAX_IMPEDANCE = 0.9999
@@ -337,7 +336,18 @@ class MujocoPlant:
         self._force = np.zeros(3)
         self._zero3 = np.zeros(3)
         self._point = np.zeros(3)
-        self._contact6 = np.zeros(6)
+        if p.contact_model == "rigid":
+            self.eq_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "plane_contact")
+            slider = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "contact_slider")
+            self.slider_body = slider
+            self.slider_qadr = [int(m.jnt_qposadr[mujoco.mj_name2id(
+                m, mujoco.mjtObj.mjOBJ_JOINT, nm)]) for nm in ("slider_t1", "slider_t2")]
+            # MuJoCo scales a constraint's regularisation R = (1 − d)/d · (inverse weights of
+            # the two bodies); the 1 g slider's 1000 kg⁻¹ would make R comparable to the arm's
+            # own inverse inertia at the tool and soften the contact ~3×. The slider's inverse
+            # weight is a regularisation scale only (its mass stays in the dynamics): set it to
+            # zero so R is that of the arm at the tool, 1e-4 relative.
+            m.body_invweight0[slider, :] = 0.0
 
     # -- model -----------------------------------------------------------------------------
 
@@ -412,30 +422,29 @@ class MujocoPlant:
                                 pos=on_plane, quat=_quat_of_rows(rows), size=[0.3, 0.3, 0.01],
                                 contype=0, conaffinity=0, rgba=[0.6, 0.6, 0.7, 0.5])
         if p.contact_model == "rigid":
-            # A frictionless, hard sphere-plane contact: the sphere (radius RIGID_SPHERE_RADIUS_M)
-            # is centred at the tool point and the collision plane lies that radius below the
-            # task plane, so MuJoCo's contact distance is exactly φ. margin = gap: the contact
-            # is in the constraint set from φ < margin on, with reference position r = φ.
-            tool.add_geom(name="tool_sphere", type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                          size=[RIGID_SPHERE_RADIUS_M, 0, 0], pos=[0.0, 0.0, 0.0],
-                          contype=1, conaffinity=0, condim=1, mass=0.0, density=0.0,
-                          margin=RIGID_MARGIN_M, gap=RIGID_MARGIN_M,
-                          solref=[1.0 / p.baumgarte_omega_rad_s, 1.0],
-                          solimp=[MAX_IMPEDANCE, MAX_IMPEDANCE, 0.001, 0.5, 2.0],
-                          rgba=[1, 0, 0, 1])
-            spec.worldbody.add_geom(name="contact_plane", type=mujoco.mjtGeom.mjGEOM_PLANE,
-                                    pos=on_plane - RIGID_SPHERE_RADIUS_M * p.plane_normal,
-                                    quat=_quat_of_rows(rows), size=[0.0, 0.0, 1.0],
-                                    contype=0, conaffinity=1, condim=1,
-                                    margin=RIGID_MARGIN_M, gap=RIGID_MARGIN_M,
-                                    solref=[1.0 / p.baumgarte_omega_rad_s, 1.0],
-                                    solimp=[MAX_IMPEDANCE, MAX_IMPEDANCE, 0.001, 0.5, 2.0],
-                                    group=3)
+            # Bilateral: a light slider body moves in the plane (2 slide joints along t1, t2)
+            # and a `connect` equality holds the tool site on the slider's site.
+            slider = spec.worldbody.add_body(name="contact_slider", pos=on_plane,
+                                             quat=_quat_of_rows(rows))
+            slider.mass = SLIDER_MASS_KG
+            slider.inertia = [SLIDER_INERTIA_KG_M2] * 3
+            slider.explicitinertial = True
+            slider.gravcomp = 1.0
+            for name, axis in (("slider_t1", [1.0, 0.0, 0.0]), ("slider_t2", [0.0, 1.0, 0.0])):
+                sj = slider.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
+                sj.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+            slider.add_site(name="slider_point", pos=[0.0, 0.0, 0.0])
+            eq = spec.add_equality(name="plane_contact")
+            eq.type = mujoco.mjtEq.mjEQ_CONNECT
+            eq.objtype = mujoco.mjtObj.mjOBJ_SITE
+            eq.name1 = "tool"
+            eq.name2 = "slider_point"
+            eq.solref = [1.0 / p.baumgarte_omega_rad_s, 1.0]
+            eq.solimp = [MAX_IMPEDANCE, MAX_IMPEDANCE, 0.001, 0.5, 2.0]
         spec.option.timestep = p.step_s
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
         spec.option.gravity = p.gravity_mps2
-        if p.contact_model != "rigid":
-            spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         return spec
 
     # -- kinematics ---------------------------------------------------------------------------
@@ -503,8 +512,6 @@ class MujocoPlant:
         f = 0.0 if p.contact_model == "none" else p.desired_force_n
         if p.contact_model == "compliant":
             target = target - (p.desired_force_n / p.stiffness_n_per_m) * self.normal
-        elif p.contact_model == "rigid":
-            target = target - RIGID_START_PENETRATION_M * self.normal
         seed = p.ik_seed
         if seed is None:
             seed = [0.0] * self.n
@@ -515,6 +522,10 @@ class MujocoPlant:
             raise ConfigError(f"the start point {target} is unreachable (IK residual {err:.3e} m)")
         d.qvel[:] = 0.0
         self._kinematics()
+        if p.contact_model == "rigid":
+            # The slider under the tool point.
+            d.qpos[self.slider_qadr] = self.n_rows[:2] @ (d.site_xpos[self.tool_site]
+                                                          - m.body_pos[self.slider_body])
         # Gravity at rest: the bias forces with q̇ = 0.
         d.ctrl[:] = 0.0
         mujoco.mj_forward(m, d)
@@ -630,11 +641,11 @@ class MujocoPlant:
         return out
 
     def _rigid_force(self) -> float:
-        """Normal force of the tool-plane contact (N; 0 when MuJoCo reports none)."""
+        """Normal component of the connect constraint's force on the tool (N): its 3 rows are
+        the world components of the force on the first site (the tool), qfrc = Jᵀ f."""
         d = self.data
-        lam = 0.0
-        for c in range(d.ncon):
-            if d.contact[c].efc_address >= 0:
-                mujoco.mj_contactForce(self.model, d, c, self._contact6)
-                lam += float(self._contact6[0])
-        return lam
+        rows = np.nonzero((d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+                          & (d.efc_id[:d.nefc] == self.eq_id))[0]
+        if len(rows) != 3:
+            raise PlantFault(f"rigid contact: expected 3 constraint rows, got {len(rows)}")
+        return float(self.normal @ d.efc_force[rows])

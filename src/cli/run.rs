@@ -20,6 +20,7 @@ use crate::config::Config;
 use crate::rt::daemon::{run_duration_s, Mode, EXIT_ALREADY_RUNNING};
 use crate::rt::report::{fault_names, ServiceTiming};
 use crate::rt::{monotonic_ns, signals};
+use iceoryx2::prelude::PortFactory as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
@@ -52,6 +53,22 @@ pub struct RunArgs {
     /// No progress line.
     #[arg(long)]
     pub quiet: bool,
+    /// Who plays the plant: `hfpc-plant` started here, or an external driver (started
+    /// separately, e.g. drivers/mujoco; docs/driver.md) that the launcher waits for.
+    #[arg(long, value_enum, default_value = "internal")]
+    pub plant: PlantSource,
+    /// `--plant external`: time to wait for the driver to report ready (s).
+    #[arg(long, default_value_t = 600.0)]
+    pub driver_timeout: f64,
+}
+
+/// Who plays the plant in `hfpc run`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlantSource {
+    /// `hfpc-plant`, started and stopped by the launcher.
+    Internal,
+    /// A driver process started separately (docs/driver.md); not started or stopped here.
+    External,
 }
 
 /// Why a run failed.
@@ -79,9 +96,10 @@ pub enum RunError {
 
 struct Daemon {
     role: Role,
-    child: Child,
+    /// `None`: an external driver (not our child).
+    child: Option<Child>,
     sub: Sub<NodeDiagnostics>,
-    _service: PubSub<NodeDiagnostics>,
+    service: PubSub<NodeDiagnostics>,
     latest: Option<NodeDiagnostics>,
 }
 
@@ -91,8 +109,9 @@ impl Daemon {
         take_latest(&self.sub, &mut d)?;
         if let Some(d) = d {
             // Only this child's messages (a stale history sample of an earlier run differs in pid).
-            if d.pid == self.child.id() {
-                self.latest = Some(d);
+            match &self.child {
+                Some(c) if d.pid != c.id() => {}
+                _ => self.latest = Some(d),
             }
         }
         Ok(())
@@ -101,7 +120,9 @@ impl Daemon {
         self.latest.map(|d| d.service_state())
     }
     fn exited(&mut self) -> Option<std::process::ExitStatus> {
-        self.child.try_wait().ok().flatten()
+        self.child
+            .as_mut()
+            .and_then(|c| c.try_wait().ok().flatten())
     }
 }
 
@@ -109,9 +130,10 @@ fn terminate(d: &mut Daemon, timeout: Duration) -> Option<std::process::ExitStat
     if let Some(s) = d.exited() {
         return Some(s);
     }
+    let pid = d.child.as_ref()?.id();
     // SAFETY: kill(2) on our own child's pid.
     unsafe {
-        libc::kill(d.child.id() as libc::pid_t, libc::SIGTERM);
+        libc::kill(pid as libc::pid_t, libc::SIGTERM);
     }
     let start = monotonic_ns();
     while monotonic_ns() - start < timeout.as_nanos() as u64 {
@@ -121,15 +143,18 @@ fn terminate(d: &mut Daemon, timeout: Duration) -> Option<std::process::ExitStat
         std::thread::sleep(Duration::from_millis(10));
     }
     tracing::warn!(role = d.role.name(), "did not stop on SIGTERM; killing it");
-    let _ = d.child.kill();
-    d.child.wait().ok()
+    let c = d.child.as_mut()?;
+    let _ = c.kill();
+    c.wait().ok()
 }
 
 fn stop_all(daemons: &mut [Daemon]) -> Vec<(Role, Option<std::process::ExitStatus>)> {
     // The plant first (no more samples), then the controller, then the estimator.
     let mut out = Vec::new();
     for d in daemons.iter_mut().rev() {
-        out.push((d.role, terminate(d, Duration::from_secs(3))));
+        if d.child.is_some() {
+            out.push((d.role, terminate(d, Duration::from_secs(3))));
+        }
     }
     out
 }
@@ -192,14 +217,23 @@ fn spawn(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
         .map_err(|e| RunError::Service(format!("cannot start {}: {e}", exe.display())))?;
     Ok(Daemon {
         role,
-        child,
+        child: Some(child),
         sub,
-        _service: service,
+        service,
         latest: None,
     })
 }
 
 fn check_alive(d: &mut Daemon) -> Result<(), RunError> {
+    if d.child.is_none()
+        && d.latest.is_some()
+        && d.service.dynamic_config().number_of_publishers() == 0
+    {
+        return Err(RunError::Service(format!(
+            "the external {} driver went away (no publisher on its diagnostics service)",
+            d.role.name()
+        )));
+    }
     if let Some(s) = d.exited() {
         if s.code() == Some(EXIT_ALREADY_RUNNING as i32) {
             return Err(RunError::AlreadyRunning(format!(
@@ -230,6 +264,63 @@ fn wait_ready(d: &mut Daemon, timeout_s: f64) -> Result<(), RunError> {
             return Err(RunError::Service(format!(
                 "{} did not report ready within {timeout_s} s",
                 d.role.executable()
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// `--plant external`: subscribe to the plant's diagnostics and wait until a driver reports
+/// `ready` (or `running`); a driver still in `finished`/`fault` from an earlier run is refused.
+fn wait_external(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
+    let a = l.args;
+    let service = open_latest::<NodeDiagnostics>(l.node, &l.names.diagnostics(role))?;
+    let sub = create_subscriber(&service)?;
+    let mut d = Daemon {
+        role,
+        child: None,
+        sub,
+        service,
+        latest: None,
+    };
+    if !a.quiet {
+        let mut sets = String::new();
+        for s in &a.set {
+            sets.push_str(&format!(" --set '{s}'"));
+        }
+        eprintln!(
+            "hfpc run: waiting up to {:.0} s for an external plant driver on `{}`, e.g.\n  \
+             python3 drivers/mujoco/hfpc_mujoco_driver.py --config {} --mode {} --duration {}{sets}",
+            a.driver_timeout,
+            l.names.diagnostics(role),
+            l.config.display(),
+            a.mode.name(),
+            l.duration_s
+        );
+    }
+    let start = monotonic_ns();
+    loop {
+        d.poll()?;
+        match d.state() {
+            Some(ServiceState::Ready | ServiceState::Running) => return Ok(d),
+            Some(s @ (ServiceState::Finished | ServiceState::Fault)) => {
+                let pid = d.latest.map(|x| x.pid).unwrap_or(0);
+                return Err(RunError::AlreadyRunning(format!(
+                    "a plant driver (pid {pid}) from an earlier run is still up in state `{}`; \
+                     stop it and start a new one",
+                    s.name()
+                )));
+            }
+            _ => {}
+        }
+        if signals::termination_requested() {
+            return Err(RunError::Interrupted);
+        }
+        if (monotonic_ns() - start) as f64 * 1e-9 > a.driver_timeout {
+            return Err(RunError::Service(format!(
+                "no plant driver reported ready on `{}` within {} s",
+                l.names.diagnostics(role),
+                a.driver_timeout
             )));
         }
         std::thread::sleep(Duration::from_millis(10));
@@ -284,6 +375,13 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     let mut daemons: Vec<Daemon> = Vec::new();
     let result = (|| -> Result<(), RunError> {
         for role in [Role::Estimator, Role::Controller, Role::Plant] {
+            if role == Role::Plant && a.plant == PlantSource::External {
+                daemons.push(wait_external(role, &launch)?);
+                if !a.quiet {
+                    eprintln!("hfpc run: external plant driver ready");
+                }
+                continue;
+            }
             let mut d = spawn(role, &launch)?;
             let r = wait_ready(&mut d, a.ready_timeout);
             daemons.push(d);
