@@ -58,6 +58,9 @@ from mujoco_plant import (  # noqa: E402
 POLL_S = 0.05
 #: Real time: the grid starts this long after the controller was seen (ns), as hfpc-plant.
 START_LEAD_NS = 20_000_000
+#: Real time: a physics step whose command is not in yet is computed this long after its
+#: start (ns): a command published before the start has reached the subscriber by then.
+STEP_GUARD_NS = 20_000
 ROLE = "hfpc-mujoco-plant"
 
 _stop = False
@@ -387,10 +390,10 @@ def lockstep(bus: Bus, plant: MujocoPlant, mon: Monitor, periods: int, steps: in
 
 def realtime(bus: Bus, plant: MujocoPlant, mon: Monitor, periods: int, steps: int,
              period_ns: int, watchdog: int):
-    """Clock master: sample k at t_k = t0 + kT (absolute CLOCK_MONOTONIC deadlines); at the
-    wakeup for t_k integrate [t_{k−1}, t_k), applying the newest command from the first physics
-    step that starts after it was published; a command for sample k−1 not there at t_k is a
-    miss; `watchdog` consecutive misses zero the voltages for good (FAULT_WATCHDOG)."""
+    """Clock master: sample k at t_k = t0 + kT (absolute CLOCK_MONOTONIC deadlines); the
+    physics of [t_{k−1}, t_k) applies the newest command from the first physics step that
+    starts after it was published (as hfpc-plant); a command for sample k−1 not there at t_k
+    is a miss; `watchdog` consecutive misses zero the voltages for good (FAULT_WATCHDOG)."""
     n = plant.n
     h_ns = period_ns // max(1, steps)
     applied = [0.0] * n
@@ -422,10 +425,41 @@ def realtime(bus: Bus, plant: MujocoPlant, mon: Monitor, periods: int, steps: in
     for k in range(1, periods + 1):
         if _stop:
             return True, t_s
+        prev_ns = deadline(k - 1)
+        # The physics of [t_{k−1}, t_k) is computed before t_k, so that sample k goes out right
+        # at t_k (ten Python/MuJoCo steps cost ~0.4 ms, most of a period if they were only
+        # started at t_k, as hfpc-plant does with its 50 µs). Same rule as hfpc-plant: a
+        # command acts from the first step that starts after its `sent_ns`. Step j is computed
+        # once its inputs are known: when the command answering sample k−1 is in (one command
+        # per sample, so nothing else can come this period), or when the wall clock has passed
+        # the step's start by `STEP_GUARD_NS` without a command (then nothing sent before the
+        # start can still arrive). Until then the driver sleeps to that instant and polls.
+        try:
+            j = 0
+            while j < steps:
+                start_ns = prev_ns + j * h_ns
+                take_command()
+                if pending is not None and not latched and pending.header.sent_ns <= start_ns:
+                    applied = voltages_of(pending, n)
+                    pending = None
+                now = monotonic_ns()
+                if last_answered >= k or now >= start_ns + STEP_GUARD_NS or _stop:
+                    plant.step(applied)
+                    j += 1
+                    continue
+                # (Not the listener's timed_wait: in the 0.10 Python bindings it sleeps ~10 ms
+                # whatever the timeout.)
+                sleep_until_ns(start_ns + STEP_GUARD_NS)
+        except PlantFault as e:
+            bus.diag.fault_bits |= bus.hb.FAULT_COMPUTATION
+            log("ERROR", f"plant stopped at t = {t_s:.4f} s: {e}")
+            return False, t_s
         sleep_until_ns(deadline(k))
         woke = monotonic_ns()
         mon.wakeup(woke - deadline(k))
-        prev_ns = deadline(k - 1)
+        t_s = plant.t_s
+        bus.publish_sample(plant.sense(), k + 1, t_s, deadline(k))
+        # The command for sample k−1 (seq k) had to be there before sample k.
         take_command()
         if last_answered >= k:
             mon.met()
@@ -438,19 +472,6 @@ def realtime(bus: Bus, plant: MujocoPlant, mon: Monitor, periods: int, steps: in
                 bus.diag.fault_bits |= bus.hb.FAULT_WATCHDOG
                 log("ERROR", f"watchdog: no command for {watchdog} consecutive periods; "
                              "voltages zeroed, fault latched")
-        try:
-            for j in range(steps):
-                if pending is not None and not latched \
-                        and pending.header.sent_ns <= prev_ns + j * h_ns:
-                    applied = voltages_of(pending, n)
-                    pending = None
-                plant.step(applied)
-        except PlantFault as e:
-            bus.diag.fault_bits |= bus.hb.FAULT_COMPUTATION
-            log("ERROR", f"plant stopped at t = {t_s:.4f} s: {e}")
-            return False, t_s
-        t_s = plant.t_s
-        bus.publish_sample(plant.sense(), k + 1, t_s, deadline(k))
         mon.exec_time.record(monotonic_ns() - woke)
         bus.tick(mon, t_s)
     # One more period for the command answering the last sample (the watchdog's view).
