@@ -38,6 +38,16 @@ impl SchedOutcome {
 /// `key` is the config section (`runtime.controller`).
 pub fn apply(cfg: &SchedConfig, role: &str, key: &str) -> SchedOutcome {
     let mut out = SchedOutcome::default();
+    // SCHED_OTHER threads get 50 µs of timer slack by default: absolute sleeps would wake up
+    // to 50 µs late. 1 ns = as exact as the hrtimer allows (no privilege needed).
+    // SAFETY: plain prctl with constant arguments.
+    if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) } != 0 {
+        tracing::warn!(
+            role,
+            error = %std::io::Error::last_os_error(),
+            "PR_SET_TIMERSLACK failed; wakeups may be up to 50 µs late"
+        );
+    }
     if cfg.mlockall {
         // SAFETY: plain syscall with constant flags.
         let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
