@@ -2,17 +2,11 @@
 //! Rust and answers with a MotorCommand that Rust reads and validates.
 //! Skips (passes with a message) only when python3 or the `iceoryx2` Python package is missing.
 
+mod common;
+
 use hfpc::bus::*;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn unique_prefix(tag: &str) -> String {
-    let t = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.subsec_nanos())
-        .unwrap_or(0);
-    format!("hfpc_{tag}_{}_{t}_", std::process::id())
-}
 
 #[test]
 fn python_reads_rust_joint_state_and_answers() {
@@ -35,7 +29,7 @@ fn python_reads_rust_joint_state_and_answers() {
         Ok(_) => {}
     }
 
-    let prefix = unique_prefix("py");
+    let prefix = common::unique_prefix("py");
     let names = ServiceNames::new("hfpc/pytest");
     let node = create_node("bus_python_test", Some(&prefix)).unwrap();
     let js_service = open_latest::<JointState>(&node, &names.joint_state()).unwrap();
@@ -110,4 +104,6 @@ fn python_reads_rust_joint_state_and_answers() {
     assert_eq!(c.enable, 1);
     assert_eq!(&c.voltage_v[..3], &[1.0, -2.0, 3.5]);
     assert_eq!(c.header.sim_time_s, 1e-3 * seq as f64);
+    drop((js_pub, cmd_sub, js_service, cmd_service, node));
+    common::remove_prefix_files(&prefix);
 }
