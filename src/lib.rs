@@ -8,6 +8,7 @@
 //! - [`cli`]: the `hfpc` subcommands (`src/main.rs` only dispatches).
 #![forbid(unsafe_op_in_unsafe_fn)]
 
+pub mod bus;
 pub mod cli;
 pub mod config;
 pub mod control;
@@ -15,4 +16,5 @@ pub mod dynamics;
 pub mod experiment;
 pub mod model;
 pub mod plant;
+pub mod rt;
 pub mod task;
