@@ -212,6 +212,15 @@ fn spawn(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
         cmd.arg("--telemetry").arg(out.join("telemetry.csv"));
     }
     cmd.stdin(Stdio::null());
+    // Each service logs to DIR/logs/<service>.log so the terminal shows only the launcher's
+    // progress; a failing service's log tail is shown with the error (see `log_tail`).
+    let log_path = log_file(out, role);
+    let log = std::fs::File::create(&log_path)
+        .map_err(|e| RunError::Output(format!("{}: {e}", log_path.display())))?;
+    let log_err = log
+        .try_clone()
+        .map_err(|e| RunError::Output(format!("{}: {e}", log_path.display())))?;
+    cmd.stdout(Stdio::from(log)).stderr(Stdio::from(log_err));
     let child = cmd
         .spawn()
         .map_err(|e| RunError::Service(format!("cannot start {}: {e}", exe.display())))?;
@@ -222,6 +231,29 @@ fn spawn(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
         service,
         latest: None,
     })
+}
+
+/// Log file of one service in the output directory.
+fn log_file(out: &Path, role: Role) -> PathBuf {
+    out.join("logs").join(format!("{}.log", role.executable()))
+}
+
+/// The last lines of a service's log, indented, for error messages.
+fn log_tail(out: &Path, role: Role, lines: usize) -> String {
+    let path = log_file(out, role);
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return String::new();
+    };
+    let all: Vec<&str> = text.lines().collect();
+    let tail = &all[all.len().saturating_sub(lines)..];
+    if tail.is_empty() {
+        return String::new();
+    }
+    format!(
+        "\n  last lines of {}:\n    {}",
+        path.display(),
+        tail.join("\n    ")
+    )
 }
 
 fn check_alive(d: &mut Daemon) -> Result<(), RunError> {
@@ -354,6 +386,8 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         .map_err(|e| RunError::Config(format!("{}: {e}", a.config.display())))?;
     let out = std::fs::canonicalize(&a.out)
         .map_err(|e| RunError::Output(format!("{}: {e}", a.out.display())))?;
+    std::fs::create_dir_all(out.join("logs"))
+        .map_err(|e| RunError::Output(format!("{}: {e}", out.join("logs").display())))?;
     let telemetry = out.join("telemetry.csv");
     let _ = std::fs::remove_file(&telemetry);
     let dir = bin_dir(a)?;
@@ -398,7 +432,16 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     let finals: Vec<(Role, Option<NodeDiagnostics>)> =
         daemons.iter().map(|d| (d.role, d.latest)).collect();
     let exits = stop_all(&mut daemons);
-    result?;
+    if let Err(e) = result {
+        let tails: String = exits
+            .iter()
+            .map(|(role, _)| log_tail(&out, *role, 8))
+            .collect();
+        return Err(match e {
+            RunError::Service(m) => RunError::Service(format!("{m}{tails}")),
+            other => other,
+        });
+    }
     let mut unclean = Vec::new();
     for (role, status) in &exits {
         match status {
@@ -426,11 +469,15 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         })
         .collect::<Vec<_>>();
     let fault = (!fault.is_empty()).then(|| fault.join("; "));
-    let summary =
+    let report =
         crate::cli::run_summary::write(&cfg, a.duration, a.mode, &out, &telemetry, timing, fault)
             .map_err(RunError::Output)?;
     if !a.quiet {
-        println!("{summary}");
+        println!("{report}");
+        println!(
+            "wrote summary.json, telemetry.csv, figures and logs/ to {}",
+            out.display()
+        );
     }
     Ok(if faulted {
         crate::rt::daemon::EXIT_FAULT

@@ -53,9 +53,66 @@ pub fn write(
     }
     let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;
     let path = dir.join("summary.json");
-    std::fs::write(&path, text.clone() + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::write(&path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
     if !t.is_empty() {
         write_run_plots(&t, &summary, dir).map_err(|e| format!("figures: {e}"))?;
     }
-    Ok(text)
+    let timing = v.get("timing").cloned().unwrap_or_default();
+    Ok(format!("{}\n{}", summary.table(), timing_table(&timing)))
+}
+
+/// The per-service timing of `summary.json` as a terminal table (µs).
+pub fn timing_table(timing: &serde_json::Value) -> String {
+    let us = |v: &serde_json::Value, hist: &str, q: &str| -> String {
+        v.get(hist)
+            .and_then(|h| h.get(q))
+            .and_then(serde_json::Value::as_f64)
+            .map(|ns| format!("{:.0}", ns * 1e-3))
+            .unwrap_or_else(|| "-".into())
+    };
+    let n = |v: &serde_json::Value, k: &str| -> String {
+        v.get(k)
+            .and_then(serde_json::Value::as_u64)
+            .map(|x| x.to_string())
+            .unwrap_or_else(|| "-".into())
+    };
+    let mut s = String::from("  timing (µs):\n");
+    s.push_str(&format!(
+        "  {:<11}{:>8}  {:>24}  {:>15}  {:>15}  {:>7} {:>6} {:>8}\n",
+        "service",
+        "cycles",
+        "wakeup p50/p99/p999/max",
+        "exec p50/p99",
+        "sample→cmd p50/p99",
+        "misses",
+        "stale",
+        "refused"
+    ));
+    for role in ["plant", "controller", "estimator"] {
+        let Some(v) = timing.get(role).filter(|v| !v.is_null()) else {
+            s.push_str(&format!("  {role:<11}{:>8}\n", "no data"));
+            continue;
+        };
+        let w = "wakeup_latency_ns";
+        let e = "exec_time_ns";
+        let c = "sample_to_command_ns";
+        s.push_str(&format!(
+            "  {:<11}{:>8}  {:>24}  {:>15}  {:>15}  {:>7} {:>6} {:>8}\n",
+            role,
+            n(v, "cycles"),
+            format!(
+                "{}/{}/{}/{}",
+                us(v, w, "p50"),
+                us(v, w, "p99"),
+                us(v, w, "p999"),
+                us(v, w, "max")
+            ),
+            format!("{}/{}", us(v, e, "p50"), us(v, e, "p99")),
+            format!("{}/{}", us(v, c, "p50"), us(v, c, "p99")),
+            n(v, "deadline_misses"),
+            n(v, "stale_inputs"),
+            n(v, "refused_inputs"),
+        ));
+    }
+    s
 }
