@@ -57,7 +57,7 @@ def main() -> None:
     cmd_service = latest_value(
         node.service_builder(iox2.ServiceName.new(f"{a.root}/motor_command"))
         .publish_subscribe(MotorCommand)).open()
-    sub = js_service.subscriber_builder().create()
+    sub = js_service.subscriber_builder().buffer_size(1).create()  # latest value
     pub = cmd_service.publisher_builder().create()
 
     deadline = time.monotonic() + a.timeout
