@@ -108,6 +108,18 @@ impl Series {
     }
 }
 
+/// A y tick label with as many decimals as the axis span needs (spans of a few nm to kN).
+fn tick_label(v: f64, span: f64) -> String {
+    if !(span.is_finite() && span > 0.0) {
+        return format!("{v}");
+    }
+    if span < 1e-3 || span >= 1e5 {
+        return format!("{v:.2e}");
+    }
+    let decimals = (2.0 - span.log10().floor()).clamp(0.0, 6.0) as usize;
+    format!("{v:.decimals$}")
+}
+
 /// Range of the finite values, padded by 5 % (a flat series gets a small band).
 fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -225,10 +237,13 @@ fn draw_time_panel(area: &Area<'_>, series: &[Series], o: &Panel<'_>) -> Result<
     let mut chart = chart_builder
         .build_cartesian_2d(t0..t1, y0..y1)
         .map_err(|e| format!("{e:?}"))?;
+    let y_span = (y1 - y0).abs();
+    let y_fmt = |v: &f64| tick_label(*v, y_span);
     chart
         .configure_mesh()
         .x_desc(o.x_label)
         .y_desc(o.y_label)
+        .y_label_formatter(&y_fmt)
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 14))
         .light_line_style(WHITE)
