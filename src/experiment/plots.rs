@@ -113,7 +113,7 @@ fn tick_label(v: f64, span: f64) -> String {
     if !(span.is_finite() && span > 0.0) {
         return format!("{v}");
     }
-    if span < 1e-3 || span >= 1e5 {
+    if !(1e-3..1e5).contains(&span) {
         return format!("{v:.2e}");
     }
     let decimals = (2.0 - span.log10().floor()).clamp(0.0, 6.0) as usize;
