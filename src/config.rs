@@ -343,6 +343,20 @@ pub struct AdaptationConfig {
     /// Use the W3 row of the regressor (eq. 37). Off only for ablation studies.
     #[serde(default = "yes")]
     pub w3_row: bool,
+    /// Improvement (opt-in, docs/improvements.md §2; 0 = off = the spec's plain gradient):
+    /// margin β ∈ (0, 1] of the normalised gradient of the ξ rows. The Euler step
+    /// π̂_{k+1} = π̂_k + T·dπ̂/dt adds ½T²γ‖W̃ᵀy‖² to the Lyapunov function V = ½yᵀy +
+    /// ½Δρᵀ Δρ/γ per period, against the continuous decrease T·K_min‖y‖²; dividing the ξ-row
+    /// rate by m² = 1 + γT‖W̃‖²/(2βK_min) (W̃ = W·diag(π̂(0)), K_min = min(K1, K2, K3)) keeps
+    /// that term below β times the decrease for any γ and any regressor size.
+    #[serde(default)]
+    pub normalization_margin: f64,
+    /// Improvement (opt-in, docs/improvements.md §3; 0 = off = the spec's force row): bandwidth
+    /// ω_f (1/s) of the normalised force row. With λ − f_d ≈ W4Δπ/(1 + k_F) the force row is an
+    /// integral loop of gain g = γγ_f‖W̃4‖²/(1 + k_F)² (1/s); dividing the force-row rate by
+    /// m_f² = 1 + g/ω_f bounds it by ω_f whatever ‖W̃4‖² is along the path.
+    #[serde(default)]
+    pub force_row_bandwidth_per_s: f64,
 }
 
 fn yes() -> bool {
@@ -359,6 +373,8 @@ impl Default for AdaptationConfig {
             projection_epsilon_fraction: 0.1,
             error_filter: true,
             w3_row: true,
+            normalization_margin: 0.0,
+            force_row_bandwidth_per_s: 0.0,
         }
     }
 }
@@ -707,6 +723,33 @@ impl Config {
             "adaptation.projection_epsilon_fraction",
             a.projection_epsilon_fraction,
         )?;
+        non_negative("adaptation.normalization_margin", a.normalization_margin)?;
+        if a.normalization_margin > 1.0 {
+            return Err(ConfigError::key(
+                "adaptation.normalization_margin",
+                format!(
+                    "must be in [0, 1] (0 = off; β > 1 lets the Euler step outgrow the \
+                     Lyapunov decrease), got {}",
+                    a.normalization_margin
+                ),
+            ));
+        }
+        non_negative(
+            "adaptation.force_row_bandwidth_per_s",
+            a.force_row_bandwidth_per_s,
+        )?;
+        // The rigid-contact force row is a delayed integrator x_{k+1} = x_k − ω_f T x_{k−1}:
+        // its roots stay real (no ringing) for ω_f T ≤ 1/4.
+        if a.force_row_bandwidth_per_s * k.period_s > 0.25 {
+            return Err(ConfigError::key(
+                "adaptation.force_row_bandwidth_per_s",
+                format!(
+                    "must be ≤ 0.25/controller.period_s = {} 1/s, got {}",
+                    0.25 / k.period_s,
+                    a.force_row_bandwidth_per_s
+                ),
+            ));
+        }
 
         let h = &self.hybrid;
         non_negative("hybrid.kp_n_per_m", h.kp_n_per_m)?;

@@ -63,6 +63,14 @@ pub struct Estimator {
     gamma_diag: Vec<f64>,
     /// γ_f/(1 + k_F): weight of the force row.
     force_weight: f64,
+    /// γT/(2βK_min) of the normalised gradient of the ξ rows (0 = off, spec §7.5 law).
+    xi_normalization: f64,
+    /// γγ_f/((1 + k_F)²ω_f) of the normalised force row (0 = off, spec §7.5 law).
+    force_normalization: f64,
+    /// 1/γ: diag(Γ)/γ = π̂(0)², the scaling of W̃ = W·diag(π̂(0)).
+    inv_gamma: f64,
+    /// m² and m_f² of the last accepted update (1 when off).
+    last_normalization: [f64; 2],
     projection: Projection,
     error_filter: bool,
     w3_row: bool,
@@ -128,6 +136,36 @@ impl Estimator {
                 format!("must be finite and >= 0, got {}", adaptation.gamma_force),
             ));
         }
+        let beta = adaptation.normalization_margin;
+        if !(beta.is_finite() && (0.0..=1.0).contains(&beta)) {
+            return Err(ControlError::config(
+                "adaptation.normalization_margin",
+                format!("must be in [0, 1] (0 = off), got {beta}"),
+            ));
+        }
+        let omega_f = adaptation.force_row_bandwidth_per_s;
+        // The rigid-contact force row is a delayed integrator x_{k+1} = x_k − gT x_{k−1}: its
+        // roots stay real (no ringing) for gT ≤ 1/4, so ω_f is capped there.
+        if !(omega_f.is_finite() && omega_f >= 0.0 && omega_f * t <= 0.25) {
+            return Err(ControlError::config(
+                "adaptation.force_row_bandwidth_per_s",
+                format!(
+                    "must be in [0, 0.25/controller.period_s = {}] (0 = off), got {omega_f}",
+                    0.25 / t
+                ),
+            ));
+        }
+        let k_min = gains.k1.min(gains.k2).min(gains.k3);
+        let xi_normalization = if beta > 0.0 {
+            adaptation.gamma * t / (2.0 * beta * k_min)
+        } else {
+            0.0
+        };
+        let force_normalization = if omega_f > 0.0 {
+            adaptation.gamma * adaptation.gamma_force / ((1.0 + kf) * (1.0 + kf) * omega_f)
+        } else {
+            0.0
+        };
         let projection = Projection::new(
             prior,
             adaptation.projection_radius_fraction,
@@ -142,6 +180,10 @@ impl Estimator {
             initial: prior.to_vec(),
             gamma_diag: prior.iter().map(|c| adaptation.gamma * c * c).collect(),
             force_weight: adaptation.gamma_force / (1.0 + kf),
+            xi_normalization,
+            force_normalization,
+            inv_gamma: 1.0 / adaptation.gamma,
+            last_normalization: [1.0; 2],
             projection,
             error_filter: adaptation.error_filter,
             w3_row: adaptation.w3_row,
@@ -231,13 +273,18 @@ impl Estimator {
         let y = if self.error_filter { xi - self.eps } else { xi };
 
         // 2. v = Γ[Wᵀy + γ_f W4ᵀ(λ − f_d)/(1 + k_F)] (eq. 43), then Proj (eqs. 45–46).
+        //    Opt-in normalised gradient (docs/improvements.md): the ξ rows divided by
+        //    m² = 1 + γT‖W̃‖²/(2βK_min), the force row by m_f² = 1 + γγ_f‖W̃4‖²/((1 + k_F)²ω_f);
+        //    both are exactly 1 when off (x/1 = x in IEEE arithmetic), so the spec's law is
+        //    reproduced bit for bit.
+        let (m2, mf2) = self.normalizations(s);
         for j in 0..p {
             let mut wty = s.neg_h11_inv_w2[0][j] * y[2] + s.neg_h11_inv_w2[1][j] * y[3];
             if self.w3_row {
                 wty += s.neg_h11_inv_w3[0][j] * y[4] + s.neg_h11_inv_w3[1][j] * y[5];
             }
-            self.rate[j] =
-                self.gamma_diag[j] * (wty + self.force_weight * s.w4[j] * s.force_error_n);
+            self.rate[j] = self.gamma_diag[j]
+                * (wty / m2 + self.force_weight * s.w4[j] * s.force_error_n / mf2);
         }
         self.projection.project_rate(&self.params, &mut self.rate);
 
@@ -268,8 +315,37 @@ impl Estimator {
         }
         self.params.copy_from_slice(&self.next);
         self.last_y = y;
+        self.last_normalization = [m2, mf2];
         self.clamped += moved as u64;
         Ok(&self.params)
+    }
+
+    /// The normalisations (m², m_f²) for the signals `s`: ‖W̃‖² = Σ_j π̂_j(0)²(‖W2 col j‖² +
+    /// ‖W3 col j‖²) over the rows in use, ‖W̃4‖² = Σ_j π̂_j(0)² W4_j². (1, 1) when off.
+    fn normalizations(&self, s: &AdaptationSignals) -> (f64, f64) {
+        if self.xi_normalization == 0.0 && self.force_normalization == 0.0 {
+            return (1.0, 1.0);
+        }
+        let (mut w_sq, mut w4_sq) = (0.0, 0.0);
+        for j in 0..self.num_params {
+            let scale = self.gamma_diag[j] * self.inv_gamma;
+            let mut col = s.neg_h11_inv_w2[0][j].powi(2) + s.neg_h11_inv_w2[1][j].powi(2);
+            if self.w3_row {
+                col += s.neg_h11_inv_w3[0][j].powi(2) + s.neg_h11_inv_w3[1][j].powi(2);
+            }
+            w_sq += scale * col;
+            w4_sq += scale * s.w4[j] * s.w4[j];
+        }
+        (
+            1.0 + self.xi_normalization * w_sq,
+            1.0 + self.force_normalization * w4_sq,
+        )
+    }
+
+    /// (m², m_f²) of the last accepted update: the normalisations of the ξ rows and the force
+    /// row (both 1 with the spec's law).
+    pub fn last_normalization(&self) -> [f64; 2] {
+        self.last_normalization
     }
 
     /// [`Estimator::try_update`] that never fails: invalid signals hold π̂ (and are counted in
@@ -394,6 +470,69 @@ mod tests {
         assert!((e + inv * b).norm() < 1e-12, "{}", (e + inv * b).norm());
         let one = gam * b;
         assert!((one - inv * (phi - Matrix6::identity()) * b).norm() < 1e-15);
+    }
+
+    #[test]
+    fn normalised_gradient_bounds_the_euler_term_and_is_off_by_default() {
+        // Improvement of docs/improvements.md §2–3: with m² = 1 + γT‖W̃‖²/(2βK_min) the
+        // effective gain γ/m² satisfies ½T(γ/m²)‖W̃‖² < βK_min for any γ and any regressor, and
+        // the force row's loop gain γγ_f‖W̃4‖²/((1 + k_F)²m_f²) stays below ω_f.
+        let c = controller_config();
+        let prior = prior_params(&spec_pi(), &AdaptationConfig::default()).unwrap();
+        let signals = |scale: f64| {
+            let mut s = AdaptationSignals {
+                num_params: 5,
+                period_s: c.period_s,
+                force_error_n: 2.0,
+                xi: [1e-4, -2e-4, 3e-4, 1e-4, -5e-3, 2e-3],
+                ..Default::default()
+            };
+            for j in 0..5 {
+                s.neg_h11_inv_w2[0][j] = scale * (0.3 + j as f64);
+                s.neg_h11_inv_w2[1][j] = -scale * 0.7;
+                s.neg_h11_inv_w3[0][j] = scale * 80.0 * (1.0 - 0.2 * j as f64);
+                s.neg_h11_inv_w3[1][j] = scale * 55.0;
+                s.w4[j] = scale * (4.0 - j as f64);
+            }
+            s
+        };
+        let off = AdaptationConfig::default();
+        let mut e = Estimator::new(&prior, &c, &off).unwrap();
+        e.try_update(&signals(1.0)).unwrap();
+        assert_eq!(e.last_normalization(), [1.0, 1.0]);
+        let (beta, omega_f) = (0.5, 25.0);
+        for gamma in [0.01, 1.0, 1e3] {
+            for scale in [0.1, 1.0, 30.0] {
+                let a = AdaptationConfig {
+                    gamma,
+                    gamma_force: 1e3,
+                    normalization_margin: beta,
+                    force_row_bandwidth_per_s: omega_f,
+                    ..Default::default()
+                };
+                let mut e = Estimator::new(&prior, &c, &a).unwrap();
+                let s = signals(scale);
+                e.try_update(&s).unwrap();
+                let (mut w_sq, mut w4_sq) = (0.0, 0.0);
+                for (j, pj) in prior.iter().enumerate() {
+                    let p2 = pj * pj;
+                    w_sq += p2
+                        * (s.neg_h11_inv_w2[0][j].powi(2)
+                            + s.neg_h11_inv_w2[1][j].powi(2)
+                            + s.neg_h11_inv_w3[0][j].powi(2)
+                            + s.neg_h11_inv_w3[1][j].powi(2));
+                    w4_sq += p2 * s.w4[j] * s.w4[j];
+                }
+                let [m2, mf2] = e.last_normalization();
+                let k_min = c.k1_per_s.min(c.k2_per_s).min(c.k3_per_s);
+                let expected = 1.0 + gamma * c.period_s * w_sq / (2.0 * beta * k_min);
+                assert!((m2 / expected - 1.0).abs() < 1e-12, "{m2} vs {expected}");
+                assert!(0.5 * c.period_s * gamma / m2 * w_sq < beta * k_min);
+                let kf1 = 1.0 + c.force_gain;
+                let loop_gain = gamma * a.gamma_force * w4_sq / (kf1 * kf1 * mf2);
+                assert!(loop_gain < omega_f, "{loop_gain}");
+            }
+        }
     }
 
     #[test]
