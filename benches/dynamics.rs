@@ -3,8 +3,10 @@
 //! overhead). Hand-written harness (criterion cannot print anchors): per function, batches
 //! sized to ≈ 20 ms, 11 batches, the median per-call time is reported.
 
+mod common;
+
+use common::time_per_call;
 use std::hint::black_box;
-use std::time::Instant;
 
 use hfpc::dynamics::{
     aba, compute_coriolis_matrix, compute_frame_jacobian, crba, forward_kinematics,
@@ -15,32 +17,6 @@ use nalgebra::{DMatrix, DVector};
 
 /// Pinocchio through Python (µs per call) and the binding overhead included in it.
 const PYTHON_OVERHEAD_US: f64 = 0.15;
-
-fn time_per_call(mut f: impl FnMut()) -> f64 {
-    // Warm up and size the batch.
-    let mut iters = 1usize;
-    loop {
-        let t = Instant::now();
-        for _ in 0..iters {
-            f();
-        }
-        if t.elapsed().as_secs_f64() > 0.02 {
-            break;
-        }
-        iters *= 2;
-    }
-    let mut samples: Vec<f64> = (0..11)
-        .map(|_| {
-            let t = Instant::now();
-            for _ in 0..iters {
-                f();
-            }
-            t.elapsed().as_secs_f64() / iters as f64
-        })
-        .collect();
-    samples.sort_by(|a, b| a.total_cmp(b));
-    samples[samples.len() / 2] * 1e6
-}
 
 fn main() {
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/config/robots/paper4dof.urdf");

@@ -4,7 +4,7 @@
 use nalgebra::{DVector, Vector3, Vector6};
 
 use super::data::{check_len, motion_subspace, Data};
-use super::kinematics::joint_placement;
+use super::kinematics::update_placements;
 use crate::model::{Force, Model, Motion};
 
 /// Joint accelerations for torques `tau`, stored in `data.ddq`.
@@ -20,18 +20,14 @@ pub fn aba<'a>(
     check_len(model, tau, "tau");
     let n = model.nv();
     // Pass 1: kinematics, velocity-product terms, rigid-body inertias and bias forces.
+    update_placements(model, data, q);
     for i in 0..n {
-        let li = joint_placement(model, i, q[i]);
-        data.li_m_i[i] = li;
+        let li = data.li_m_i[i];
         let vj = motion_subspace(model, i).scale(qd[i]);
-        let (v, omi) = match model.joints[i].parent {
-            Some(p) => (
-                li.act_inv_motion(&data.v[p]) + vj,
-                data.o_m_i[p].compose(&li),
-            ),
-            None => (vj, li),
+        let v = match model.joints[i].parent {
+            Some(p) => li.act_inv_motion(&data.v[p]) + vj,
+            None => vj,
         };
-        data.o_m_i[i] = omi;
         data.v[i] = v;
         data.c[i] = v.cross_motion(&vj);
         let ine = &model.inertias[i];

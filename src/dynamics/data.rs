@@ -55,6 +55,10 @@ pub struct Data {
     pub regressor: DMatrix<f64>,
     /// A zero vector of length n (q̈ = 0 for nonlinear effects).
     pub zeros: DVector<f64>,
+    /// Bit patterns of the q that `li_m_i`/`o_m_i` were last computed for
+    /// ([`super::kinematics::update_placements`]); valid only while `placements_valid`.
+    placements_q: Vec<u64>,
+    placements_valid: bool,
 }
 
 impl Data {
@@ -85,7 +89,33 @@ impl Data {
             coriolis: DMatrix::zeros(n, n),
             regressor: DMatrix::zeros(n, 10 * n),
             zeros: DVector::zeros(n),
+            placements_q: vec![0; n],
+            placements_valid: false,
         }
+    }
+
+    /// Forget the cached placements: call after writing `li_m_i` or `o_m_i` by hand, so that
+    /// the next algorithm recomputes them from its q.
+    pub fn invalidate_placements(&mut self) {
+        self.placements_valid = false;
+    }
+
+    /// True when `li_m_i`/`o_m_i` hold the placements of exactly (bit for bit) this `q`.
+    #[inline]
+    pub(crate) fn placements_are_for(&self, q: &DVector<f64>) -> bool {
+        self.placements_valid
+            && q.iter()
+                .zip(&self.placements_q)
+                .all(|(a, b)| a.to_bits() == *b)
+    }
+
+    /// Record that `li_m_i`/`o_m_i` now hold the placements of `q`.
+    #[inline]
+    pub(crate) fn set_placements_for(&mut self, q: &DVector<f64>) {
+        for (k, a) in self.placements_q.iter_mut().zip(q.iter()) {
+            *k = a.to_bits();
+        }
+        self.placements_valid = true;
     }
 }
 

@@ -20,6 +20,19 @@ pub(crate) fn joint_placement(model: &Model, i: usize, qi: f64) -> Se3 {
 /// Updates `li_m_i` and `o_m_i` for configuration `q`.
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &DVector<f64>) {
     check_len(model, q, "q");
+    update_placements(model, data, q);
+}
+
+/// `li_m_i` and `o_m_i` for `q`, computed only when `q` differs (bit for bit) from the q they
+/// were last computed for: the joint placements (one sin/cos per revolute joint and a
+/// composition per body) are the same for every algorithm called at the same q — the adaptive
+/// controller evaluates the model 16 times per period at the measured q. The cached values
+/// are exactly those a recomputation would give, so results are unchanged.
+#[inline]
+pub(crate) fn update_placements(model: &Model, data: &mut Data, q: &DVector<f64>) {
+    if data.placements_are_for(q) {
+        return;
+    }
     for i in 0..model.nv() {
         let li = joint_placement(model, i, q[i]);
         data.li_m_i[i] = li;
@@ -28,6 +41,7 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &DVector<f64>) {
             None => li,
         };
     }
+    data.set_placements_for(q);
 }
 
 /// Forward kinematics plus body velocities `v` (body frame) and their world versions `v_w`,
@@ -74,5 +88,51 @@ pub(crate) fn frame_body_velocity_world(model: &Model, data: &Data, frame: Frame
     match model.frames[frame].body {
         Some(b) => data.v_w[b],
         None => Motion::ZERO,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{aba, crba, joint_torque_regressor, rnea};
+    use super::*;
+    use crate::model::load_urdf;
+
+    /// The placement cache never serves a stale q: interleaved algorithms at two
+    /// configurations give bit for bit what a fresh workspace gives.
+    #[test]
+    fn cached_placements_equal_fresh_ones() {
+        let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/config/robots/paper4dof.urdf");
+        let model = load_urdf(urdf, &["joint4=0".parse().unwrap()]).unwrap();
+        let mut data = Data::new(&model);
+        let qa = DVector::from_vec(vec![0.34, -2.68, 0.62]);
+        let qb = DVector::from_vec(vec![0.34, -2.68, 0.62 + 1e-15]);
+        let qd = DVector::from_vec(vec![0.1, -0.2, 0.3]);
+        let qdd = DVector::from_vec(vec![1.0, 2.0, 3.0]);
+        for q in [&qa, &qb, &qa, &qa, &qb] {
+            let mut fresh = Data::new(&model);
+            assert_eq!(crba(&model, &mut data, q), crba(&model, &mut fresh, q));
+            let mut fresh = Data::new(&model);
+            assert_eq!(
+                rnea(&model, &mut data, q, &qd, &qdd),
+                rnea(&model, &mut fresh, q, &qd, &qdd)
+            );
+            let mut fresh = Data::new(&model);
+            assert_eq!(
+                aba(&model, &mut data, q, &qd, &qdd),
+                aba(&model, &mut fresh, q, &qd, &qdd)
+            );
+            let mut fresh = Data::new(&model);
+            assert_eq!(
+                joint_torque_regressor(&model, &mut data, q, &qd, &qdd),
+                joint_torque_regressor(&model, &mut fresh, q, &qd, &qdd)
+            );
+        }
+        // Writing a placement by hand and invalidating forces a recomputation.
+        forward_kinematics(&model, &mut data, &qa);
+        let good = data.o_m_i[2];
+        data.o_m_i[2] = Se3::IDENTITY;
+        data.invalidate_placements();
+        forward_kinematics(&model, &mut data, &qa);
+        assert_eq!(data.o_m_i[2], good);
     }
 }

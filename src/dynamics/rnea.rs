@@ -4,7 +4,7 @@
 use nalgebra::DVector;
 
 use super::data::{check_len, motion_subspace, Data};
-use super::kinematics::joint_placement;
+use super::kinematics::update_placements;
 use crate::model::{Model, Motion};
 
 /// Forward pass of body velocities/accelerations (body frame). `with_gravity`: the base
@@ -23,18 +23,14 @@ pub(crate) fn forward_pass(
     } else {
         Motion::ZERO
     };
+    update_placements(model, data, q);
     for i in 0..model.nv() {
-        let li = joint_placement(model, i, q[i]);
-        data.li_m_i[i] = li;
+        let li = data.li_m_i[i];
         let s = motion_subspace(model, i);
         let vj = s.scale(qd[i]);
-        let (vp, ap, op) = match model.joints[i].parent {
-            Some(p) => (data.v[p], data.a[p], Some(data.o_m_i[p])),
-            None => (Motion::ZERO, a0, None),
-        };
-        data.o_m_i[i] = match op {
-            Some(o) => o.compose(&li),
-            None => li,
+        let (vp, ap) = match model.joints[i].parent {
+            Some(p) => (data.v[p], data.a[p]),
+            None => (Motion::ZERO, a0),
         };
         let v = li.act_inv_motion(&vp) + vj;
         data.v[i] = v;

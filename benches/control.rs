@@ -1,0 +1,333 @@
+//! Control-step benchmark (issue 8 items 1 and 5). `cargo bench --bench control`.
+//!
+//! 1. The adaptive controller step (`AdaptiveController::step`, spec §7) and the estimator
+//!    step (`Estimator::try_update`, spec §7.5) on the inputs of a recorded closed-loop run of
+//!    the paper experiment (adaptive, rigid contact, 6.2 s = 6201 periods, replayed cyclically):
+//!    p50/p99 over 10⁵ individually timed calls, against the goal p99 ≤ 20 µs (2 % of the
+//!    1 ms period) and against anchors measured in the same run: one RNEA call and one 100 µs
+//!    RK4 plant step of the same robot.
+//! 2. Scaling with the number of joints (3 = paper4dof with joint4 locked, 6 = UR5-like
+//!    config/robots/arm6dof.urdf, 7 = Panda-like config/robots/arm7dof.urdf): one plant step
+//!    (RK4, no contact) and the dynamics a control step of the paper's law needs — mass matrix
+//!    (CRBA), base regressor, tool point (Jacobian + J̇q̇), J̇ — each a median over batches.
+
+mod common;
+
+use common::{time_each, time_per_call};
+use hfpc::config::{Config, ContactModel, ControllerKind};
+use hfpc::control::{
+    AdaptationSignals, AdaptiveController, Estimator, Measurement, CONTROLLED_JOINTS,
+};
+use hfpc::dynamics::{rnea, Arm, ArmDynamics};
+use hfpc::experiment::nodes::{load_arm, ControllerNode, EstimatorNode, PlantNode};
+use hfpc::plant::{Plant, SensorReading};
+use hfpc::task::ReferenceSample;
+use nalgebra::{DMatrix, DVector, Vector3};
+use std::hint::black_box;
+use std::path::Path;
+
+const CALLS: usize = 100_000;
+const GOAL_P99_US: f64 = 20.0;
+
+/// One period of the recorded run: what the controller saw and what it sent the estimator.
+struct Period {
+    measurement: Measurement,
+    reference: ReferenceSample,
+    params: Vec<f64>,
+    signals: AdaptationSignals,
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Run the paper experiment once (node order of hfpc::experiment::nodes) and record it.
+fn record(cfg: &Config) -> Vec<Period> {
+    let arm = load_arm(cfg).expect("robot");
+    let pi = arm.base_params().to_vec();
+    let mut plant = PlantNode::from_config(cfg).expect("plant");
+    let mut ctl = ControllerNode::from_config(cfg).expect("controller");
+    let mut est = EstimatorNode::from_config(cfg, &pi).expect("estimator");
+    let mut rd = SensorReading::zeros(plant.dof());
+    let periods = (ctl.reference().duration_s() / cfg.controller.period_s).round() as usize;
+    let mut out = Vec::with_capacity(periods + 1);
+    for k in 0..=periods {
+        plant.sample_into(&mut rd);
+        let params = est.estimate().to_vec();
+        let step = ctl.step(&rd, &params);
+        assert!(step.fault.is_none(), "controller fault at period {k}");
+        let voltages = step.voltages_v.to_vec();
+        let signals = *step.signals.expect("adaptive law gives signals");
+        let reference = step.reference;
+        out.push(Period {
+            measurement: Measurement::new(
+                rd.q.as_slice(),
+                rd.qd.as_slice(),
+                rd.current_a.as_slice(),
+                rd.normal_force_n,
+            )
+            .expect("measurement"),
+            reference,
+            params,
+            signals,
+        });
+        est.update(&signals);
+        plant.apply(&voltages);
+        if k < periods {
+            plant.advance_period().expect("plant");
+        }
+    }
+    out
+}
+
+/// A config for a robot of `n` active joints without locks or named base parameters: the
+/// paper's motor (one per joint), no contact.
+fn robot_config(base: &Config, urdf: &str, locks: &[(&str, f64)], n: usize) -> Config {
+    let mut c = base.clone();
+    c.robot.urdf = root().join(urdf);
+    c.robot.locked_joints = locks.iter().map(|(j, v)| (j.to_string(), *v)).collect();
+    c.robot.base_params = None;
+    c.robot.tool_frame = "tool_tip".into();
+    let m = base.motors[1].clone();
+    c.motors = (0..n)
+        .map(|j| {
+            let mut mj = m.clone();
+            mj.joint = format!("joint{j}");
+            mj
+        })
+        .collect();
+    c.contact.model = ContactModel::None;
+    c
+}
+
+/// A non-singular, moving state of an n-joint arm.
+fn state(n: usize) -> (DVector<f64>, DVector<f64>, DVector<f64>) {
+    (
+        DVector::from_fn(n, |j, _| 0.3 + 0.2 * j as f64),
+        DVector::from_fn(n, |j, _| 0.1 - 0.05 * j as f64),
+        DVector::from_fn(n, |j, _| 1.0 - 0.3 * j as f64),
+    )
+}
+
+/// Median time of one 100 µs RK4 step of `arm` (µs) under a small varying voltage.
+fn plant_step_us(arm: Arm, cfg: &Config) -> f64 {
+    let n = arm.dof();
+    let mut p =
+        Plant::from_config_with_contact(Box::new(arm), cfg, ContactModel::None).expect("plant");
+    let (q, qd, _) = state(n);
+    p.set_state(q.as_slice(), qd.as_slice(), &vec![0.0; n])
+        .expect("state");
+    let mut u = vec![0.0; n];
+    let mut k = 0usize;
+    let t = time_per_call(|| {
+        k += 1;
+        for (j, uj) in u.iter_mut().enumerate() {
+            *uj = 2.0 * ((k % 1000) as f64 * 1e-3 + j as f64).sin();
+        }
+        // A long run drifts far from the start; restart every 2000 steps (0.2 s).
+        if k.is_multiple_of(2000) {
+            p.set_state(q.as_slice(), qd.as_slice(), &vec![0.0; n])
+                .expect("state");
+        }
+        p.step(black_box(&u)).expect("step");
+    });
+    black_box(p.q());
+    t
+}
+
+struct DynamicsCost {
+    n: usize,
+    p: usize,
+    mass: f64,
+    regressor: f64,
+    tool_point: f64,
+    jdot: f64,
+    plant: f64,
+}
+
+fn dynamics_cost(name: &str, cfg: &Config) -> DynamicsCost {
+    let locks: Vec<hfpc::model::JointLock> = cfg
+        .robot
+        .locked_joints
+        .iter()
+        .map(|(j, v)| hfpc::model::JointLock {
+            joint: j.clone(),
+            value: *v,
+        })
+        .collect();
+    let arm = Arm::from_files(&cfg.robot.urdf, &locks, Some("tool_tip"), None)
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    let n = arm.dof();
+    let p = arm.num_base_params();
+    let (q, qd, qdd) = state(n);
+    let mut a = arm.clone();
+    let mut d = DMatrix::zeros(n, n);
+    let mut y = DMatrix::zeros(n, p);
+    let mut jv = DMatrix::zeros(3, n);
+    let mut jdot = DMatrix::zeros(3, n);
+    let mut pt = Vector3::zeros();
+    let mut jdq = Vector3::zeros();
+    DynamicsCost {
+        n,
+        p,
+        mass: time_per_call(|| {
+            a.mass_matrix(black_box(&q), &mut d);
+            black_box(&d);
+        }),
+        regressor: time_per_call(|| {
+            a.base_regressor(black_box(&q), &qd, &qdd, &mut y);
+            black_box(&y);
+        }),
+        tool_point: time_per_call(|| {
+            a.tool_point(black_box(&q), &qd, &mut pt, &mut jv, &mut jdq);
+            black_box(&jv);
+        }),
+        jdot: time_per_call(|| {
+            a.tool_jacobian_derivative(black_box(&q), &qd, &mut jdot);
+            black_box(&jdot);
+        }),
+        plant: plant_step_us(arm, cfg),
+    }
+}
+
+fn main() {
+    let cfg = Config::load(&root().join("config/paper.toml"), &[]).expect("config/paper.toml");
+    assert_eq!(cfg.controller.kind, ControllerKind::Adaptive);
+    let run = record(&cfg);
+    let arm = load_arm(&cfg).expect("robot");
+    let pi = arm.base_params().to_vec();
+    let mut controller =
+        AdaptiveController::from_config(&cfg, Box::new(arm.clone())).expect("controller");
+    assert_eq!(controller.num_params(), pi.len());
+
+    // 1. Controller step over the recorded inputs.
+    let ctl = time_each(CALLS, |k| {
+        let r = &run[k % run.len()];
+        black_box(
+            controller
+                .step(black_box(&r.measurement), &r.reference, &r.params)
+                .expect("step"),
+        );
+    });
+    // Estimator step: replay the recorded signals, restarting at π̂(0) at each wrap (the
+    // reset is outside the timed call only in the sense that it is rare: 1 in 6201).
+    let mut estimator =
+        Estimator::new(&run[0].params, &cfg.controller, &cfg.adaptation).expect("estimator");
+    let est = time_each(CALLS, |k| {
+        if k.is_multiple_of(run.len()) {
+            estimator.reset();
+        }
+        black_box(
+            estimator
+                .try_update(black_box(&run[k % run.len()].signals))
+                .ok(),
+        );
+    });
+
+    // Anchors in the same run: one RNEA call and one plant step of paper4dof.
+    let (model, mut data) = {
+        let a = load_arm(&cfg).expect("robot");
+        let m = a.model().clone();
+        let d = hfpc::dynamics::Data::new(&m);
+        (m, d)
+    };
+    let q = DVector::from_column_slice(&run[700].measurement.q[..CONTROLLED_JOINTS]);
+    let qd = DVector::from_column_slice(&run[700].measurement.qd[..CONTROLLED_JOINTS]);
+    let qdd = DVector::from_vec(vec![1.0, 2.0, 3.0]);
+    let rnea_us = time_per_call(|| {
+        black_box(rnea(&model, &mut data, black_box(&q), &qd, &qdd));
+    });
+    let paper_cost = dynamics_cost(
+        "paper4dof",
+        &robot_config(
+            &cfg,
+            "config/robots/paper4dof.urdf",
+            &[("joint4", 0.0)],
+            CONTROLLED_JOINTS,
+        ),
+    );
+
+    println!(
+        "control-step benchmark: paper experiment replayed ({} periods, adaptive, rigid), {CALLS} calls each",
+        run.len()
+    );
+    println!(
+        "anchors (same run): RNEA {rnea_us:.3} µs, plant step (RK4 100 µs, free) {:.3} µs",
+        paper_cost.plant
+    );
+    println!(
+        "{:<28} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>12}",
+        "step", "p50 µs", "p99 µs", "max µs", "mean µs", "p50/RNEA", "p50/plant", "p99/goal"
+    );
+    for (name, s) in [
+        ("AdaptiveController::step", ctl),
+        ("Estimator::try_update", est),
+    ] {
+        println!(
+            "{:<28} {:>9.3} {:>9.3} {:>9.1} {:>9.3} {:>10.1} {:>10.2} {:>12}",
+            name,
+            s.p50,
+            s.p99,
+            s.max,
+            s.mean,
+            s.p50 / rnea_us,
+            s.p50 / paper_cost.plant,
+            format!("{:.3}", s.p99 / GOAL_P99_US)
+        );
+    }
+    println!(
+        "goal: controller p99 ≤ {GOAL_P99_US} µs (2 % of the 1 ms period): {} ({:.1} % of the period)",
+        if ctl.p99 <= GOAL_P99_US { "met" } else { "NOT met" },
+        ctl.p99 / 10.0
+    );
+
+    // 2. Scaling with the number of joints.
+    let costs = [
+        paper_cost,
+        dynamics_cost(
+            "arm6dof",
+            &robot_config(&cfg, "config/robots/arm6dof.urdf", &[], 6),
+        ),
+        dynamics_cost(
+            "arm7dof",
+            &robot_config(&cfg, "config/robots/arm7dof.urdf", &[], 7),
+        ),
+    ];
+    println!();
+    println!("scaling with the number of joints (median per call, µs; ratio to the 3-joint row)");
+    println!(
+        "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>14} {:>16} {:>18}",
+        "robot",
+        "n",
+        "p",
+        "mass matrix",
+        "regressor",
+        "tool point",
+        "J̇",
+        "plant step",
+        "law's dynamics*"
+    );
+    // The paper's control step calls the model 20 times for the base regressor, 7 times for
+    // the tool point and once for J̇ (src/control/adaptive.rs, compliance_model.rs).
+    let law = |c: &DynamicsCost| 20.0 * c.regressor + 7.0 * c.tool_point + c.jdot;
+    let base = &costs[0];
+    for (name, c) in ["paper4dof", "arm6dof", "arm7dof"].iter().zip(&costs) {
+        let cell = |v: f64, b: f64| format!("{v:.3} ({:.1}x)", v / b);
+        println!(
+            "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>14} {:>16} {:>18}",
+            name,
+            c.n,
+            c.p,
+            cell(c.mass, base.mass),
+            cell(c.regressor, base.regressor),
+            cell(c.tool_point, base.tool_point),
+            cell(c.jdot, base.jdot),
+            cell(c.plant, base.plant),
+            cell(law(c), law(base)),
+        );
+    }
+    println!(
+        "* 20 base regressors + 7 tool points + 1 J̇: the model calls of one step of the paper's law \
+         (which needs exactly 3 joints; for n = 6, 7 this is what the same law would cost in dynamics)"
+    );
+}
