@@ -8,8 +8,9 @@
 //!    RK4 plant step of the same robot.
 //! 2. Scaling with the number of joints (3 = paper4dof with joint4 locked, 6 = UR5-like
 //!    config/robots/arm6dof.urdf, 7 = Panda-like config/robots/arm7dof.urdf): one plant step
-//!    (RK4, no contact) and the dynamics a control step of the paper's law needs — mass matrix
-//!    (CRBA), base regressor, tool point (Jacobian + J̇q̇), J̇ — each a median over batches.
+//!    (RK4, no contact) and the dynamics a control step needs — mass matrix (CRBA), base
+//!    regressor, tool point (Jacobian + J̇q̇), J̇ — each a median over batches, at alternating
+//!    configurations so that no call reuses cached joint placements.
 
 mod common;
 
@@ -159,7 +160,10 @@ fn dynamics_cost(name: &str, cfg: &Config) -> DynamicsCost {
         .unwrap_or_else(|e| panic!("{name}: {e}"));
     let n = arm.dof();
     let p = arm.num_base_params();
-    let (q, qd, qdd) = state(n);
+    let (q0, qd, qdd) = state(n);
+    // Two configurations, alternated per call: every call recomputes the joint placements
+    // (the dynamics caches them per q), as in the plant where q changes at every RK4 stage.
+    let qs = [q0.clone(), q0.add_scalar(1e-3)];
     let mut a = arm.clone();
     let mut d = DMatrix::zeros(n, n);
     let mut y = DMatrix::zeros(n, p);
@@ -167,23 +171,28 @@ fn dynamics_cost(name: &str, cfg: &Config) -> DynamicsCost {
     let mut jdot = DMatrix::zeros(3, n);
     let mut pt = Vector3::zeros();
     let mut jdq = Vector3::zeros();
+    let flip = std::cell::Cell::new(0usize);
+    let next_q = || {
+        flip.set(flip.get() ^ 1);
+        &qs[flip.get()]
+    };
     DynamicsCost {
         n,
         p,
         mass: time_per_call(|| {
-            a.mass_matrix(black_box(&q), &mut d);
+            a.mass_matrix(black_box(next_q()), &mut d);
             black_box(&d);
         }),
         regressor: time_per_call(|| {
-            a.base_regressor(black_box(&q), &qd, &qdd, &mut y);
+            a.base_regressor(black_box(next_q()), &qd, &qdd, &mut y);
             black_box(&y);
         }),
         tool_point: time_per_call(|| {
-            a.tool_point(black_box(&q), &qd, &mut pt, &mut jv, &mut jdq);
+            a.tool_point(black_box(next_q()), &qd, &mut pt, &mut jv, &mut jdq);
             black_box(&jv);
         }),
         jdot: time_per_call(|| {
-            a.tool_jacobian_derivative(black_box(&q), &qd, &mut jdot);
+            a.tool_jacobian_derivative(black_box(next_q()), &qd, &mut jdot);
             black_box(&jdot);
         }),
         plant: plant_step_us(arm, cfg),
@@ -296,25 +305,15 @@ fn main() {
     println!();
     println!("scaling with the number of joints (median per call, µs; ratio to the 3-joint row)");
     println!(
-        "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>14} {:>16} {:>18}",
-        "robot",
-        "n",
-        "p",
-        "mass matrix",
-        "regressor",
-        "tool point",
-        "J̇",
-        "plant step",
-        "law's dynamics*"
+        "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>14} {:>15} {:>16}",
+        "robot", "n", "p", "mass matrix", "regressor", "tool point", "J̇", "sum*", "plant step"
     );
-    // The paper's control step calls the model 20 times for the base regressor, 7 times for
-    // the tool point and once for J̇ (src/control/adaptive.rs, compliance_model.rs).
-    let law = |c: &DynamicsCost| 20.0 * c.regressor + 7.0 * c.tool_point + c.jdot;
+    let sum = |c: &DynamicsCost| c.mass + c.regressor + c.tool_point + c.jdot;
     let base = &costs[0];
     for (name, c) in ["paper4dof", "arm6dof", "arm7dof"].iter().zip(&costs) {
         let cell = |v: f64, b: f64| format!("{v:.3} ({:.1}x)", v / b);
         println!(
-            "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>14} {:>16} {:>18}",
+            "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>14} {:>15} {:>16}",
             name,
             c.n,
             c.p,
@@ -322,12 +321,13 @@ fn main() {
             cell(c.regressor, base.regressor),
             cell(c.tool_point, base.tool_point),
             cell(c.jdot, base.jdot),
+            cell(sum(c), sum(base)),
             cell(c.plant, base.plant),
-            cell(law(c), law(base)),
         );
     }
     println!(
-        "* 20 base regressors + 7 tool points + 1 J̇: the model calls of one step of the paper's law \
-         (which needs exactly 3 joints; for n = 6, 7 this is what the same law would cost in dynamics)"
+        "* mass matrix + base regressor + tool point (p, J_v, J̇_v q̇) + J̇_v: one evaluation of each \
+         model term a control step uses (the paper's 3-joint law makes 20 regressor, 7 tool-point \
+         and 1 J̇ calls per step, 16 of them at the measured q, src/control/compliance_model.rs)"
     );
 }

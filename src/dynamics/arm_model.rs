@@ -6,10 +6,11 @@ use nalgebra::{DMatrix, DVector, Vector3};
 
 use super::arm::ArmDynamics;
 use super::base_params::{BaseParameters, NamedBaseParameters};
+use super::crba;
 use super::data::Data;
 use super::jacobian::{frame_jacobian_from_data, frame_jacobian_time_variation_from_data};
 use super::kinematics::{forward_kinematics_velocity, frame_placement};
-use super::{crba, joint_torque_regressor};
+use super::regressor::joint_torque_regressor_columns;
 use crate::model::{load_urdf, FrameId, JointLock, Model, ModelError, NamedBaseParamsSpec};
 
 /// A robot model with its workspace, a tool frame and base parameters (named when a
@@ -186,10 +187,17 @@ impl ArmDynamics for Arm {
         qdd: &DVector<f64>,
         y: &mut DMatrix<f64>,
     ) {
-        let full = joint_torque_regressor(&self.model, &mut self.data, q, qd, qdd);
-        for (k, &c) in self.base.independent.iter().enumerate() {
-            self.y_b.column_mut(k).copy_from(&full.column(c));
-        }
+        // Only the independent columns Y[:, independent] are computed (bit for bit the entries
+        // of the full regressor, see joint_torque_regressor_columns).
+        joint_torque_regressor_columns(
+            &self.model,
+            &mut self.data,
+            q,
+            qd,
+            qdd,
+            &self.base.independent,
+            &mut self.y_b,
+        );
         match &self.named {
             Some(nb) => y.gemm(1.0, &self.y_b, &nb.t_inv, 0.0),
             None => y.copy_from(&self.y_b),
