@@ -9,12 +9,12 @@
 //! 2. Scaling with the number of joints (3 = paper4dof with joint4 locked, 6 = UR5-like
 //!    config/robots/arm6dof.urdf, 7 = Panda-like config/robots/arm7dof.urdf): one plant step
 //!    (RK4, no contact) and the dynamics a control step needs — mass matrix (CRBA), base
-//!    regressor, tool point (Jacobian + J̇q̇), J̇ — each a median over batches, at alternating
+//!    regressor, tool point (Jacobian + J̇q̇), J̇ — each the median of individually timed calls, at alternating
 //!    configurations so that no call reuses cached joint placements.
 
 mod common;
 
-use common::{time_each, time_per_call};
+use common::{time_each, time_per_call, Percentiles};
 use hfpc::config::{Config, ContactModel, ControllerKind};
 use hfpc::control::{
     AdaptationSignals, AdaptiveController, Estimator, Measurement, CONTROLLED_JOINTS,
@@ -119,9 +119,7 @@ fn plant_step_us(arm: Arm, cfg: &Config) -> f64 {
     p.set_state(q.as_slice(), qd.as_slice(), &vec![0.0; n])
         .expect("state");
     let mut u = vec![0.0; n];
-    let mut k = 0usize;
-    let t = time_per_call(|| {
-        k += 1;
+    let t = p50_us(|k| {
         for (j, uj) in u.iter_mut().enumerate() {
             *uj = 2.0 * ((k % 1000) as f64 * 1e-3 + j as f64).sin();
         }
@@ -134,6 +132,13 @@ fn plant_step_us(arm: Arm, cfg: &Config) -> f64 {
     });
     black_box(p.q());
     t
+}
+
+/// Median of 20 000 individually timed calls (µs): robust to preemption on a shared machine
+/// (a preempted call is one outlier, not a whole batch).
+fn p50_us(f: impl FnMut(usize)) -> f64 {
+    let Percentiles { p50, .. } = time_each(20_000, f);
+    p50
 }
 
 struct DynamicsCost {
@@ -179,19 +184,19 @@ fn dynamics_cost(name: &str, cfg: &Config) -> DynamicsCost {
     DynamicsCost {
         n,
         p,
-        mass: time_per_call(|| {
+        mass: p50_us(|_| {
             a.mass_matrix(black_box(next_q()), &mut d);
             black_box(&d);
         }),
-        regressor: time_per_call(|| {
+        regressor: p50_us(|_| {
             a.base_regressor(black_box(next_q()), &qd, &qdd, &mut y);
             black_box(&y);
         }),
-        tool_point: time_per_call(|| {
+        tool_point: p50_us(|_| {
             a.tool_point(black_box(next_q()), &qd, &mut pt, &mut jv, &mut jdq);
             black_box(&jv);
         }),
-        jdot: time_per_call(|| {
+        jdot: p50_us(|_| {
             a.tool_jacobian_derivative(black_box(next_q()), &qd, &mut jdot);
             black_box(&jdot);
         }),
@@ -303,7 +308,7 @@ fn main() {
         ),
     ];
     println!();
-    println!("scaling with the number of joints (median per call, µs; ratio to the 3-joint row)");
+    println!("scaling with the number of joints (median of 20 000 individually timed calls, µs; ratio to the 3-joint row)");
     println!(
         "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>14} {:>15} {:>16}",
         "robot", "n", "p", "mass matrix", "regressor", "tool point", "J̇", "sum*", "plant step"
