@@ -252,6 +252,15 @@ pub struct PlantConfig {
     /// Sensor models.
     #[serde(default)]
     pub sensors: SensorConfig,
+    /// Actuation delay d (s) of simulated time (`hfpc simulate`, lockstep): the drive latches
+    /// the command answering the sample taken at t_k at the fixed instant t_k + d and holds it
+    /// until the next latch (over [t_k, t_k + d) the previous command still acts). A whole
+    /// multiple of `step_s`, 0 <= d <= `controller.period_s`. The plant (latch instant) and the
+    /// controller (compensation, spec §7.4) both read this one value. 0 (default) = the
+    /// command acts at the sample instant (the spec's zero-delay results). In real-time mode
+    /// the services use `runtime.realtime_actuation_delay_s` instead ([`Config::resolve_mode`]).
+    #[serde(default)]
+    pub actuation_delay_s: f64,
 }
 
 /// Sensor noise and quantisation (all off = ideal sensors, as in the paper experiment).
@@ -456,6 +465,16 @@ pub struct RuntimeConfig {
     /// Log format of the services.
     #[serde(default)]
     pub log_format: LogFormat,
+    /// Actuation delay d (s) of real-time mode: every service started with `--mode realtime`
+    /// (and the MuJoCo driver) uses it as `plant.actuation_delay_s` ([`Config::resolve_mode`]),
+    /// so the plant's latch instant t_k + d and the controller's compensation agree. A whole
+    /// multiple of `plant.step_s`, 0 < d <= `controller.period_s` (a command must have time to
+    /// arrive). Default 0.5 ms: the measured sample→command latency on the 2-core test host is
+    /// ~0.2 ms at p50 (wakeup on the event + one control step), so d = T/2 leaves ~0.3 ms of
+    /// margin for the bulk of the jitter while keeping the delay (and its prediction horizon)
+    /// half a period; a command sent after t_k + d is a deadline miss.
+    #[serde(default = "default_realtime_actuation_delay")]
+    pub realtime_actuation_delay_s: f64,
     /// Plant scheduling.
     #[serde(default)]
     pub plant: SchedConfig,
@@ -471,6 +490,10 @@ fn default_estimator_timeout() -> f64 {
     0.05
 }
 
+fn default_realtime_actuation_delay() -> f64 {
+    5.0e-4
+}
+
 impl Default for RuntimeConfig {
     fn default() -> Self {
         RuntimeConfig {
@@ -480,6 +503,7 @@ impl Default for RuntimeConfig {
             diagnostics_rate_hz: 10.0,
             estimator_timeout_s: default_estimator_timeout(),
             log_format: LogFormat::Human,
+            realtime_actuation_delay_s: default_realtime_actuation_delay(),
             plant: SchedConfig::default(),
             controller: SchedConfig::default(),
             estimator: SchedConfig::default(),
@@ -522,6 +546,16 @@ impl Config {
         cfg.base_dir = base_dir;
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// Make `plant.actuation_delay_s` the effective actuation delay d of the run mode: in real
+    /// time (`realtime = true`) it becomes `runtime.realtime_actuation_delay_s`; simulated time
+    /// (`hfpc simulate`, lockstep) keeps `plant.actuation_delay_s`. Every process calls this
+    /// with its mode right after loading, so the plant and the controller use the same d.
+    pub fn resolve_mode(&mut self, realtime: bool) {
+        if realtime {
+            self.plant.actuation_delay_s = self.runtime.realtime_actuation_delay_s;
+        }
     }
 
     /// Resolve a path from the config against the config file's directory.
@@ -683,6 +717,29 @@ impl Config {
                 ),
             ));
         }
+        let whole_steps = |key: &str, d: f64| -> Result<(), ConfigError> {
+            let r = d / p.step_s;
+            if d > k.period_s * (1.0 + 1e-9) || (r - r.round()).abs() > 1e-6 {
+                return Err(ConfigError::key(
+                    key,
+                    format!(
+                        "must be a whole multiple of plant.step_s = {} s within [0, controller.period_s = {} s], got {d} s",
+                        p.step_s, k.period_s
+                    ),
+                ));
+            }
+            Ok(())
+        };
+        non_negative("plant.actuation_delay_s", p.actuation_delay_s)?;
+        whole_steps("plant.actuation_delay_s", p.actuation_delay_s)?;
+        positive(
+            "runtime.realtime_actuation_delay_s",
+            self.runtime.realtime_actuation_delay_s,
+        )?;
+        whole_steps(
+            "runtime.realtime_actuation_delay_s",
+            self.runtime.realtime_actuation_delay_s,
+        )?;
         positive("controller.k1_per_s", k.k1_per_s)?;
         positive("controller.k2_per_s", k.k2_per_s)?;
         positive("controller.k3_per_s", k.k3_per_s)?;
@@ -869,6 +926,40 @@ mod tests {
             s.contains("motors[2].resistance_ohm") && s.contains("> 0"),
             "{s}"
         );
+    }
+
+    #[test]
+    fn actuation_delay_defaults_and_mode_resolution() {
+        let mut c = load(&[]).unwrap();
+        assert_eq!(c.plant.actuation_delay_s, 0.0);
+        assert_eq!(c.runtime.realtime_actuation_delay_s, 5.0e-4);
+        c.resolve_mode(false);
+        assert_eq!(c.plant.actuation_delay_s, 0.0);
+        c.resolve_mode(true);
+        assert_eq!(c.plant.actuation_delay_s, 5.0e-4);
+        let c = load(&["plant.actuation_delay_s=1e-3"]).unwrap();
+        assert_eq!(c.plant.actuation_delay_s, 1e-3);
+    }
+
+    #[test]
+    fn actuation_delay_must_be_whole_steps_within_a_period() {
+        for (set, key) in [
+            ("plant.actuation_delay_s=-1e-4", "plant.actuation_delay_s"),
+            ("plant.actuation_delay_s=2.5e-4", "plant.actuation_delay_s"),
+            ("plant.actuation_delay_s=1.1e-3", "plant.actuation_delay_s"),
+            ("plant.actuation_delay_s=nan", "plant.actuation_delay_s"),
+            (
+                "runtime.realtime_actuation_delay_s=0",
+                "runtime.realtime_actuation_delay_s",
+            ),
+            (
+                "runtime.realtime_actuation_delay_s=1.5e-4",
+                "runtime.realtime_actuation_delay_s",
+            ),
+        ] {
+            let e = load(&[set]).unwrap_err();
+            assert!(e.to_string().contains(key), "{set}: {e}");
+        }
     }
 
     #[test]

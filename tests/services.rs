@@ -15,28 +15,26 @@ fn read_json(p: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
-#[test]
-fn lockstep_run_across_processes_equals_simulate() {
-    let prefix = unique_prefix("lock");
-    let dir = tmp_dir("lock");
+/// `hfpc simulate` and a lockstep `hfpc run` with the config overrides `sets`: the same summary
+/// (to 1e-9) and the same telemetry, byte for byte.
+fn lockstep_equals_simulate(tag: &str, sets: &[&str]) {
+    let prefix = unique_prefix(tag);
+    let dir = tmp_dir(tag);
     let (sim, run) = (dir.join("simulate"), dir.join("run"));
     let set_duration = "experiment.duration_s=0.4";
     let s = Command::new(hfpc())
-        .args([
-            "simulate",
-            "--config",
-            CONFIG,
-            "--set",
-            set_duration,
-            "--out",
-        ])
+        .args(["simulate", "--config", CONFIG, "--set", set_duration])
+        .args(sets.iter().flat_map(|s| ["--set", s]))
+        .arg("--out")
         .arg(&sim)
         .output()
         .unwrap();
     assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
     let r = Command::new(hfpc())
         .args(["run", "--config", CONFIG, "--mode", "lockstep", "--quiet"])
-        .args(["--set", set_duration, "--set"])
+        .args(["--set", set_duration])
+        .args(sets.iter().flat_map(|s| ["--set", s]))
+        .arg("--set")
         .arg(format!("runtime.iceoryx2_prefix={prefix}"))
         .arg("--out")
         .arg(&run)
@@ -49,6 +47,11 @@ fn lockstep_run_across_processes_equals_simulate() {
     let diff = json_diff(&a, &b, 1e-9, "");
     assert!(diff.is_empty(), "lockstep differs from simulate: {diff:?}");
     assert_eq!(a["mode"], "lockstep");
+    let d: f64 = sets
+        .iter()
+        .find_map(|s| s.strip_prefix("plant.actuation_delay_s="))
+        .map_or(0.0, |v| v.parse().unwrap());
+    assert_eq!(a["actuation_delay_s"].as_f64(), Some(d));
     assert_eq!(a["samples"], 401);
     for role in ["plant", "controller", "estimator"] {
         assert_eq!(a["timing"][role]["cycles"], 401, "{role}");
@@ -63,6 +66,18 @@ fn lockstep_run_across_processes_equals_simulate() {
     assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
     remove_prefix_files(&prefix);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn lockstep_run_across_processes_equals_simulate() {
+    lockstep_equals_simulate("lock", &[]);
+}
+
+/// The same with the commands latched 0.5 ms after each sample (the real-time timing contract
+/// in simulated time) and the controller compensating it.
+#[test]
+fn lockstep_with_actuation_delay_equals_simulate() {
+    lockstep_equals_simulate("lockd", &["plant.actuation_delay_s=5e-4"]);
 }
 
 #[test]

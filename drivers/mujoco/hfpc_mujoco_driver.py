@@ -330,6 +330,43 @@ class Bus:
         self.cmd_listener.timed_wait(self.iox2.Duration.from_secs_f64(timeout_s))
 
 
+def actuation_delay(tree: dict, mode: str, step_s: float, period_s: float) -> tuple[float, int]:
+    """The actuation delay d of the mode (docs/bus.md timing contract; `Config::resolve_mode`):
+    `runtime.realtime_actuation_delay_s` (default 0.5 ms) in real time, `plant.actuation_delay_s`
+    (default 0) in lockstep; a whole number of physics steps within [0, T] (> 0 in real time).
+    Returns (d in s, d in physics steps)."""
+    if mode == "realtime":
+        key, default = "runtime.realtime_actuation_delay_s", 5.0e-4
+    else:
+        key, default = "plant.actuation_delay_s", 0.0
+    section, name = key.split(".")
+    raw = tree.get(section, {}).get(name, default)
+    try:
+        d = float(raw)
+    except (TypeError, ValueError):
+        raise ConfigError(f"config key `{key}`: must be a number, got {raw!r}") from None
+    steps = round(d / step_s) if math.isfinite(d) else -1
+    ok = (math.isfinite(d) and 0.0 <= d <= period_s * (1 + 1e-9)
+          and abs(d / step_s - steps) <= 1e-6 and (d > 0.0 or mode != "realtime"))
+    if not ok:
+        raise ConfigError(f"config key `{key}`: must be a whole multiple of plant.step_s = "
+                          f"{step_s} s within [0, controller.period_s = {period_s} s]"
+                          f"{' and > 0' if mode == 'realtime' else ''}, got {d} s")
+    return d, int(steps)
+
+
+def holding_voltages(plant: MujocoPlant) -> list[float]:
+    """The voltages held before the first latch: u = R i + K_e N q̇ of the start state (its
+    equilibrium currents, spec §4), saturated — as hfpc-plant (`nodes::holding_voltages`) and
+    as the controller's delay compensation assumes."""
+    s = plant.sense()
+    out = []
+    for m, i, w in zip(plant.p.motors, s["current_a"], s["qd"]):
+        u = m.resistance_ohm * i + m.back_emf_v_per_rad_s * m.gear_ratio * w
+        out.append(max(-m.supply_voltage_v, min(m.supply_voltage_v, u)))
+    return out
+
+
 def voltages_of(c, n: int) -> list[float]:
     """Enable 0 = zero volts (docs/bus.md)."""
     if c.enable == 1:
@@ -342,16 +379,22 @@ def voltages_of(c, n: int) -> list[float]:
 # ---------------------------------------------------------------------------------------------
 
 
-def advance_period(plant: MujocoPlant, u: list[float], steps: int) -> None:
-    for _ in range(steps):
-        plant.step(u)
+def advance_period(plant: MujocoPlant, held: list[float], u: list[float], steps: int,
+                   latch_step: int) -> None:
+    """One period [t_k, t_{k+1}): the held command until the latch t_k + d (`latch_step`
+    physics steps), this period's command after it (docs/bus.md timing contract)."""
+    for j in range(steps):
+        plant.step(held if j < latch_step else u)
 
 
-def lockstep(bus: Bus, plant: MujocoPlant, mon: Monitor, periods: int, steps: int):
+def lockstep(bus: Bus, plant: MujocoPlant, mon: Monitor, periods: int, steps: int,
+             latch_step: int):
     """Samples k = 0 … N: publish sample k (seq k+1, simulated time), wait for the command that
-    answers it, advance one period with it (not after the last sample). Deterministic."""
+    answers it, advance one period with it latched at t_k + d (not after the last sample).
+    Deterministic."""
     n = plant.n
     t_s = 0.0
+    held = holding_voltages(plant)
     last_wait_log = monotonic_ns()
     for k in range(periods + 1):
         seq = k + 1
@@ -377,27 +420,28 @@ def lockstep(bus: Bus, plant: MujocoPlant, mon: Monitor, periods: int, steps: in
         mon.sample_to_command.record(c.header.sent_ns - sent)
         mon.met()
         if k < periods:
+            u = voltages_of(c, n)
             try:
-                advance_period(plant, voltages_of(c, n), steps)
+                advance_period(plant, held, u, steps, latch_step)
             except PlantFault as e:
                 bus.diag.fault_bits |= bus.hb.FAULT_COMPUTATION
                 log("ERROR", f"plant stopped at t = {t_s:.4f} s: {e}")
                 return False, t_s
+            held = u
         mon.exec_time.record(monotonic_ns() - t0)
         bus.tick(mon, t_s)
     return False, t_s
 
 
 def realtime(bus: Bus, plant: MujocoPlant, mon: Monitor, periods: int, steps: int,
-             period_ns: int, watchdog: int):
+             period_ns: int, watchdog: int, latch_step: int, delay_ns: int):
     """Clock master: sample k at t_k = t0 + kT (absolute CLOCK_MONOTONIC deadlines); the
-    physics of [t_{k−1}, t_k) applies the newest command from the first physics step that
-    starts after it was published (as hfpc-plant); a command for sample k−1 not there at t_k
-    is a miss; `watchdog` consecutive misses zero the voltages for good (FAULT_WATCHDOG)."""
+    command answering sample k−1 is latched at t_{k−1} + d when it was published by then and
+    held until the next latch (as hfpc-plant); a later one is a miss and never applied (the
+    previous command stays); `watchdog` consecutive misses zero the voltages for good."""
     n = plant.n
-    h_ns = period_ns // max(1, steps)
-    applied = [0.0] * n
-    pending = None
+    applied = holding_voltages(plant)
+    newest = None
     last_answered = 0
     latched = False
     t0_ns = monotonic_ns() + START_LEAD_NS
@@ -412,44 +456,60 @@ def realtime(bus: Bus, plant: MujocoPlant, mon: Monitor, periods: int, steps: in
     bus.publish_sample(plant.sense(), 1, t_s, deadline(0))
     mon.exec_time.record(monotonic_ns() - woke)
 
-    def take_command():
-        nonlocal last_answered, pending
+    def take_command(k):
+        nonlocal last_answered, newest
         c = bus.newest_command(mon)
         if c is not None and c.answers_seq > last_answered:
             if c.answers_seq < k:
                 mon.stale_inputs += 1
             mon.sample_to_command.record(c.header.sent_ns - c.header.stamp_ns)
             last_answered = c.answers_seq
-            pending = c
+            newest = c
+
+    def latch(seq):
+        """The latch of the command answering seq at latch_ns = t_{seq−1} + d: wait until it is
+        in or `STEP_GUARD_NS` past the latch instant (nothing published before the latch can
+        still be missing then; polls: the 0.10 bindings' timed_wait sleeps ~10 ms), then apply
+        it when it was published by the latch instant, else count a miss."""
+        nonlocal applied, latched
+        latch_ns = deadline(seq - 1) + delay_ns
+        while True:
+            take_command(seq)
+            now = monotonic_ns()
+            if last_answered >= seq or now >= latch_ns + STEP_GUARD_NS or _stop:
+                break
+            sleep_until_ns(min(latch_ns + STEP_GUARD_NS, now + STEP_GUARD_NS))
+        on_time = (newest is not None and newest.answers_seq == seq
+                   and newest.header.sent_ns <= latch_ns)
+        if on_time:
+            mon.met()
+            if not latched:
+                applied = voltages_of(newest, n)
+            return
+        mon.missed()
+        if not latched and mon.consecutive_misses >= watchdog:
+            latched = True
+            applied = [0.0] * n
+            bus.diag.fault_bits |= bus.hb.FAULT_WATCHDOG
+            log("ERROR", f"watchdog: no command for {watchdog} consecutive periods; "
+                         "voltages zeroed, fault latched")
 
     for k in range(1, periods + 1):
         if _stop:
             return True, t_s
-        prev_ns = deadline(k - 1)
-        # The physics of [t_{k−1}, t_k) is computed before t_k, so that sample k goes out right
-        # at t_k (ten Python/MuJoCo steps cost ~0.4 ms, most of a period if they were only
-        # started at t_k, as hfpc-plant does with its 50 µs). Same rule as hfpc-plant: a
-        # command acts from the first step that starts after its `sent_ns`. Step j is computed
-        # once its inputs are known: when the command answering sample k−1 is in (one command
-        # per sample, so nothing else can come this period), or when the wall clock has passed
-        # the step's start by `STEP_GUARD_NS` without a command (then nothing sent before the
-        # start can still arrive). Until then the driver sleeps to that instant and polls.
+        # The physics of [t_{k−1}, t_k) is computed ahead of t_k, so that sample k goes out
+        # right at t_k (ten Python/MuJoCo steps cost ~0.4 ms, most of a period if they were only
+        # started at t_k, as hfpc-plant does with its 50 µs): the steps before the latch
+        # t_{k−1} + d hold the previous command and are computed at once; the steps after it
+        # once the latch is decided (the command answering sample k−1 is in, or the latch
+        # instant has passed).
         try:
-            j = 0
-            while j < steps:
-                start_ns = prev_ns + j * h_ns
-                take_command()
-                if pending is not None and not latched and pending.header.sent_ns <= start_ns:
-                    applied = voltages_of(pending, n)
-                    pending = None
-                now = monotonic_ns()
-                if last_answered >= k or now >= start_ns + STEP_GUARD_NS or _stop:
+            for _ in range(min(latch_step, steps)):
+                plant.step(applied)
+            if latch_step < steps:
+                latch(k)
+                for _ in range(latch_step, steps):
                     plant.step(applied)
-                    j += 1
-                    continue
-                # (Not the listener's timed_wait: in the 0.10 Python bindings it sleeps ~10 ms
-                # whatever the timeout.)
-                sleep_until_ns(start_ns + STEP_GUARD_NS)
         except PlantFault as e:
             bus.diag.fault_bits |= bus.hb.FAULT_COMPUTATION
             log("ERROR", f"plant stopped at t = {t_s:.4f} s: {e}")
@@ -459,29 +519,12 @@ def realtime(bus: Bus, plant: MujocoPlant, mon: Monitor, periods: int, steps: in
         mon.wakeup(woke - deadline(k))
         t_s = plant.t_s
         bus.publish_sample(plant.sense(), k + 1, t_s, deadline(k))
-        # The command for sample k−1 (seq k) had to be there before sample k.
-        take_command()
-        if last_answered >= k:
-            mon.met()
-        else:
-            mon.missed()
-            if not latched and mon.consecutive_misses >= watchdog:
-                latched = True
-                pending = None
-                applied = [0.0] * n
-                bus.diag.fault_bits |= bus.hb.FAULT_WATCHDOG
-                log("ERROR", f"watchdog: no command for {watchdog} consecutive periods; "
-                             "voltages zeroed, fault latched")
+        if latch_step >= steps:
+            latch(k)  # d = T: latched at t_k, acts from the next period on
         mon.exec_time.record(monotonic_ns() - woke)
         bus.tick(mon, t_s)
-    # One more period for the command answering the last sample (the watchdog's view).
-    k = periods + 1
-    sleep_until_ns(deadline(k))
-    take_command()
-    if last_answered > periods:
-        mon.met()
-    else:
-        mon.missed()
+    # The command answering the last sample (the watchdog's view).
+    latch(periods + 1)
     return False, t_s
 
 
@@ -569,6 +612,11 @@ def main(argv=None) -> int:
               f"plant.step_s {params.step_s}", file=sys.stderr)
         return EXIT_CONFIG
     periods = max(1, int(round(duration_s / period_s)))
+    try:
+        delay_s, latch_step = actuation_delay(tree, a.mode, params.step_s, period_s)
+    except ConfigError as e:
+        print(f"{ROLE}: error: {e}", file=sys.stderr)
+        return EXIT_CONFIG
     supply = max(m.supply_voltage_v for m in params.motors)
     diag_rate = float(runtime.get("diagnostics_rate_hz", 10.0))
     watchdog = int(runtime.get("watchdog_missed_commands", 20))
@@ -582,7 +630,8 @@ def main(argv=None) -> int:
         return EXIT_ALREADY_RUNNING
     mon = Monitor(period_ns)
     log("INFO", f"ready: mode {a.mode}, contact {params.contact_model}, {periods} periods of "
-                f"{period_s * 1e3:g} ms, {steps} MuJoCo steps each, root {bus.names.root}, "
+                f"{period_s * 1e3:g} ms, {steps} MuJoCo steps each, actuation delay "
+                f"{delay_s * 1e3:g} ms, root {bus.names.root}, "
                 f"q0 {['%.6f' % x for x in start['q0']]}, i0 {['%.6f' % x for x in start['i0']]}")
     bus.set_state(hb.STATE_READY, mon, 0.0)
 
@@ -595,9 +644,10 @@ def main(argv=None) -> int:
     bus.set_state(hb.STATE_RUNNING, mon, 0.0)
     t_start = time.monotonic()
     if a.mode == "lockstep":
-        terminated, end_s = lockstep(bus, plant, mon, periods, steps)
+        terminated, end_s = lockstep(bus, plant, mon, periods, steps, latch_step)
     else:
-        terminated, end_s = realtime(bus, plant, mon, periods, steps, period_ns, watchdog)
+        terminated, end_s = realtime(bus, plant, mon, periods, steps, period_ns, watchdog,
+                                     latch_step, int(round(delay_s * 1e9)))
     if terminated:
         bus.set_state(hb.STATE_STOPPING, mon, end_s)
         return EXIT_OK

@@ -345,7 +345,9 @@ pub fn run(a: &RunArgs) -> ExitCode {
 }
 
 fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
-    let cfg = Config::load(&a.config, &a.set).map_err(|e| RunError::Config(e.to_string()))?;
+    let mut cfg = Config::load(&a.config, &a.set).map_err(|e| RunError::Config(e.to_string()))?;
+    // The services resolve the actuation delay for their `--mode` the same way.
+    cfg.resolve_mode(a.mode == Mode::Realtime);
     let duration_s =
         run_duration_s(&cfg, a.duration).map_err(|e| RunError::Config(e.to_string()))?;
     std::fs::create_dir_all(&a.out)

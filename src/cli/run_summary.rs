@@ -49,6 +49,11 @@ pub fn write(
     let mut v = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
     if let serde_json::Value::Object(o) = &mut v {
         o.insert("mode".into(), mode.name().into());
+        // d of the run's timing contract (plant latch and controller compensation).
+        o.insert(
+            "actuation_delay_s".into(),
+            cfg.plant.actuation_delay_s.into(),
+        );
         o.insert("timing".into(), timing);
     }
     let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;

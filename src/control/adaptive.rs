@@ -20,13 +20,17 @@
 //!    dF2*/dt = Ḣ21(a_r + ξ3) + Ĥ21ȧ_r + ṅ2 (ξ3 and f_d held fixed, everything else moves along
 //!    the flow), F2c = F2* + k_F(λ − f_d), w2 = (F2c − F2)/τ_F + dF2*/dt;
 //! 5. motor inversion (spec §7.4): τ̇* = J_cᵀw + J̇_cᵀF_ce, i* = (τ + Tτ̇*)/(N K_T),
-//!    u = R(i* − a i)/(1 − a) + K_e N(q̇ + c_E T q̈_est);
+//!    u = R(i* − a i)/(1 − a) + K_e N(q̇ + c_E T q̈_est); with a fixed actuation delay d > 0
+//!    (`plant.actuation_delay_s`) the same inversion starts from the current and velocity
+//!    predicted at the latch instant t_k + d under the held command ([`DelayCompensation`],
+//!    the only state the controller then keeps between periods);
 //! 6. adaptation signals (spec §7.5): Y_c = J_c⁻ᵀY_b(q, q̇, q̈_est), W2 = Y_c\[0:2\], W4 = Y_c\[2\],
 //!    W3 = −(∂α2/∂ẋ_p)Ĥ11⁻¹W2 with the full partial ∂α2/∂ẋ_p = −(K1 + K2)Ĥ11 + ∂n̂1/∂ẋ_p
 //!    (n̂1 is quadratic in q̇ = J_c⁻¹ẋ_c, so its central difference along J_c⁻¹e_k is exact).
 
 use super::backstepping::{in_plane_force_rate, stack_xi, BacksteppingGains, PositionErrors};
 use super::compliance_model::{ComplianceModel, ComplianceState};
+use super::delay::{DelayCompensation, DelayTarget};
 use super::force_law::ForceLaw;
 use super::motor_inversion::MotorInversion;
 use super::{
@@ -121,6 +125,8 @@ pub struct AdaptiveController {
     motors: MotorInversion,
     period_s: f64,
     delta_s: f64,
+    /// Actuation-delay compensation (d > 0 only; None = spec §7.4 as written).
+    delay: Option<DelayCompensation>,
     // Scratch (preallocated).
     center: ComplianceState,
     plus: ComplianceState,
@@ -167,6 +173,7 @@ impl AdaptiveController {
             motors,
             period_s: controller.period_s,
             delta_s: delta,
+            delay: None,
             center: ComplianceState::default(),
             plus: ComplianceState::default(),
             minus: ComplianceState::default(),
@@ -174,19 +181,43 @@ impl AdaptiveController {
         })
     }
 
-    /// [`AdaptiveController::new`] with the frame, gains, motors and f_d of a whole config.
+    /// [`AdaptiveController::new`] with the frame, gains, motors and f_d of a whole config,
+    /// compensating the actuation delay `plant.actuation_delay_s` when it is > 0 (the caller
+    /// resolves it for the run mode, [`Config::resolve_mode`]).
     pub fn from_config(
         config: &Config,
         model: Box<dyn ArmDynamics + Send>,
     ) -> Result<AdaptiveController, ControlError> {
         let frame = frame_from_config(config)?;
-        AdaptiveController::new(
+        let c = AdaptiveController::new(
             model,
             frame,
             &config.controller,
             &config.motors,
             config.task.desired_force_n,
-        )
+        )?;
+        c.with_actuation_delay(config.plant.actuation_delay_s, DelayTarget::default())
+    }
+
+    /// Compensate a fixed actuation delay `delay_s` (0 < d <= T; 0 = none, spec §7.4 as
+    /// written) with the target rule `target` (see [`crate::control::delay`]). Before the
+    /// first latch the drive is taken to hold the steady voltage of the first measurement.
+    pub fn with_actuation_delay(
+        mut self,
+        delay_s: f64,
+        target: DelayTarget,
+    ) -> Result<AdaptiveController, ControlError> {
+        self.delay = if delay_s == 0.0 {
+            None
+        } else {
+            Some(DelayCompensation::new(&self.motors, delay_s, target)?)
+        };
+        Ok(self)
+    }
+
+    /// The actuation-delay compensation, when d > 0.
+    pub fn delay_compensation(&self) -> Option<&DelayCompensation> {
+        self.delay.as_ref()
     }
 
     /// Number of base parameters p expected in `params`.
@@ -222,7 +253,49 @@ impl AdaptiveController {
     /// One control period: demanded voltages from π̂ = `params` and the adaptation signals.
     /// Any NaN/inf input, wrong length, singular J_c or non-positive-definite Ĥ11 returns an
     /// error — the caller then applies zero voltage. Never panics, never allocates.
+    /// With an actuation delay the demand (or 0 V after an error) is recorded as the command
+    /// the drive holds over the first d of the next period.
     pub fn step(
+        &mut self,
+        m: &Measurement,
+        r: &ReferenceSample,
+        params: &[f64],
+    ) -> Result<ControlOutput, ControlError> {
+        if let Some(c) = &mut self.delay {
+            let n = m.dof.min(MAX_JOINTS);
+            c.start(&self.motors, &m.current_a[..n], &m.qd[..n]);
+        }
+        let out = self.compute(m, r, params);
+        if let Some(c) = &mut self.delay {
+            match &out {
+                Ok(o) => c.hold(o.voltages()),
+                Err(_) => c.hold(&[0.0; MAX_JOINTS]),
+            }
+        }
+        out
+    }
+
+    /// Voltage of joint j (spec §7.4, or across the actuation delay) and its target current.
+    fn joint_voltage(
+        &self,
+        j: usize,
+        torque: f64,
+        torque_rate: f64,
+        current_a: f64,
+        qd: f64,
+        qdd_est: f64,
+    ) -> (f64, f64) {
+        match &self.delay {
+            None => {
+                let target = self.motors.target_current(j, torque, torque_rate);
+                let u = self.motors.voltage(j, target, current_a, qd, qdd_est);
+                (u, target)
+            }
+            Some(c) => c.voltage(&self.motors, j, current_a, qd, qdd_est, torque_rate),
+        }
+    }
+
+    fn compute(
         &mut self,
         m: &Measurement,
         r: &ReferenceSample,
@@ -320,8 +393,8 @@ impl AdaptiveController {
             diagnostics: ControlDiagnostics::default(),
         };
         for j in 0..CONTROLLED_JOINTS {
-            let target = self.motors.target_current(j, tau[j], tau_rate[j]);
-            out.voltages_v[j] = self.motors.voltage(j, target, i[j], qd[j], qdd_est[j]);
+            let (u, target) = self.joint_voltage(j, tau[j], tau_rate[j], i[j], qd[j], qdd_est[j]);
+            out.voltages_v[j] = u;
             out.diagnostics.target_current_a[j] = target;
             out.diagnostics.qdd_est[j] = qdd_est[j];
         }

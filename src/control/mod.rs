@@ -7,6 +7,7 @@
 //! - [`backstepping`]: the 3rd-order position backstepping (spec §7.2, eqs. 20–23, 31–32).
 //! - [`force_law`]: the normal-force channel (spec §7.3, eqs. 24–28).
 //! - [`motor_inversion`]: exact zero-order-hold inversion of the armature (spec §7.4).
+//! - [`delay`]: the same inversion across a fixed actuation delay d (spec §7.4, last sentence).
 //! - [`adaptive`]: the controller step that puts them together ([`AdaptiveController`]).
 //! - [`signals`]: what the controller hands to the estimator ([`AdaptationSignals`]).
 //! - [`estimator`] and [`projection`]: the parameter adaptation (spec §7.5, eqs. 37–46).
@@ -23,6 +24,7 @@ pub mod adaptive;
 pub mod backstepping;
 pub mod baselines;
 pub mod compliance_model;
+pub mod delay;
 pub mod estimator;
 pub mod force_law;
 pub mod motor_inversion;
@@ -34,6 +36,7 @@ pub(crate) mod test_support;
 
 pub use adaptive::{AdaptiveController, ControlDiagnostics, ControlOutput};
 pub use baselines::{baseline_params, HybridController};
+pub use delay::{DelayCompensation, DelayTarget};
 pub use estimator::Estimator;
 pub use signals::AdaptationSignals;
 

@@ -41,7 +41,7 @@ pub struct MotorInversion {
 }
 
 /// 1/(1 − e^(−x)) − 1/x for x > 0, accurate also for small x (series 1/2 + x/12 − x³/720).
-fn emf_factor(x: f64) -> f64 {
+pub(crate) fn emf_factor(x: f64) -> f64 {
     if x < 1e-3 {
         0.5 + x / 12.0 - x * x * x / 720.0
     } else {

@@ -9,7 +9,9 @@
 //! 2. [`ControllerNode::step`] with the estimate π̂_k → voltages for [t_k, t_{k+1}) and, for the
 //!    adaptive law, the [`AdaptationSignals`] of period k;
 //! 3. [`PlantNode::apply`] the command (zero-order hold, saturated at the supply), then
-//!    [`PlantNode::advance_period`] integrates the plant over the period;
+//!    [`PlantNode::advance_period`] integrates the plant over the period: with an actuation
+//!    delay d (`plant.actuation_delay_s`) the previous command is held over [t_k, t_k + d) and
+//!    the new one latched at t_k + d (the timing contract of docs/bus.md in simulated time);
 //! 4. [`EstimatorNode::update`] consumes signals_k → π̂_{k+1}, used at period k + 1.
 
 use crate::config::{Config, ControllerKind};
@@ -84,13 +86,19 @@ pub fn initial_estimate(cfg: &Config, true_params: &[f64]) -> Result<Vec<f64>, N
     baseline_params(cfg.controller.kind, true_params, &cfg.adaptation).map_err(control_err)
 }
 
-/// The simulated arm (owns the [`Plant`]): holds the last command over the period.
+/// The simulated arm (owns the [`Plant`]): latches each command at t_k + d and holds it until
+/// the next latch (d = `plant.actuation_delay_s`; d = 0: the command acts over [t_k, t_{k+1})).
+/// Before the first latch it holds the start state's [`holding_voltages`].
 pub struct PlantNode {
     plant: Plant,
     period_s: f64,
+    delay_s: f64,
     reading: SensorReading,
     command_v: Vec<f64>,
+    /// The new command u_k (saturated), latched at t_k + d.
     applied_v: Vec<f64>,
+    /// The command the drive holds now (saturated): u_{k−1} until the latch.
+    latched_v: Vec<f64>,
     supply_v: Vec<f64>,
     saturated: bool,
     plane: Plane,
@@ -111,7 +119,7 @@ pub struct PlantTruth {
 impl PlantNode {
     /// The plant of `cfg` (robot of the `robot` section, motors, contact, step, sensors),
     /// moved to the spec §4 start (vertex A, q̇ = 0, equilibrium currents of the true robot),
-    /// with zero voltage held until the first [`PlantNode::apply`].
+    /// holding the voltages of that equilibrium until the first latch.
     pub fn from_config(cfg: &Config) -> Result<PlantNode, NodeError> {
         let arm = load_arm(cfg)?;
         let limits = InitialStateOptions::from_config(cfg).with_limits_of(arm.model());
@@ -122,15 +130,18 @@ impl PlantNode {
             .map_err(|e| plant_err("task", e))?;
         let (plane, _) = frame_from_config(cfg)?;
         let n = plant.dof();
-        let supply_v = cfg.motors.iter().map(|m| m.supply_voltage_v).collect();
+        let supply_v: Vec<f64> = cfg.motors.iter().map(|m| m.supply_voltage_v).collect();
         let mut reading = SensorReading::zeros(n);
         plant.read_sensors(&mut reading);
+        let latched_v = holding_voltages(cfg, plant.current_a(), plant.qd(), &supply_v);
         Ok(PlantNode {
             plant,
             period_s: cfg.controller.period_s,
+            delay_s: cfg.plant.actuation_delay_s,
             reading,
             command_v: vec![0.0; n],
             applied_v: vec![0.0; n],
+            latched_v,
             supply_v,
             saturated: false,
             plane,
@@ -159,7 +170,8 @@ impl PlantNode {
         self.plant.t_s()
     }
 
-    /// Hold `command_v` (V) from now on, saturated at ±supply (spec §2). A command of the
+    /// The command for this period: `command_v` (V), saturated at ±supply (spec §2), latched
+    /// at t_k + d by [`PlantNode::advance_period`] (from now on when d = 0). A command of the
     /// wrong length or with a NaN/inf entry is replaced by zero voltage (returns false).
     pub fn apply(&mut self, command_v: &[f64]) -> bool {
         let ok = command_v.len() == self.command_v.len() && command_v.iter().all(|u| u.is_finite());
@@ -179,9 +191,20 @@ impl PlantNode {
         ok
     }
 
-    /// The voltages held over the current period (after saturation).
+    /// The voltages of this period's command (after saturation), held from its latch t_k + d.
     pub fn applied_v(&self) -> &[f64] {
         &self.applied_v
+    }
+
+    /// The actuation delay d (s).
+    pub fn actuation_delay_s(&self) -> f64 {
+        self.delay_s
+    }
+
+    /// The voltages the drive holds now (saturated): before the first latch the holding
+    /// voltages of the start state ([`holding_voltages`]), then the last latched command.
+    pub fn latched_v(&self) -> &[f64] {
+        &self.latched_v
     }
 
     /// True when the last command was saturated.
@@ -189,9 +212,21 @@ impl PlantNode {
         self.saturated
     }
 
-    /// Integrate over one control period with the held voltages (RK4 at `plant.step_s`, ZOH).
+    /// Integrate over one control period [t_k, t_{k+1}) (RK4 at `plant.step_s`, ZOH): the
+    /// previously latched voltages over [t_k, t_k + d), then this period's command, latched at
+    /// t_k + d (d = 0: the command over the whole period, as spec §6).
     pub fn advance_period(&mut self) -> Result<(), PlantError> {
-        self.plant.advance(&self.applied_v, self.period_s)
+        if self.delay_s == 0.0 {
+            self.latched_v.copy_from_slice(&self.applied_v);
+            return self.plant.advance(&self.applied_v, self.period_s);
+        }
+        self.plant.advance(&self.latched_v, self.delay_s)?;
+        self.latched_v.copy_from_slice(&self.applied_v);
+        let rest_s = self.period_s - self.delay_s;
+        if rest_s > 0.0 {
+            self.plant.advance(&self.latched_v, rest_s)?;
+        }
+        Ok(())
     }
 
     /// Ground truth at the current time: tool point, φ and λ from the true state.
@@ -213,6 +248,22 @@ impl PlantNode {
     pub fn plant_mut(&mut self) -> &mut Plant {
         &mut self.plant
     }
+}
+
+/// The voltages that hold the start state before the first latch (t < d): per joint the
+/// steady armature voltage u = R i + K_e N q̇ of the start currents and velocities (spec §4:
+/// the start is an equilibrium with these currents), saturated at ±supply. The controller's
+/// delay compensation assumes the same of its first measurement
+/// ([`crate::control::DelayCompensation`]).
+pub fn holding_voltages(cfg: &Config, current_a: &[f64], qd: &[f64], supply_v: &[f64]) -> Vec<f64> {
+    cfg.motors
+        .iter()
+        .zip(current_a.iter().zip(qd))
+        .zip(supply_v)
+        .map(|((m, (i, w)), s)| {
+            (m.resistance_ohm * i + m.back_emf_v_per_rad_s * m.gear_ratio * w).clamp(-s, *s)
+        })
+        .collect()
 }
 
 fn plant_err(key: &str, e: PlantError) -> NodeError {

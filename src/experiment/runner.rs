@@ -161,6 +161,14 @@ impl Experiment {
         })
     }
 
+    /// Replace the controller node (before the first period), e.g. one built from a config
+    /// with another `plant.actuation_delay_s`: a controller that does not know the plant's
+    /// actuation delay.
+    pub fn with_controller(mut self, controller: ControllerNode) -> Experiment {
+        self.controller = controller;
+        self
+    }
+
     /// Number of control periods (samples are taken at k = 0..=periods).
     pub fn periods(&self) -> usize {
         self.periods

@@ -19,9 +19,13 @@ pub trait PlantCore {
     /// Write the current sensor sample (q, q̇, i; force) into the message bodies (headers are
     /// the transport's) and return the plant's simulation time (s).
     fn sense(&mut self, js: &mut JointState, fs: &mut ForceSensor) -> f64;
-    /// Lockstep: hold `voltages_v` (saturated at the supply) and integrate one control period —
-    /// exactly what `hfpc simulate` does.
+    /// Lockstep: integrate one control period with `voltages_v` (saturated at the supply)
+    /// latched at t_k + d (`plant.actuation_delay_s`; the previous command before) — exactly
+    /// what `hfpc simulate` does.
     fn advance_period(&mut self, voltages_v: &[f64]) -> Result<(), CoreError>;
+    /// The voltages the drive holds before the first latch (the start state's holding
+    /// voltages, `experiment::nodes::holding_voltages`), `n_joints` values.
+    fn holding_voltages(&self, out: &mut [f64]);
     /// Real time: hold `voltages_v` (saturated) for one physics step.
     fn step(&mut self, voltages_v: &[f64]) -> Result<(), CoreError>;
 }

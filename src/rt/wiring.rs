@@ -103,6 +103,9 @@ impl PlantCore for PlantAdapter {
         reading_to_bus(&self.reading, js, fs);
         self.reading.t_s
     }
+    fn holding_voltages(&self, out: &mut [f64]) {
+        out.copy_from_slice(self.node.latched_v());
+    }
     fn advance_period(&mut self, voltages_v: &[f64]) -> Result<(), CoreError> {
         self.node.apply(voltages_v);
         self.node.advance_period().map_err(err)

@@ -3,8 +3,9 @@
 //! Wakes on the plant's sample event (WaitSet), computes the command with the newest parameter
 //! estimate, publishes it (and the adaptation signals for the estimator). A timerfd in the same
 //! WaitSet is the controller's own deadline timer: a sample that is not there T/2 after its
-//! nominal instant counts as a miss; so does a command published after the next sample's
-//! instant. When the estimator is absent or stale for `runtime.estimator_timeout_s`, the
+//! nominal instant counts as a miss; so does a command published after its latch instant
+//! t_k + d (`runtime.realtime_actuation_delay_s`). A late controller always answers the newest
+//! sample; the samples it skipped are counted as stale inputs. When the estimator is absent or stale for `runtime.estimator_timeout_s`, the
 //! controller keeps its last estimate, flags "adaptation frozen" and goes on (real time).
 //! In lockstep mode the adaptive controller waits for the estimate of the previous period.
 //! The controller records the run's telemetry (one row per sample) and writes it to
@@ -93,6 +94,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         ((cx.cfg.runtime.estimator_timeout_s / cx.cfg.controller.period_s).round() as u64).max(1);
     let last_seq_of_run = cx.periods + 1;
     let mut mon = DeadlineMonitor::new(cx.period_ns);
+    // Real time: the plant latches the command at t_k + d; a command sent later is a miss.
+    let latch_ns = crate::rt::s_to_ns(cx.cfg.plant.actuation_delay_s);
     let mut js = JointState::zeroed();
     let mut cmd = MotorCommand::zeroed();
     let mut sig = AdaptationSignals::zeroed();
@@ -160,25 +163,14 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             continue;
         }
         // The newest sample with the force sample of the same sequence number (the plant
-        // publishes force, then joints, then notifies; a race with the next sample is retried).
+        // publishes force, then joints, then notifies).
         take_latest(&js_sub, &mut latest_js)?;
         let Some(j) = latest_js else { continue };
         if j.header.seq <= last_seq {
             continue;
         }
         let woke = monotonic_ns();
-        let mut matched = false;
-        for _ in 0..100 {
-            take_latest(&fs_sub, &mut latest_fs)?;
-            match latest_fs.map(|f| f.header.seq) {
-                Some(s) if s == j.header.seq => {
-                    matched = true;
-                    break;
-                }
-                Some(s) if s > j.header.seq => break,
-                _ => std::thread::yield_now(),
-            }
-        }
+        let (j, matched) = newest_pair(&js_sub, &fs_sub, j, &mut latest_js, &mut latest_fs)?;
         let (Some(fs), true) = (latest_fs, matched) else {
             mon.stale();
             last_seq = j.header.seq;
@@ -289,7 +281,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             js.header.stamp_ns
         };
         mon.sample_to_command(now.saturating_sub(origin));
-        if !lockstep && now > js.header.stamp_ns + cx.period_ns {
+        if !lockstep && now > js.header.stamp_ns + latch_ns {
             // Late command (not counted twice when the deadline timer already counted it).
             if js.header.seq > timer_missed_upto {
                 mon.missed();
@@ -327,6 +319,35 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     cx.diag.set_state(ServiceState::Stopping, &mon, sim_s)?;
     tracing::info!("controller stopping");
     Ok(0)
+}
+
+/// The newest joint state `j` with the force sample of the same `seq`. When a newer sample
+/// overtakes the pair being read (force k+1 is published before joints k+1), the newest joint
+/// state is read again, so the controller always answers the newest sample (the skipped ones
+/// are counted by the caller as stale inputs). Returns the sample and whether the pair matched.
+fn newest_pair(
+    js_sub: &Sub<JointState>,
+    fs_sub: &Sub<ForceSensor>,
+    mut j: JointState,
+    latest_js: &mut Option<JointState>,
+    latest_fs: &mut Option<ForceSensor>,
+) -> Result<(JointState, bool), BusError> {
+    for _ in 0..100 {
+        take_latest(fs_sub, latest_fs)?;
+        match latest_fs.map(|f| f.header.seq) {
+            Some(s) if s == j.header.seq => return Ok((j, true)),
+            Some(s) if s > j.header.seq => {
+                // The joints of the newer sample follow the force at once.
+                take_latest(js_sub, latest_js)?;
+                if let Some(newer) = *latest_js {
+                    j = newer;
+                }
+                std::thread::yield_now();
+            }
+            _ => std::thread::yield_now(),
+        }
+    }
+    Ok((j, false))
 }
 
 fn write_telemetry(cx: &Context, core: &dyn ControllerCore) -> bool {

@@ -141,10 +141,13 @@ pub struct Context {
 }
 
 impl Context {
-    /// Load the config, create the node and the diagnostics publisher (which refuses a second
-    /// instance of the role).
+    /// Load the config (with the actuation delay resolved for `--mode`,
+    /// [`Config::resolve_mode`]), create the node and the diagnostics publisher (which refuses
+    /// a second instance of the role).
     pub fn new(role: Role, args: ServiceArgs) -> Result<Context, ServiceError> {
-        let cfg = Config::load(&args.config, &args.set)?;
+        let mut cfg = Config::load(&args.config, &args.set)?;
+        // The effective actuation delay d of the mode, the same in every process.
+        cfg.resolve_mode(args.mode == Mode::Realtime);
         let names = ServiceNames::new(&cfg.runtime.service_root);
         let node = create_node(
             &format!("hfpc-{}", role.name()),

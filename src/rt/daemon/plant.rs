@@ -2,14 +2,16 @@
 //!
 //! Real time: samples k = 0 … N are scheduled at t_k = t0 + kT on absolute CLOCK_MONOTONIC
 //! deadlines. At the wakeup for t_k the plant integrates [t_{k−1}, t_k) in T/h physics steps;
-//! the newest valid command is applied from the first physics step that starts after it was
-//! published (a command's transport and compute latency acts like on a real drive), then
-//! sample k (state at t_k) is published. A command for sample k−1 not there at t_k is a missed
-//! command; after `runtime.watchdog_missed_commands` consecutive misses the voltages are
-//! zeroed and the fault is latched.
+//! the command answering sample k−1 is latched at the fixed instant t_{k−1} + d (d =
+//! `runtime.realtime_actuation_delay_s`, as a fieldbus drive latches at its sync instant) when
+//! it was published by then, and held until the next latch; then sample k (state at t_k) is
+//! published. A command published after its latch instant is a missed command (never applied;
+//! the previous one stays); after `runtime.watchdog_missed_commands` consecutive misses the
+//! voltages are zeroed and the fault is latched.
 //!
 //! Lockstep: sample k is published at simulated time kT; the plant waits for the command that
-//! answers it, then advances one period with it (deterministic, as `hfpc simulate`).
+//! answers it, then advances one period with it, latched at kT + d (`plant.actuation_delay_s`;
+//! deterministic, as `hfpc simulate`).
 
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError, EXIT_FAULT};
 use crate::bus::*;
@@ -239,6 +241,40 @@ fn lockstep(
     })
 }
 
+/// The timing contract of docs/bus.md: the command answering sample k−1 (seq k, taken at
+/// t_{k−1}) is latched at t_{k−1} + d — when it was published by then — and held until the
+/// next latch. It is returned (to be applied from the latch) or, when late or absent, None: a
+/// deadline miss, the previous command stays.
+fn latch_command(newest: Option<MotorCommand>, seq: u64, latch_ns: u64) -> Option<MotorCommand> {
+    newest.filter(|c| c.answers_seq == seq && c.header.sent_ns <= latch_ns)
+}
+
+/// Count the command of seq `seq` as met or missed; trips the watchdog after
+/// `runtime.watchdog_missed_commands` consecutive misses (voltages zeroed, fault latched).
+fn account_command(
+    cx: &mut Context,
+    mon: &mut DeadlineMonitor,
+    on_time: bool,
+    watchdog: u64,
+    latched: &mut bool,
+    applied: &mut [f64; MAX_JOINTS],
+) {
+    if on_time {
+        mon.met();
+        return;
+    }
+    mon.missed();
+    if !*latched && mon.consecutive_misses >= watchdog {
+        *latched = true;
+        *applied = [0.0; MAX_JOINTS];
+        cx.diag.msg.fault_bits |= FAULT_WATCHDOG;
+        tracing::error!(
+            missed = mon.consecutive_misses,
+            "watchdog: no command for {watchdog} consecutive periods; voltages zeroed, fault latched"
+        );
+    }
+}
+
 fn realtime(
     cx: &mut Context,
     ports: &Ports,
@@ -248,15 +284,25 @@ fn realtime(
 ) -> Result<Outcome, ServiceError> {
     let n = core.n_joints();
     let steps = core.steps_per_period() as u64;
-    let h_ns = cx.period_ns / steps.max(1);
+    // Actuation delay d (resolved for real time: runtime.realtime_actuation_delay_s), a whole
+    // number of physics steps, 0 < d <= T (validated).
+    let delay_s = cx.cfg.plant.actuation_delay_s;
+    let latch_step = ((delay_s / cx.cfg.plant.step_s).round() as u64).min(steps);
+    let delay_ns = crate::rt::s_to_ns(delay_s);
     let watchdog = u64::from(cx.cfg.runtime.watchdog_missed_commands);
     let mut js = JointState::zeroed();
     let mut fs = ForceSensor::zeroed();
     let mut applied = [0.0; MAX_JOINTS];
-    let mut pending: Option<MotorCommand> = None;
+    core.holding_voltages(&mut applied[..n]);
+    let mut newest: Option<MotorCommand> = None;
     let mut last_answered: u64 = 0;
     let mut latched = false;
     let mut timer = PeriodicTimer::starting_in(START_LEAD_NS, cx.period_ns);
+    tracing::info!(
+        delay_s,
+        latch_step,
+        "real time: commands latched at t_k + d"
+    );
 
     // Sample 0 at t0.
     let tick0 = timer.wait();
@@ -275,8 +321,8 @@ fn realtime(
         mon.wakeup(tick.latency_ns());
         let prev_ns = timer.deadline_ns(k - 1);
 
-        // The newest command takes effect from the first physics step that starts after it
-        // was published.
+        // At the wakeup for t_k the physics of [t_{k−1}, t_k) is computed; every command sent
+        // before the latch t_{k−1} + d is in by now.
         if let Some(c) = newest_command(ports, limits, mon, &mut cx.diag.msg.fault_bits)? {
             if c.answers_seq > last_answered {
                 if c.answers_seq < k {
@@ -285,30 +331,23 @@ fn realtime(
                 // The command carries the stamp (scheduled instant) of the sample it answers.
                 mon.sample_to_command(c.header.sent_ns.saturating_sub(c.header.stamp_ns));
                 last_answered = c.answers_seq;
-                pending = Some(c);
+                newest = Some(c);
             }
         }
-        // The command for sample k−1 (seq k) had to be there before sample k.
-        if last_answered >= k {
-            mon.met();
-        } else {
-            mon.missed();
-            if !latched && mon.consecutive_misses >= watchdog {
-                latched = true;
-                pending = None;
-                applied = [0.0; MAX_JOINTS];
-                cx.diag.msg.fault_bits |= FAULT_WATCHDOG;
-                tracing::error!(
-                    missed = mon.consecutive_misses,
-                    "watchdog: no command for {watchdog} consecutive periods; voltages zeroed, fault latched"
-                );
-            }
-        }
+        let on_time = latch_command(newest, k, prev_ns + delay_ns);
+        account_command(
+            cx,
+            mon,
+            on_time.is_some(),
+            watchdog,
+            &mut latched,
+            &mut applied,
+        );
+        let latch = on_time.filter(|_| !latched);
         for j in 0..steps {
-            if let Some(c) = pending {
-                if !latched && c.header.sent_ns <= prev_ns + j * h_ns {
-                    voltages(&c, n, &mut applied);
-                    pending = None;
+            if j == latch_step {
+                if let Some(c) = &latch {
+                    voltages(c, n, &mut applied);
                 }
             }
             if let Err(e) = core.step(&applied[..n]) {
@@ -318,6 +357,12 @@ fn realtime(
                     terminated: false,
                     sim_time_s: t_s,
                 });
+            }
+        }
+        if latch_step == steps {
+            // d = T: latched at t_k, acts from the next period on.
+            if let Some(c) = &latch {
+                voltages(c, n, &mut applied);
             }
         }
         t_s = publish_sample(
@@ -333,17 +378,15 @@ fn realtime(
     }
     // Wait one more period for the command answering the last sample (the watchdog's view).
     timer.wait();
+    let last_ns = timer.deadline_ns(cx.periods);
     if let Some(c) = newest_command(ports, limits, mon, &mut cx.diag.msg.fault_bits)? {
         if c.answers_seq > last_answered {
             mon.sample_to_command(c.header.sent_ns.saturating_sub(c.header.stamp_ns));
-            last_answered = c.answers_seq;
+            newest = Some(c);
         }
     }
-    if last_answered > cx.periods {
-        mon.met();
-    } else {
-        mon.missed();
-    }
+    let on_time = latch_command(newest, cx.periods + 1, last_ns + delay_ns).is_some();
+    account_command(cx, mon, on_time, watchdog, &mut latched, &mut applied);
     Ok(Outcome {
         terminated: false,
         sim_time_s: t_s,
