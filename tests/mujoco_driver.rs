@@ -169,14 +169,16 @@ fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
-/// `hfpc run --plant external` + the MuJoCo driver, lockstep, `duration_s`; the summary.
-fn external_run(contact: &str, duration_s: f64) -> serde_json::Value {
+/// `hfpc run --plant external` + the MuJoCo driver, lockstep, `duration_s`, config overrides
+/// `extra`; the summary.
+fn external_run(contact: &str, duration_s: f64, extra: &[&str]) -> serde_json::Value {
     let prefix = unique_prefix(&format!("mj{contact}"));
     let out = tmp_dir(&format!("mjrun_{contact}"));
-    let sets = [
+    let mut sets = vec![
         format!("runtime.iceoryx2_prefix={prefix}"),
         format!("contact.model={contact}"),
     ];
+    sets.extend(extra.iter().map(|s| s.to_string()));
     let mut run = Command::new(hfpc());
     run.args([
         "run", "--config", CONFIG, "--mode", "lockstep", "--plant", "external",
@@ -239,12 +241,13 @@ fn external_run(contact: &str, duration_s: f64) -> serde_json::Value {
     s
 }
 
-fn simulate(contact: &str, duration_s: f64) -> serde_json::Value {
+fn simulate(contact: &str, duration_s: f64, extra: &[&str]) -> serde_json::Value {
     let out = tmp_dir(&format!("mjsim_{contact}"));
     let st = Command::new(hfpc())
         .args(["simulate", "--config", CONFIG, "--contact", contact])
         .arg("--set")
         .arg(format!("experiment.duration_s={duration_s}"))
+        .args(extra.iter().flat_map(|s| ["--set", s]))
         .arg("--out")
         .arg(&out)
         .stdout(Stdio::null())
@@ -264,9 +267,16 @@ fn controller_on_the_mujoco_plant_keeps_contact_and_tracks() {
     }
     // 1 s: the 0.5 s hold (π1, π2 converge), the first corner and 0.5 s along edge A→B.
     let duration_s = 1.0;
-    for contact in ["rigid", "compliant"] {
-        let mj = external_run(contact, duration_s);
-        let rust = simulate(contact, duration_s);
+    // The last case: commands latched 0.5 ms after each sample (the real-time timing contract
+    // in simulated time), compensated by the controller; the driver honours the same latch.
+    let delayed: &[&str] = &["plant.actuation_delay_s=5e-4"];
+    for (contact, extra) in [
+        ("rigid", &[][..]),
+        ("compliant", &[][..]),
+        ("rigid", delayed),
+    ] {
+        let mj = external_run(contact, duration_s, extra);
+        let rust = simulate(contact, duration_s, extra);
         assert_eq!(mj["samples"], rust["samples"], "{contact}: sample count");
         assert_eq!(mj["completed"], true, "{contact}: {mj}");
         assert_eq!(mj["stable"], true, "{contact}: {mj}");
@@ -287,7 +297,7 @@ fn controller_on_the_mujoco_plant_keeps_contact_and_tracks() {
             let (a, b) = (num(&rust, key), num(&mj, key));
             assert!(
                 (a - b).abs() <= tol,
-                "{contact} {key}: Rust plant {a} vs MuJoCo plant {b}"
+                "{contact} {extra:?} {key}: Rust plant {a} vs MuJoCo plant {b}"
             );
         }
     }

@@ -5,8 +5,9 @@
 //! WaitSet is the controller's own deadline timer: a sample that is not there T/2 after its
 //! nominal instant counts as a miss; so does a command published after its latch instant
 //! t_k + d (`runtime.realtime_actuation_delay_s`). A late controller always answers the newest
-//! sample; the samples it skipped are counted as stale inputs. When the estimator is absent or stale for `runtime.estimator_timeout_s`, the
-//! controller keeps its last estimate, flags "adaptation frozen" and goes on (real time).
+//! sample; the samples it skipped are counted as stale inputs. When the estimator is absent
+//! or stale for `runtime.estimator_timeout_s`, the controller keeps its last estimate, flags
+//! "adaptation frozen" and goes on (real time).
 //! In lockstep mode the adaptive controller waits for the estimate of the previous period.
 //! The controller records the run's telemetry (one row per sample) and writes it to
 //! `--telemetry FILE` at the end of the run, or on SIGTERM.
