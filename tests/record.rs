@@ -189,8 +189,10 @@ fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
     );
     let mut run_summary = read_json(&dir.join("run/summary.json"));
     if let serde_json::Value::Object(o) = &mut run_summary {
+        // Keys only a run knows (its mode, the services' timing, the effective delay).
         o.remove("mode");
         o.remove("timing");
+        o.remove("actuation_delay_s");
     }
     let plot_summary = read_json(&plots.join("summary.json"));
     let diff = json_diff(&plot_summary, &run_summary, 0.0, "");
@@ -246,7 +248,16 @@ fn sixty_second_lockstep_run_at_1khz_records_every_sample() {
 fn replayed_plant_drives_a_new_controller_to_the_recorded_commands() {
     let prefix = unique_prefix("rpl");
     let dir = tmp_dir("rpl");
-    let known = ["--set", "controller.kind=known"];
+    // Both controllers compensate the same actuation delay: the lockstep recording latches at
+    // d like the real-time run does (d = 0.8 ms, real time's default).
+    let known = [
+        "--set",
+        "controller.kind=known",
+        "--set",
+        "plant.actuation_delay_s=0.0008",
+        "--set",
+        "runtime.realtime_actuation_delay_s=0.0008",
+    ];
     let original = Recording::read(&lockstep_run(&prefix, &dir, "0.2", &known)).unwrap();
     assert_eq!(original.joint_states.len(), 201);
 
