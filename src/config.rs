@@ -81,6 +81,9 @@ pub struct Config {
     /// Processes, bus and real-time settings.
     #[serde(default)]
     pub runtime: RuntimeConfig,
+    /// Safe-stop limits of the controller and the drive protections (docs/safety.md).
+    #[serde(default)]
+    pub safety: SafetyConfig,
     /// Directory of the config file (set by the loader; paths are resolved against it).
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -471,6 +474,62 @@ fn default_estimator_timeout() -> f64 {
     0.05
 }
 
+/// Safe-stop limits and drive protections (docs/safety.md). A tripped limit zeroes the
+/// voltages (`enable = 0`) and latches a fault until `hfpc enable`. `inf` disables a limit.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SafetyConfig {
+    /// Controller, real time: a sample older than this when it is processed (now − its
+    /// `stamp_ns`) is stale → safe stop (s).
+    #[serde(default = "default_max_input_age")]
+    pub max_input_age_s: f64,
+    /// Controller, real time: no new sample for this long → "plant absent" (no commands; not a
+    /// fault, the controller resumes when samples return) (s).
+    #[serde(default = "default_plant_timeout")]
+    pub plant_timeout_s: f64,
+    /// Controller: the measured normal force stays ≤ 0 (contact lost) longer than this → safe
+    /// stop (s).
+    #[serde(default = "default_max_contact_loss")]
+    pub max_contact_loss_s: f64,
+    /// Controller: in-plane distance of the tool point to the reference beyond this → safe
+    /// stop (m).
+    #[serde(default = "default_max_tracking_error")]
+    pub max_tracking_error_m: f64,
+    /// Plant/driver: trip when a joint leaves its URDF limits [lower − margin, upper + margin]
+    /// (m or rad; negative = soft limits inside the URDF range).
+    #[serde(default)]
+    pub joint_limit_margin: f64,
+    /// Plant/driver: joint-limit protection on (uses the URDF limits).
+    #[serde(default = "yes")]
+    pub joint_limits: bool,
+}
+
+fn default_max_input_age() -> f64 {
+    0.05
+}
+fn default_plant_timeout() -> f64 {
+    0.05
+}
+fn default_max_contact_loss() -> f64 {
+    0.1
+}
+fn default_max_tracking_error() -> f64 {
+    0.05
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        SafetyConfig {
+            max_input_age_s: default_max_input_age(),
+            plant_timeout_s: default_plant_timeout(),
+            max_contact_loss_s: default_max_contact_loss(),
+            max_tracking_error_m: default_max_tracking_error(),
+            joint_limit_margin: 0.0,
+            joint_limits: true,
+        }
+    }
+}
+
 impl Default for RuntimeConfig {
     fn default() -> Self {
         RuntimeConfig {
@@ -683,11 +742,41 @@ impl Config {
                 ),
             ));
         }
-        positive("controller.k1_per_s", k.k1_per_s)?;
-        positive("controller.k2_per_s", k.k2_per_s)?;
-        positive("controller.k3_per_s", k.k3_per_s)?;
+        // Stability of the backstepping error system (spec §7.5, A_s Hurwitz): K1, K2, K3 > 0;
+        // a sampled controller cannot realise a gain beyond its sampling rate: K·T < 1.
+        for (key, g) in [
+            ("controller.k1_per_s", k.k1_per_s),
+            ("controller.k2_per_s", k.k2_per_s),
+            ("controller.k3_per_s", k.k3_per_s),
+        ] {
+            finite(key, g)?;
+            if g <= 0.0 {
+                return Err(ConfigError::key(
+                    key,
+                    format!("must be > 0 for stability (A_s Hurwitz, spec §7.5), got {g}"),
+                ));
+            }
+            if g * k.period_s >= 1.0 {
+                return Err(ConfigError::key(
+                    key,
+                    format!(
+                        "{g} 1/s violates the sampling condition K·T < 1 with controller.period_s = {} s",
+                        k.period_s
+                    ),
+                ));
+            }
+        }
         // Condition (30) of the paper becomes k_F > 0 with the force law of spec §7.3.
-        positive("controller.force_gain", k.force_gain)?;
+        finite("controller.force_gain", k.force_gain)?;
+        if k.force_gain <= 0.0 {
+            return Err(ConfigError::key(
+                "controller.force_gain",
+                format!(
+                    "must be > 0 (stability condition (30) of the paper, k_F > 0), got {}",
+                    k.force_gain
+                ),
+            ));
+        }
         positive("controller.derivative_step_s", k.derivative_step_s)?;
         if k.derivative_step_s >= k.period_s {
             return Err(ConfigError::key(
@@ -748,6 +837,22 @@ impl Config {
         }
         positive("runtime.diagnostics_rate_hz", r.diagnostics_rate_hz)?;
         positive("runtime.estimator_timeout_s", r.estimator_timeout_s)?;
+        let sf = &self.safety;
+        for (key, v) in [
+            ("safety.max_input_age_s", sf.max_input_age_s),
+            ("safety.plant_timeout_s", sf.plant_timeout_s),
+            ("safety.max_contact_loss_s", sf.max_contact_loss_s),
+            ("safety.max_tracking_error_m", sf.max_tracking_error_m),
+        ] {
+            // `inf` disables the limit.
+            if v.is_nan() || v <= 0.0 {
+                return Err(ConfigError::key(
+                    key,
+                    format!("must be > 0 (inf disables it), got {v}"),
+                ));
+            }
+        }
+        finite("safety.joint_limit_margin", sf.joint_limit_margin)?;
         for (name, s) in [
             ("plant", &r.plant),
             ("controller", &r.controller),

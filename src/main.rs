@@ -25,6 +25,10 @@ enum Command {
     Run(hfpc::cli::run::RunArgs),
     /// Live per-service diagnostics of a running deployment.
     Stats(hfpc::cli::stats::StatsArgs),
+    /// Emergency stop: every service of the deployment zeroes its output (latched).
+    Estop(hfpc::cli::safety::SafetyArgs),
+    /// Re-enable after a fault or an e-stop: every service clears its latched faults.
+    Enable(hfpc::cli::safety::SafetyArgs),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +41,12 @@ fn main() -> ExitCode {
         Command::Simulate(args) => return hfpc::cli::simulate::run(args),
         Command::Run(args) => return hfpc::cli::run::run(args),
         Command::Stats(args) => return hfpc::cli::stats::run(args),
+        Command::Estop(args) => {
+            return hfpc::cli::safety::run(args, hfpc::rt::safety::SafetyRequest::Estop)
+        }
+        Command::Enable(args) => {
+            return hfpc::cli::safety::run(args, hfpc::rt::safety::SafetyRequest::Enable)
+        }
     };
     match result {
         Ok(()) => {

@@ -205,8 +205,38 @@ impl ServiceState {
 pub const FAULT_WATCHDOG: u32 = 1;
 /// Fault bit: the physics / control computation failed (non-finite state, solver error).
 pub const FAULT_COMPUTATION: u32 = 2;
-/// Fault bit: the plant refused a command (invalid) — informational, not latched.
+/// Fault bit: an input was refused (invalid) — informational, not a stop.
 pub const FAULT_REFUSED_INPUT: u32 = 4;
+/// Fault bit: an e-stop was raised on `<root>/safety` (every service; latched).
+pub const FAULT_ESTOP: u32 = 8;
+/// Fault bit: a drive's current exceeded its `current_limit_a` (plant; latched).
+pub const FAULT_OVERCURRENT: u32 = 16;
+/// Fault bit: a joint left its limits (plant; latched).
+pub const FAULT_JOINT_LIMIT: u32 = 32;
+/// Fault bit: the controller received a stale sample (older than `safety.max_input_age_s`).
+pub const FAULT_STALE_INPUT: u32 = 64;
+/// Fault bit: the controller received a sample with a NaN/inf or otherwise invalid value.
+pub const FAULT_BAD_INPUT: u32 = 128;
+/// Fault bit: the contact was lost longer than `safety.max_contact_loss_s` (controller).
+pub const FAULT_CONTACT_LOSS: u32 = 256;
+/// Fault bit: the tracking error exceeded `safety.max_tracking_error_m` (controller).
+pub const FAULT_TRACKING_ERROR: u32 = 512;
+/// The fault bits that stop the output (zero volts, `enable = 0`) until `hfpc enable`.
+pub const FAULTS_STOPPING: u32 = FAULT_WATCHDOG
+    | FAULT_ESTOP
+    | FAULT_OVERCURRENT
+    | FAULT_JOINT_LIMIT
+    | FAULT_STALE_INPUT
+    | FAULT_BAD_INPUT
+    | FAULT_CONTACT_LOSS
+    | FAULT_TRACKING_ERROR;
+/// The fault bits that make a run fail (exit code 4): the stopping ones and computation.
+pub const FAULTS_FATAL: u32 = FAULTS_STOPPING | FAULT_COMPUTATION;
+
+/// Event id on `<root>/safety`: emergency stop (every service zeroes its output, latched).
+pub const SAFETY_EVENT_ESTOP: usize = 1;
+/// Event id on `<root>/safety`: re-enable (every service clears its latched faults).
+pub const SAFETY_EVENT_ENABLE: usize = 2;
 
 /// Status flag: the controller runs with a frozen estimate (estimator absent or stale).
 pub const FLAG_ADAPTATION_FROZEN: u32 = 1;
@@ -218,12 +248,17 @@ pub const FLAG_MLOCKALL: u32 = 4;
 pub const FLAG_AFFINITY: u32 = 8;
 /// Status flag: lockstep mode (else real-time).
 pub const FLAG_LOCKSTEP: u32 = 16;
+/// Status flag (controller): no sample from the plant for `safety.plant_timeout_s`; not
+/// commanding until samples return.
+pub const FLAG_PLANT_ABSENT: u32 = 32;
+/// Status flag: the output is stopped (zero volts / `enable = 0`) by a latched fault.
+pub const FLAG_OUTPUT_STOPPED: u32 = 64;
 
 /// Diagnostics of one service, published at `runtime.diagnostics_rate_hz` (10 Hz).
 ///
 /// Counters and percentiles are cumulative since the start of the run.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("hfpc.NodeDiagnostics.v1")]
+#[type_name("hfpc.NodeDiagnostics.v2")]
 #[repr(C)]
 pub struct NodeDiagnostics {
     /// Sequence number and time (`sim_time_s` = the service's current experiment time).
@@ -267,6 +302,14 @@ pub struct NodeDiagnostics {
     pub last_refusal: u32,
     /// Reserved, 0.
     pub reserved2: u32,
+    /// Faults latched since the start (every latch counts, also after a re-enable).
+    pub faults_latched: u64,
+    /// `CLOCK_MONOTONIC` (ns) when the last fault latched; 0 = none.
+    pub last_fault_ns: u64,
+    /// The `FAULT_*` bit of the last latched fault; 0 = none.
+    pub last_fault: u32,
+    /// Re-enables (`hfpc enable`) that cleared latched faults.
+    pub enables: u32,
 }
 
 impl JointState {
@@ -416,6 +459,10 @@ impl NodeDiagnostics {
             overruns: 0,
             last_refusal: 0,
             reserved2: 0,
+            faults_latched: 0,
+            last_fault_ns: 0,
+            last_fault: 0,
+            enables: 0,
         }
     }
     /// Decoded state (unknown values read as `Fault`).
@@ -443,7 +490,7 @@ mod tests {
         assert_eq!(core::mem::size_of::<ParameterEstimate>(), 32 + 16 + 512);
         assert_eq!(
             core::mem::size_of::<NodeDiagnostics>(),
-            32 + 24 + 16 + 3 * 40 + 48 + 8
+            32 + 24 + 16 + 3 * 40 + 48 + 8 + 24
         );
         for a in [
             core::mem::align_of::<JointState>(),
@@ -472,7 +519,7 @@ mod tests {
             );
             assert_eq!(
                 <NodeDiagnostics as Z>::type_name(),
-                "hfpc.NodeDiagnostics.v1"
+                "hfpc.NodeDiagnostics.v2"
             );
         }
     }

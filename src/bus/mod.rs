@@ -11,9 +11,10 @@ pub mod validate;
 
 pub use messages::*;
 pub use services::{
-    create_listener, create_node, create_notifier, create_publisher, create_subscriber, drain,
-    iceoryx_config, notify, open_event, open_latest, open_latest_existing, open_queue, publish,
-    take_latest, take_next, update_connections, wait_event, BusError, Event, IoxNode, Listener,
-    Notifier, Pub, PubSub, Role, ServiceNames, Sub, SIGNALS_QUEUE_DEPTH,
+    cleanup_dead_nodes, create_listener, create_node, create_notifier, create_publisher,
+    create_subscriber, drain, drain_ids, iceoryx_config, notify, notify_id, open_event,
+    open_latest, open_latest_existing, open_queue, open_safety_event, publish, take_latest,
+    take_next, update_connections, wait_event, BusError, Event, IoxNode, Listener, Notifier, Pub,
+    PubSub, Role, ServiceNames, Sub, SAFETY_MAX_NOTIFIERS, SIGNALS_QUEUE_DEPTH,
 };
 pub use validate::{Limits, Refusal};

@@ -153,6 +153,17 @@ impl ServiceNames {
     pub fn diagnostics(&self, role: Role) -> String {
         format!("{}/diagnostics/{}", self.root, role.name())
     }
+    /// `<root>/safety`: event service of the e-stop and re-enable requests
+    /// ([`SAFETY_EVENT_ESTOP`](crate::bus::SAFETY_EVENT_ESTOP),
+    /// [`SAFETY_EVENT_ENABLE`](crate::bus::SAFETY_EVENT_ENABLE)); any process may notify.
+    pub fn safety(&self) -> String {
+        format!("{}/safety", self.root)
+    }
+    /// `<root>/applied_voltage` ([`MotorCommand`](crate::bus::MotorCommand), plant): the
+    /// voltages the drives hold at each sample (after saturation, zero when stopped).
+    pub fn applied_voltage(&self) -> String {
+        format!("{}/applied_voltage", self.root)
+    }
 }
 
 /// iceoryx2 configuration with an optional `global.prefix` (isolates runs from each other).
@@ -254,6 +265,57 @@ pub fn open_event(node: &IoxNode, name: &str) -> Result<Event, BusError> {
         .max_nodes(MAX_NODES)
         .open_or_create()
         .map_err(|e| BusError::iox("open_or_create event", name, e))
+}
+
+/// Maximum notifiers of the `<root>/safety` event (the services, `hfpc estop`, `hfpc enable`,
+/// tools).
+pub const SAFETY_MAX_NOTIFIERS: usize = 16;
+
+/// The `<root>/safety` event service (e-stop / re-enable; any process may notify).
+pub fn open_safety_event(node: &IoxNode, name: &str) -> Result<Event, BusError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(SAFETY_MAX_NOTIFIERS)
+        .max_listeners(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| BusError::iox("open_or_create event", name, e))
+}
+
+/// Notify `id` on an event service.
+pub fn notify_id(notifier: &Notifier, id: usize) -> Result<(), BusError> {
+    notifier
+        .notify_with_custom_event_id(EventId::new(id))
+        .map(|_| ())
+        .map_err(|e| BusError::iox("notify", "notifier", e))
+}
+
+/// Drain a listener's pending events, calling `f` with each event id.
+pub fn drain_ids(listener: &Listener, mut f: impl FnMut(usize)) -> Result<u64, BusError> {
+    listener
+        .try_wait(|a| f(a.id.as_value()))
+        .map_err(|e| BusError::iox("try_wait", "listener", e))
+}
+
+/// Remove the resources of dead nodes (a process killed with SIGKILL leaves its ports and
+/// shared memory behind until someone cleans up). Returns how many dead nodes were removed.
+pub fn cleanup_dead_nodes(prefix: Option<&str>) -> Result<usize, BusError> {
+    let cfg = iceoryx_config(prefix)?;
+    let mut dead = Vec::new();
+    Node::<ipc::Service>::list(&cfg, |state| {
+        if let NodeState::Dead(d) = state {
+            dead.push(d);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| BusError::iox("list nodes", "node", e))?;
+    let mut removed = 0;
+    for d in dead {
+        if d.try_remove_stale_resources().is_ok() {
+            removed += 1;
+        }
+    }
+    Ok(removed)
 }
 
 /// Create the one publisher of a service owned by `role`; a second instance of the role gets

@@ -4,6 +4,7 @@ pub mod model;
 pub mod plant;
 pub mod run;
 pub mod run_summary;
+pub mod safety;
 pub mod simulate;
 pub mod stats;
 

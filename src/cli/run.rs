@@ -413,15 +413,14 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
             unclean.join(", ")
         )));
     }
-    let faulted = finals.iter().any(|(_, d)| {
-        d.map(|d| d.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION) != 0)
-            .unwrap_or(false)
-    });
+    let faulted = finals
+        .iter()
+        .any(|(_, d)| d.map(|d| d.fault_bits & FAULTS_FATAL != 0).unwrap_or(false));
     let timing = timing_json(&finals);
     let fault = finals
         .iter()
         .filter_map(|(role, d)| {
-            let bits = d.map(|d| d.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION))?;
+            let bits = d.map(|d| d.fault_bits & FAULTS_FATAL)?;
             (bits != 0).then(|| format!("{}: {}", role.name(), fault_names(bits).join(", ")))
         })
         .collect::<Vec<_>>();
@@ -452,6 +451,7 @@ fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value 
                         "faults".into(),
                         serde_json::json!(fault_names(d.fault_bits)),
                     );
+                    o.insert("faults_latched".into(), d.faults_latched.into());
                 }
                 v
             }

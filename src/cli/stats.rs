@@ -123,8 +123,14 @@ fn table(root: &str, watches: &[Watch]) -> String {
                 let p = |x: &crate::rt::report::PercentilesNs| {
                     format!("{}/{}/{}/{}", us(x.p50), us(x.p99), us(x.p999), us(x.max))
                 };
-                let mut tags: Vec<&str> = r.flags.clone();
-                tags.extend(r.faults.iter().copied());
+                let mut tags: Vec<String> = r.flags.iter().map(|f| f.to_string()).collect();
+                tags.extend(r.faults.iter().map(|f| format!("FAULT:{f}")));
+                if r.faults_latched > 0 {
+                    tags.push(format!(
+                        "latched={} last={} enables={}",
+                        r.faults_latched, r.last_fault, r.enables
+                    ));
+                }
                 s.push_str(&format!(
                     "{:<11} {:<9} {:>7} {:>9} {:>8} {:>28} {:>28} {:>28} {:>7} {:>6} {:>6}  {}\n",
                     r.role,

@@ -24,6 +24,14 @@ pub trait PlantCore {
     fn advance_period(&mut self, voltages_v: &[f64]) -> Result<(), CoreError>;
     /// Real time: hold `voltages_v` (saturated) for one physics step.
     fn step(&mut self, voltages_v: &[f64]) -> Result<(), CoreError>;
+    /// The voltages the drives hold now (after saturation; V).
+    fn applied_v(&self) -> &[f64];
+    /// Drive protections (current limit, joint limits): the `FAULT_*` bit and the reason of a
+    /// protection that tripped since the last call, else `None`. No allocation when nothing
+    /// tripped.
+    fn check_protection(&mut self) -> Option<(u32, String)>;
+    /// Re-arm the protections after a re-enable (close the open-circuited drives).
+    fn reset_protection(&mut self) -> Result<(), CoreError>;
 }
 
 /// The controller: one cycle per sample.
@@ -50,6 +58,9 @@ pub trait ControllerCore {
     ) -> Result<bool, CoreError>;
     /// Write the telemetry recorded so far (CSV) to `path`.
     fn write_telemetry(&self, path: &std::path::Path) -> Result<(), CoreError>;
+    /// In-plane distance of the measured tool point to the reference at the last cycle's
+    /// sample (m; NaN before the first cycle).
+    fn tracking_error_m(&self) -> f64;
 }
 
 /// The estimator: one update per adaptation-signals message.

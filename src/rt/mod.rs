@@ -21,4 +21,5 @@ pub use timer::{PeriodicTimer, Tick, TimerFd};
 pub mod cores;
 pub mod daemon;
 pub mod report;
+pub mod safety;
 pub mod wiring;

@@ -70,19 +70,39 @@ impl From<&NodeDiagnostics> for ServiceTiming {
     }
 }
 
+/// Every fault bit with its name (docs/bus.md).
+pub const FAULT_NAMES: [(u32, &str); 10] = [
+    (FAULT_WATCHDOG, "watchdog"),
+    (FAULT_COMPUTATION, "computation"),
+    (FAULT_REFUSED_INPUT, "refused_input"),
+    (FAULT_ESTOP, "estop"),
+    (FAULT_OVERCURRENT, "overcurrent"),
+    (FAULT_JOINT_LIMIT, "joint_limit"),
+    (FAULT_STALE_INPUT, "stale_input"),
+    (FAULT_BAD_INPUT, "bad_input"),
+    (FAULT_CONTACT_LOSS, "contact_loss"),
+    (FAULT_TRACKING_ERROR, "tracking_error"),
+];
+
 /// Names of the set fault bits.
 pub fn fault_names(bits: u32) -> Vec<&'static str> {
-    let mut v = Vec::new();
-    if bits & FAULT_WATCHDOG != 0 {
-        v.push("watchdog");
+    FAULT_NAMES
+        .iter()
+        .filter(|(b, _)| bits & b != 0)
+        .map(|(_, n)| *n)
+        .collect()
+}
+
+/// Name of one fault bit ("none" for 0, "unknown" for an undefined bit).
+pub fn fault_name(bit: u32) -> &'static str {
+    if bit == 0 {
+        return "none";
     }
-    if bits & FAULT_COMPUTATION != 0 {
-        v.push("computation");
-    }
-    if bits & FAULT_REFUSED_INPUT != 0 {
-        v.push("refused_input");
-    }
-    v
+    FAULT_NAMES
+        .iter()
+        .find(|(b, _)| *b == bit)
+        .map(|(_, n)| *n)
+        .unwrap_or("unknown")
 }
 
 /// Names of the set status flags.
@@ -102,6 +122,12 @@ pub fn flag_names(bits: u32) -> Vec<&'static str> {
     }
     if bits & FLAG_LOCKSTEP != 0 {
         v.push("lockstep");
+    }
+    if bits & FLAG_PLANT_ABSENT != 0 {
+        v.push("plant_absent");
+    }
+    if bits & FLAG_OUTPUT_STOPPED != 0 {
+        v.push("output_stopped");
     }
     v
 }
@@ -130,6 +156,14 @@ pub struct ServiceRow {
     pub faults: Vec<&'static str>,
     /// Status flags.
     pub flags: Vec<&'static str>,
+    /// Faults latched since the start.
+    pub faults_latched: u64,
+    /// The last latched fault.
+    pub last_fault: &'static str,
+    /// `CLOCK_MONOTONIC` (ns) of the last latch, 0 = none.
+    pub last_fault_ns: u64,
+    /// Re-enables accepted.
+    pub enables: u32,
 }
 
 impl ServiceRow {
@@ -150,6 +184,10 @@ impl ServiceRow {
             last_refusal: Refusal::code_name(d.last_refusal),
             faults: fault_names(d.fault_bits),
             flags: flag_names(d.flags),
+            faults_latched: d.faults_latched,
+            last_fault: fault_name(d.last_fault),
+            last_fault_ns: d.last_fault_ns,
+            enables: d.enables,
         }
     }
 }

@@ -14,7 +14,7 @@ use crate::experiment::telemetry::{
     FAULT_SATURATED,
 };
 use crate::model::JointKind;
-use crate::plant::SensorReading;
+use crate::plant::{DriveState, SensorReading};
 use crate::rt::cores::{ControllerCore, CoreError, EstimatorCore, PlantCore};
 use crate::task::{ComplianceFrame, Plane, Reference};
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -89,6 +89,11 @@ pub struct PlantAdapter {
     reading: SensorReading,
     applied_v: Vec<f64>,
     steps: usize,
+    /// Joint-limit protection: (lower, upper) per joint with `safety.joint_limit_margin`;
+    /// `None` = off.
+    limits: Option<Vec<(f64, f64)>>,
+    current_limits_a: Vec<f64>,
+    current_faults_seen: u64,
 }
 
 impl PlantCore for PlantAdapter {
@@ -112,6 +117,50 @@ impl PlantCore for PlantAdapter {
         self.applied_v.copy_from_slice(self.node.applied_v());
         self.node.plant_mut().step(&self.applied_v).map_err(err)
     }
+    fn applied_v(&self) -> &[f64] {
+        self.node.applied_v()
+    }
+    fn check_protection(&mut self) -> Option<(u32, String)> {
+        let plant = self.node.plant();
+        let trips = plant.counters().current_faults;
+        if trips > self.current_faults_seen {
+            self.current_faults_seen = trips;
+            let j = (0..self.node.dof())
+                .find(|&j| plant.drive(j) == Some(DriveState::Disabled))
+                .unwrap_or(0);
+            return Some((
+                bus::FAULT_OVERCURRENT,
+                format!(
+                    "joint {j}: |i| exceeded motors[{j}].current_limit_a = {} A; drive open-circuited",
+                    self.current_limits_a[j]
+                ),
+            ));
+        }
+        if let Some(limits) = &self.limits {
+            for (j, (&q, &(lo, hi))) in plant.q().iter().zip(limits.iter()).enumerate() {
+                if q < lo || q > hi {
+                    return Some((
+                        bus::FAULT_JOINT_LIMIT,
+                        format!(
+                            "q[{j}] = {q:.6} left [{lo:.6}, {hi:.6}] (URDF limits widened by \
+                             safety.joint_limit_margin)"
+                        ),
+                    ));
+                }
+            }
+        }
+        None
+    }
+    fn reset_protection(&mut self) -> Result<(), CoreError> {
+        for j in 0..self.node.dof() {
+            self.node
+                .plant_mut()
+                .set_drive(j, DriveState::Enabled)
+                .map_err(err)?;
+        }
+        self.current_faults_seen = self.node.plant().counters().current_faults;
+        Ok(())
+    }
 }
 
 /// The plant core of a deployment.
@@ -119,11 +168,27 @@ pub fn plant_core(cfg: &Config) -> Result<Box<dyn PlantCore>, CoreError> {
     let node = PlantNode::from_config(cfg).map_err(err)?;
     let n = node.dof();
     let steps = (cfg.controller.period_s / cfg.plant.step_s).round() as usize;
+    let m = cfg.safety.joint_limit_margin;
+    let limits = if cfg.safety.joint_limits {
+        let arm = load_arm(cfg).map_err(err)?;
+        Some(
+            arm.model()
+                .joints
+                .iter()
+                .map(|j| (j.lower - m, j.upper + m))
+                .collect(),
+        )
+    } else {
+        None
+    };
     Ok(Box::new(PlantAdapter {
         node,
         reading: SensorReading::zeros(n),
         applied_v: vec![0.0; n],
         steps,
+        limits,
+        current_limits_a: cfg.motors.iter().map(|m| m.current_limit_a).collect(),
+        current_faults_seen: 0,
     }))
 }
 
@@ -149,6 +214,7 @@ pub struct ControllerAdapter {
     p: Vector3<f64>,
     jv: DMatrix<f64>,
     jdq: Vector3<f64>,
+    tracking_error_m: f64,
 }
 
 impl ControllerCore for ControllerAdapter {
@@ -215,6 +281,7 @@ impl ControllerCore for ControllerAdapter {
         self.qd.copy_from(&self.reading.qd);
         self.arm
             .tool_point(&self.q, &self.qd, &mut self.p, &mut self.jv, &mut self.jdq);
+        self.tracking_error_m = (self.frame.in_plane(&self.p) - reference.position_m).norm();
         let row = TelemetrySample {
             t_s: self.reading.t_s,
             q: self.reading.q.as_slice(),
@@ -246,6 +313,9 @@ impl ControllerCore for ControllerAdapter {
     }
     fn write_telemetry(&self, path: &std::path::Path) -> Result<(), CoreError> {
         self.telemetry.write_csv(path).map_err(err)
+    }
+    fn tracking_error_m(&self) -> f64 {
+        self.tracking_error_m
     }
 }
 
@@ -288,6 +358,7 @@ pub fn controller_core(cfg: &Config, rows: usize) -> Result<Box<dyn ControllerCo
         p: Vector3::zeros(),
         jv: DMatrix::zeros(3, n),
         jdq: Vector3::zeros(),
+        tracking_error_m: f64::NAN,
     }))
 }
 

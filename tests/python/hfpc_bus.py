@@ -131,11 +131,15 @@ class NodeDiagnostics(ctypes.Structure):
         ("overruns", ctypes.c_uint64),
         ("last_refusal", ctypes.c_uint32),
         ("reserved2", ctypes.c_uint32),
+        ("faults_latched", ctypes.c_uint64),
+        ("last_fault_ns", ctypes.c_uint64),
+        ("last_fault", ctypes.c_uint32),
+        ("enables", ctypes.c_uint32),
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "hfpc.NodeDiagnostics.v1"
+        return "hfpc.NodeDiagnostics.v2"
 
 
 def latest_value(builder):
@@ -158,8 +162,13 @@ ROLE_PLANT, ROLE_CONTROLLER, ROLE_ESTIMATOR = 1, 2, 3
 STATE_STARTING, STATE_READY, STATE_RUNNING, STATE_FINISHED, STATE_FAULT, STATE_STOPPING = range(6)
 #: Fault bits ([`NodeDiagnostics.fault_bits`]).
 FAULT_WATCHDOG, FAULT_COMPUTATION, FAULT_REFUSED_INPUT = 1, 2, 4
+FAULT_ESTOP, FAULT_OVERCURRENT, FAULT_JOINT_LIMIT, FAULT_STALE_INPUT = 8, 16, 32, 64
+FAULT_BAD_INPUT, FAULT_CONTACT_LOSS, FAULT_TRACKING_ERROR = 128, 256, 512
 #: Flags ([`NodeDiagnostics.flags`]).
 FLAG_ADAPTATION_FROZEN, FLAG_SCHED_FIFO, FLAG_MLOCKALL, FLAG_AFFINITY, FLAG_LOCKSTEP = 1, 2, 4, 8, 16
+FLAG_PLANT_ABSENT, FLAG_OUTPUT_STOPPED = 32, 64
+#: Event ids on `<root>/safety` (event service; max 16 notifiers): e-stop, re-enable.
+SAFETY_EVENT_ESTOP, SAFETY_EVENT_ENABLE = 1, 2
 #: Refusal codes ([`NodeDiagnostics.last_refusal`]).
 REFUSAL_NON_FINITE, REFUSAL_JOINT_COUNT, REFUSAL_PARAM_COUNT = 1, 2, 3
 REFUSAL_OUT_OF_RANGE, REFUSAL_BAD_FLAG, REFUSAL_NO_SEQUENCE = 4, 5, 6
@@ -191,10 +200,21 @@ class ServiceNames:
     def diagnostics(self, role: str) -> str:
         return f"{self.root}/diagnostics/{role}"
 
+    def safety(self) -> str:
+        return f"{self.root}/safety"
+
+    def applied_voltage(self) -> str:
+        return f"{self.root}/applied_voltage"
+
 
 def event(builder):
     """Apply the bus's event-service settings (docs/bus.md) to an event builder."""
     return builder.max_notifiers(MAX_NOTIFIERS).max_listeners(MAX_SUBSCRIBERS).max_nodes(MAX_NODES)
+
+
+def safety_event(builder):
+    """The settings of the `<root>/safety` event service (any process may notify)."""
+    return builder.max_notifiers(16).max_listeners(MAX_SUBSCRIBERS).max_nodes(MAX_NODES)
 
 
 def validate_motor_command(cmd: "MotorCommand", n_joints: int, max_abs_voltage_v: float) -> int:

@@ -13,6 +13,7 @@
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use crate::bus::*;
 use crate::rt::cores::ControllerCore;
+use crate::rt::safety::{SafetyEvents, SafetyRequest};
 use crate::rt::{monotonic_ns, signals, DeadlineMonitor, TimerFd};
 use core::time::Duration;
 use iceoryx2::prelude::{ipc, CallbackProgression, SignalHandlingMode, WaitSetBuilder};
@@ -33,10 +34,12 @@ fn setup(e: impl core::fmt::Display) -> ServiceError {
 
 /// Run the controller service; returns the exit code.
 pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
-    let mut cx = Context::new(Role::Controller, args)?;
-    let rows = cx.periods as usize + 1;
+    let cfg = Context::load(&args)?;
+    let duration = super::run_duration_s(&cfg, args.duration)?;
+    let rows = super::run_periods(duration, cfg.controller.period_s) as usize + 1;
     let mut core =
-        crate::rt::wiring::controller_core(&cx.cfg, rows).map_err(core_err(Role::Controller))?;
+        crate::rt::wiring::controller_core(&cfg, rows).map_err(core_err(Role::Controller))?;
+    let mut cx = Context::new(Role::Controller, args, cfg)?;
     let limits = Limits::from_config(&cx.cfg);
     let n = core.n_joints();
     let p = core.n_params();
@@ -74,6 +77,10 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let cmd_event = open_event(&cx.node, &cx.names.motor_command())?;
     let cmd_pub = create_publisher(&cmd_service, Role::Controller)?;
     let cmd_notifier = create_notifier(&cmd_event)?;
+    let safety = SafetyEvents::open(&cx.node, &cx.names)?;
+    let limits_cfg = cx.cfg.safety.clone();
+    let plant_timeout_ns = (limits_cfg.plant_timeout_s.min(1e6) * 1e9) as u64;
+    let max_age_ns = (limits_cfg.max_input_age_s.min(1e6) * 1e9) as u64;
 
     let deadline_timer = TimerFd::new().map_err(setup)?;
     let waitset = WaitSetBuilder::new()
@@ -108,6 +115,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut latest_js: Option<JointState> = None;
     let mut latest_fs: Option<ForceSensor> = None;
     let mut latest_est: Option<ParameterEstimate> = None;
+    // Safety state: monotonic time of the last new sample; sim time the contact was lost at.
+    let mut last_sample_ns = monotonic_ns();
+    let mut contact_lost_since: Option<f64> = None;
     if adaptive {
         cx.diag.msg.flags |= FLAG_ADAPTATION_FROZEN;
     }
@@ -155,18 +165,67 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         if sample_event {
             drain(&sample_listener)?;
         }
+        match safety.poll()? {
+            Some(SafetyRequest::Estop) => {
+                cx.diag.latch(
+                    FAULT_ESTOP,
+                    "e-stop raised on the safety service: commanding 0 V",
+                );
+            }
+            Some(SafetyRequest::Enable) => {
+                cx.diag.enable();
+                contact_lost_since = None;
+            }
+            None => {}
+        }
         cx.diag.tick(&mon, sim_s)?;
         if finished {
             continue;
+        }
+        let absent = monotonic_ns().saturating_sub(last_sample_ns) > plant_timeout_ns;
+        if absent != (cx.diag.msg.flags & FLAG_PLANT_ABSENT != 0) && last_seq > 0 {
+            if absent {
+                tracing::error!(
+                    last_seq,
+                    "plant absent: no sample for {} s; not commanding until samples return",
+                    limits_cfg.plant_timeout_s
+                );
+                cx.diag.msg.flags |= FLAG_PLANT_ABSENT;
+                // Not the controller's misses: stop the deadline timer while the plant is away.
+                deadline_timer.disarm().map_err(setup)?;
+                timer_armed_for = 0;
+            } else {
+                cx.diag.msg.flags &= !FLAG_PLANT_ABSENT;
+            }
+            cx.diag.publish(&mon, sim_s)?;
         }
         // The newest sample with the force sample of the same sequence number (the plant
         // publishes force, then joints, then notifies; a race with the next sample is retried).
         take_latest(&js_sub, &mut latest_js)?;
         let Some(j) = latest_js else { continue };
+        if j.header.seq < last_seq && j.header.seq > 0 {
+            // Sequence numbers restarted: a new plant instance (the old one died).
+            tracing::warn!(
+                seq = j.header.seq,
+                last_seq,
+                "a new plant instance: following its samples"
+            );
+            last_seq = 0;
+            last_signals_seq = 0;
+            timer_armed_for = 0;
+            timer_missed_upto = 0;
+            latest_fs = None;
+            est.answers_seq = 0;
+        }
         if j.header.seq <= last_seq {
             continue;
         }
         let woke = monotonic_ns();
+        last_sample_ns = woke;
+        if cx.diag.msg.flags & FLAG_PLANT_ABSENT != 0 {
+            cx.diag.msg.flags &= !FLAG_PLANT_ABSENT;
+            tracing::info!(seq = j.header.seq, "plant back: samples flowing");
+        }
         let mut matched = false;
         for _ in 0..100 {
             take_latest(&fs_sub, &mut latest_fs)?;
@@ -187,8 +246,31 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         if let Err(r) = j.validate(&limits).and_then(|_| fs.validate(&limits)) {
             mon.refused(r.code());
             tracing::warn!(seq = j.header.seq, reason = %r, "refused sample");
+            cx.diag.latch(
+                FAULT_BAD_INPUT,
+                &format!("sample {} refused: {r}", j.header.seq),
+            );
             last_seq = j.header.seq;
+            if j.n_joints as usize == n {
+                // Answer it with 0 V so the drive sees a live, stopped controller.
+                cmd_seq += 1;
+                send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
+            }
             continue;
+        }
+        if !lockstep {
+            let age_ns = woke.saturating_sub(j.header.stamp_ns);
+            if age_ns > max_age_ns {
+                cx.diag.latch(
+                    FAULT_STALE_INPUT,
+                    &format!(
+                        "sample {} is {:.1} ms old (safety.max_input_age_s = {} s)",
+                        j.header.seq,
+                        age_ns as f64 * 1e-6,
+                        limits_cfg.max_input_age_s
+                    ),
+                );
+            }
         }
         if last_seq > 0 && j.header.seq > last_seq + 1 {
             mon.stale_inputs += j.header.seq - last_seq - 1;
@@ -205,12 +287,18 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 take_latest(&est_sub, &mut latest_est)?;
                 if let Some(e) = latest_est.take() {
                     match e.validate(&limits) {
-                        Ok(()) if !have_est || e.answers_seq >= est.answers_seq => {
+                        Ok(()) => {
+                            // Latest-value QoS delivers only newer publications; a smaller
+                            // sequence number is a restarted estimator (it starts at its prior).
+                            if have_est && e.header.seq < est.header.seq {
+                                tracing::warn!(
+                                    "a new estimator instance: adaptation resumes from its estimate"
+                                );
+                            }
                             est = e;
                             have_est = true;
                             pi_hat[..p].copy_from_slice(&e.pi_hat[..p]);
                         }
-                        Ok(()) => mon.stale(),
                         Err(r) => {
                             mon.refused(r.code());
                             tracing::warn!(reason = %r, "refused parameter estimate");
@@ -254,17 +342,36 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             break;
         }
 
-        let has_signals = match core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, &mut sig) {
-            Ok(s) => s,
-            Err(e) => {
-                // Zero volts this period (as in `hfpc simulate`); the run goes on.
-                if cx.diag.msg.fault_bits & FAULT_COMPUTATION == 0 {
-                    tracing::error!(seq = js.header.seq, "control cycle refused: {e}");
+        let has_signals = if cx.diag.stopped() {
+            // Safe stop: 0 V, drives disabled, no adaptation, until `hfpc enable`.
+            cmd.n_joints = n as u32;
+            false
+        } else {
+            let r = match core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, &mut sig) {
+                Ok(s) => s,
+                Err(e) => {
+                    // Zero volts this period (as in `hfpc simulate`); the run goes on.
+                    if cx.diag.msg.fault_bits & FAULT_COMPUTATION == 0 {
+                        tracing::error!(seq = js.header.seq, "control cycle refused: {e}");
+                    }
+                    cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
+                    false
                 }
-                cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
-                false
-            }
+            };
+            check_limits(
+                &mut cx,
+                &limits_cfg,
+                &js,
+                &fs,
+                core.tracking_error_m(),
+                &mut contact_lost_since,
+            );
+            r && !cx.diag.stopped()
         };
+        if cx.diag.stopped() {
+            cmd.enable = 0;
+            cmd.voltage_v = [0.0; MAX_JOINTS];
+        }
         cmd_seq += 1;
         let now = monotonic_ns();
         cmd.header = Header {
@@ -327,6 +434,67 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     cx.diag.set_state(ServiceState::Stopping, &mon, sim_s)?;
     tracing::info!("controller stopping");
     Ok(0)
+}
+
+/// Answer sample `j` with a stopped command (0 V, `enable = 0`).
+fn send_stop(
+    cmd_pub: &Pub<MotorCommand>,
+    notifier: &Notifier,
+    j: &JointState,
+    cmd_seq: u64,
+    n: usize,
+) -> Result<(), ServiceError> {
+    let mut c = MotorCommand::zeroed();
+    c.header = Header {
+        seq: cmd_seq,
+        stamp_ns: j.header.stamp_ns,
+        sim_time_s: j.header.sim_time_s,
+        sent_ns: monotonic_ns(),
+    };
+    c.answers_seq = j.header.seq;
+    c.n_joints = n as u32;
+    publish(cmd_pub, c)?;
+    notify(notifier)?;
+    Ok(())
+}
+
+/// The controller's safe-stop limits after a cycle (docs/safety.md): contact lost longer than
+/// `safety.max_contact_loss_s` (in sample time), in-plane tracking error beyond
+/// `safety.max_tracking_error_m`. A tripped limit latches its fault (the caller sends 0 V).
+fn check_limits(
+    cx: &mut Context,
+    limits: &crate::config::SafetyConfig,
+    js: &JointState,
+    fs: &ForceSensor,
+    tracking_error_m: f64,
+    contact_lost_since: &mut Option<f64>,
+) {
+    let t = js.header.sim_time_s;
+    let in_contact = fs.in_contact == 1 && fs.normal_force_n > 0.0;
+    if in_contact {
+        *contact_lost_since = None;
+    } else {
+        let since = *contact_lost_since.get_or_insert(t);
+        if t - since > limits.max_contact_loss_s {
+            cx.diag.latch(
+                FAULT_CONTACT_LOSS,
+                &format!(
+                    "contact lost since t = {since:.4} s (> safety.max_contact_loss_s = {} s)",
+                    limits.max_contact_loss_s
+                ),
+            );
+        }
+    }
+    if tracking_error_m > limits.max_tracking_error_m {
+        cx.diag.latch(
+            FAULT_TRACKING_ERROR,
+            &format!(
+                "tracking error {:.3} mm at t = {t:.4} s (> safety.max_tracking_error_m = {} m)",
+                tracking_error_m * 1e3,
+                limits.max_tracking_error_m
+            ),
+        );
+    }
 }
 
 fn write_telemetry(cx: &Context, core: &dyn ControllerCore) -> bool {

@@ -6,6 +6,7 @@
 
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use crate::bus::*;
+use crate::rt::safety::{SafetyEvents, SafetyRequest};
 use crate::rt::{monotonic_ns, signals, DeadlineMonitor};
 use core::time::Duration;
 
@@ -13,8 +14,9 @@ const POLL: Duration = Duration::from_millis(50);
 
 /// Run the estimator service; returns the exit code.
 pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
-    let mut cx = Context::new(Role::Estimator, args)?;
-    let mut core = crate::rt::wiring::estimator_core(&cx.cfg).map_err(core_err(Role::Estimator))?;
+    let cfg = Context::load(&args)?;
+    let mut core = crate::rt::wiring::estimator_core(&cfg).map_err(core_err(Role::Estimator))?;
+    let mut cx = Context::new(Role::Estimator, args, cfg)?;
     let limits = Limits::from_config(&cx.cfg);
     let p = core.n_params();
     if p > MAX_BASE_PARAMS || p as u32 != limits.n_params {
@@ -35,6 +37,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let est_event = open_event(&cx.node, &cx.names.parameter_estimate())?;
     let est_pub = create_publisher(&est_service, Role::Estimator)?;
     let est_notifier = create_notifier(&est_event)?;
+    let safety = SafetyEvents::open(&cx.node, &cx.names)?;
     cx.apply_sched();
     let lockstep = cx.args.mode == Mode::Lockstep;
 
@@ -61,6 +64,15 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut out = [0.0; MAX_BASE_PARAMS];
     while !signals::termination_requested() {
         wait_event(&sig_listener, POLL)?;
+        match safety.poll()? {
+            Some(SafetyRequest::Estop) => {
+                cx.diag.latch(FAULT_ESTOP, "e-stop: adaptation held");
+            }
+            Some(SafetyRequest::Enable) => {
+                cx.diag.enable();
+            }
+            None => {}
+        }
         // A controller that connected late gets the current estimate (history).
         update_connections(&est_pub)?;
         while let Some(s) = take_next(&sig_sub)? {
@@ -70,9 +82,19 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 tracing::warn!(reason = %r, "refused adaptation signals");
                 continue;
             }
-            if s.answers_seq <= last_answered {
-                mon.stale();
+            if cx.diag.stopped() {
+                // E-stopped: π̂ is held (the controller sends no signals while stopped).
                 continue;
+            }
+            if s.answers_seq <= last_answered {
+                // A restarted plant numbers its samples from 1 again: follow it.
+                if s.answers_seq == 1 && last_answered > 1 {
+                    tracing::warn!("samples restarted at 1 (a new plant): following them");
+                    last_answered = 0;
+                } else {
+                    mon.stale();
+                    continue;
+                }
             }
             if last_answered > 0 && s.answers_seq > last_answered + 1 {
                 // Lost periods: the estimate integrates only what it receives.

@@ -10,7 +10,7 @@ pub mod plant;
 
 use crate::bus::{
     create_node, create_publisher, open_latest, publish, BusError, IoxNode, NodeDiagnostics, Pub,
-    Role, ServiceNames, ServiceState, FLAG_LOCKSTEP,
+    Role, ServiceNames, ServiceState, FAULTS_STOPPING, FLAG_LOCKSTEP, FLAG_OUTPUT_STOPPED,
 };
 use crate::config::{Config, ConfigError};
 use crate::rt::cores::CoreError;
@@ -92,7 +92,8 @@ impl ServiceError {
     /// Process exit code for this error.
     pub fn exit_code(&self) -> u8 {
         match self {
-            ServiceError::Config(_) => EXIT_CONFIG,
+            // Cores are built from the config and the robot files before anything starts.
+            ServiceError::Config(_) | ServiceError::Core { .. } => EXIT_CONFIG,
             ServiceError::Bus(BusError::AlreadyRunning { .. }) => EXIT_ALREADY_RUNNING,
             _ => 1,
         }
@@ -104,13 +105,18 @@ impl ServiceError {
 pub fn run_duration_s(cfg: &Config, arg: Option<f64>) -> Result<f64, ServiceError> {
     let d = match arg.or(cfg.experiment.duration_s) {
         Some(d) => d,
-        None => crate::rt::wiring::reference_duration_s(cfg)
-            .map_err(|e| ServiceError::Setup(format!("reference duration: {e}")))?,
+        None => crate::rt::wiring::reference_duration_s(cfg).map_err(|e| {
+            ServiceError::Config(ConfigError::Key {
+                key: "task".into(),
+                message: format!("reference duration: {e}"),
+            })
+        })?,
     };
     if !(d.is_finite() && d > 0.0) {
-        return Err(ServiceError::Setup(format!(
-            "--duration / experiment.duration_s must be > 0 s, got {d}"
-        )));
+        return Err(ServiceError::Config(ConfigError::Key {
+            key: "experiment.duration_s".into(),
+            message: format!("(or --duration) must be > 0 s, got {d}"),
+        }));
     }
     Ok(d)
 }
@@ -141,11 +147,26 @@ pub struct Context {
 }
 
 impl Context {
-    /// Load the config, create the node and the diagnostics publisher (which refuses a second
-    /// instance of the role).
-    pub fn new(role: Role, args: ServiceArgs) -> Result<Context, ServiceError> {
+    /// Load and check the configuration (nothing is opened on the bus).
+    pub fn load(args: &ServiceArgs) -> Result<Config, ServiceError> {
         let cfg = Config::load(&args.config, &args.set)?;
+        run_duration_s(&cfg, args.duration)?;
+        Ok(cfg)
+    }
+
+    /// With a loaded config (and the role's core built from it, so a bad config or robot file
+    /// starts nothing): clean up dead nodes, create the node and the diagnostics publisher
+    /// (which refuses a second instance of the role).
+    pub fn new(role: Role, args: ServiceArgs, cfg: Config) -> Result<Context, ServiceError> {
         let names = ServiceNames::new(&cfg.runtime.service_root);
+        match crate::bus::cleanup_dead_nodes(cfg.runtime.iceoryx2_prefix.as_deref()) {
+            Ok(0) => {}
+            Ok(n) => tracing::warn!(
+                removed = n,
+                "removed the stale resources of dead nodes (a process of this deployment was killed)"
+            ),
+            Err(e) => tracing::warn!("dead-node cleanup failed: {e}"),
+        }
         let node = create_node(
             &format!("hfpc-{}", role.name()),
             cfg.runtime.iceoryx2_prefix.as_deref(),
@@ -238,6 +259,48 @@ impl Diagnostics {
             self.publish(mon, sim_time_s)?;
         }
         Ok(())
+    }
+
+    /// Latch fault `bit` (a `FAULT_*`): set it, count it, stamp it, log `why` (error) and
+    /// publish at the next tick. Returns true when the bit was not set before.
+    pub fn latch(&mut self, bit: u32, why: &str) -> bool {
+        if self.msg.fault_bits & bit != 0 {
+            return false;
+        }
+        self.msg.fault_bits |= bit;
+        self.msg.faults_latched += 1;
+        self.msg.last_fault = bit;
+        self.msg.last_fault_ns = monotonic_ns();
+        if self.msg.fault_bits & FAULTS_STOPPING != 0 {
+            self.msg.flags |= FLAG_OUTPUT_STOPPED;
+        }
+        tracing::error!(
+            role = ?Role::from_u32(self.msg.role),
+            fault = crate::rt::report::fault_name(bit),
+            "fault latched: {why}"
+        );
+        self.next_ns = 0;
+        true
+    }
+
+    /// True while a fault that stops the output is latched.
+    pub fn stopped(&self) -> bool {
+        self.msg.fault_bits & FAULTS_STOPPING != 0
+    }
+
+    /// Re-enable (`hfpc enable`): clear every latched fault bit; returns the cleared bits.
+    pub fn enable(&mut self) -> u32 {
+        let cleared = self.msg.fault_bits;
+        self.msg.fault_bits = 0;
+        self.msg.flags &= !FLAG_OUTPUT_STOPPED;
+        self.msg.enables += 1;
+        tracing::warn!(
+            role = ?Role::from_u32(self.msg.role),
+            cleared = ?crate::rt::report::fault_names(cleared),
+            "re-enabled: latched faults cleared"
+        );
+        self.next_ns = 0;
+        cleared
     }
 
     /// Change the state and publish at once.

@@ -14,6 +14,7 @@
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError, EXIT_FAULT};
 use crate::bus::*;
 use crate::rt::cores::PlantCore;
+use crate::rt::safety::{SafetyEvents, SafetyRequest};
 use crate::rt::{monotonic_ns, signals, DeadlineMonitor, PeriodicTimer};
 use core::time::Duration;
 use iceoryx2::prelude::PortFactory;
@@ -24,6 +25,9 @@ const START_LEAD_NS: u64 = 20_000_000;
 const POLL: Duration = Duration::from_millis(50);
 
 struct Ports {
+    /// The voltages the drives hold at each sample (docs/bus.md `<root>/applied_voltage`).
+    applied_pub: Pub<MotorCommand>,
+    safety: SafetyEvents,
     js_pub: Pub<JointState>,
     fs_pub: Pub<ForceSensor>,
     sample_notifier: Notifier,
@@ -40,8 +44,9 @@ struct Outcome {
 
 /// Run the plant service; returns the exit code.
 pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
-    let mut cx = Context::new(Role::Plant, args)?;
-    let mut core = crate::rt::wiring::plant_core(&cx.cfg).map_err(core_err(Role::Plant))?;
+    let cfg = Context::load(&args)?;
+    let mut core = crate::rt::wiring::plant_core(&cfg).map_err(core_err(Role::Plant))?;
+    let mut cx = Context::new(Role::Plant, args, cfg)?;
     let limits = Limits::from_config(&cx.cfg);
     let n = core.n_joints();
     if n > MAX_JOINTS || n as u32 != limits.n_joints {
@@ -55,7 +60,10 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let js_event = open_event(&cx.node, &cx.names.joint_state())?;
     let cmd_service = open_latest::<MotorCommand>(&cx.node, &cx.names.motor_command())?;
     let cmd_event = open_event(&cx.node, &cx.names.motor_command())?;
+    let applied_service = open_latest::<MotorCommand>(&cx.node, &cx.names.applied_voltage())?;
     let ports = Ports {
+        applied_pub: create_publisher(&applied_service, Role::Plant)?,
+        safety: SafetyEvents::open(&cx.node, &cx.names)?,
         js_pub: create_publisher(&js_service, Role::Plant)?,
         fs_pub: create_publisher(&fs_service, Role::Plant)?,
         sample_notifier: create_notifier(&js_event)?,
@@ -92,7 +100,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     if outcome.terminated {
         return stop(&mut cx, &mon, end_s);
     }
-    let faulted = cx.diag.msg.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION) != 0;
+    let faulted = cx.diag.msg.fault_bits & FAULTS_FATAL != 0;
     let state = if faulted {
         ServiceState::Fault
     } else {
@@ -107,6 +115,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     );
     while !signals::termination_requested() {
         std::thread::sleep(POLL);
+        poll_safety(&mut cx, &ports, core.as_mut())?;
         cx.diag.tick(&mon, end_s)?;
     }
     stop(&mut cx, &mon, end_s)?;
@@ -176,6 +185,60 @@ fn voltages(c: &MotorCommand, n: usize, out: &mut [f64; MAX_JOINTS]) {
     }
 }
 
+/// Poll `<root>/safety`: an e-stop latches `FAULT_ESTOP` (the caller zeroes the output); an
+/// enable clears the latched faults and re-arms the drive protections. Returns true when the
+/// output is stopped afterwards.
+fn poll_safety(
+    cx: &mut Context,
+    ports: &Ports,
+    core: &mut dyn PlantCore,
+) -> Result<bool, ServiceError> {
+    match ports.safety.poll()? {
+        Some(SafetyRequest::Estop) => {
+            cx.diag.latch(
+                FAULT_ESTOP,
+                "e-stop raised on the safety service: voltages zeroed",
+            );
+        }
+        Some(SafetyRequest::Enable) if cx.diag.msg.fault_bits & FAULT_COMPUTATION == 0 => {
+            core.reset_protection().map_err(core_err(Role::Plant))?;
+            cx.diag.enable();
+        }
+        Some(SafetyRequest::Enable) => {
+            tracing::error!("re-enable refused: the physics failed, restart the plant");
+        }
+        None => {}
+    }
+    Ok(cx.diag.stopped())
+}
+
+/// Drive protections after physics: latch the tripped one. Returns true when stopped.
+fn check_protection(cx: &mut Context, core: &mut dyn PlantCore) -> bool {
+    if let Some((bit, why)) = core.check_protection() {
+        cx.diag.latch(bit, &format!("{why}: voltages zeroed"));
+    }
+    cx.diag.stopped()
+}
+
+/// Publish the voltages held at sample `h` (`answers_seq` = the command in effect, 0 none).
+fn publish_applied(
+    ports: &Ports,
+    core: &dyn PlantCore,
+    h: Header,
+    answers_seq: u64,
+    stopped: bool,
+) -> Result<(), ServiceError> {
+    let n = core.n_joints();
+    let mut m = MotorCommand::zeroed();
+    m.header = h;
+    m.answers_seq = answers_seq;
+    m.n_joints = n as u32;
+    m.enable = u32::from(!stopped && answers_seq > 0);
+    m.voltage_v[..n].copy_from_slice(&core.applied_v()[..n]);
+    publish(&ports.applied_pub, m)?;
+    Ok(())
+}
+
 fn lockstep(
     cx: &mut Context,
     ports: &Ports,
@@ -187,14 +250,17 @@ fn lockstep(
     let mut js = JointState::zeroed();
     let mut fs = ForceSensor::zeroed();
     let mut u = [0.0; MAX_JOINTS];
+    let mut in_effect = 0_u64;
     let mut last_wait_log = monotonic_ns();
     let mut t_s = 0.0;
     // Samples k = 0 … N, as `hfpc simulate`: no advance after the last one.
     for k in 0..=cx.periods {
         let seq = k + 1;
         t_s = publish_sample(ports, core, seq, None, &mut js, &mut fs)?;
+        publish_applied(ports, core, js.header, in_effect, cx.diag.stopped())?;
         let sent = js.header.sent_ns;
         let cmd = loop {
+            poll_safety(cx, ports, core)?;
             if signals::termination_requested() {
                 return Ok(Outcome {
                     terminated: true,
@@ -220,7 +286,13 @@ fn lockstep(
         mon.sample_to_command(cmd.header.sent_ns.saturating_sub(sent));
         mon.met();
         if k < cx.periods {
-            voltages(&cmd, n, &mut u);
+            if poll_safety(cx, ports, core)? {
+                u = [0.0; MAX_JOINTS];
+                in_effect = 0;
+            } else {
+                voltages(&cmd, n, &mut u);
+                in_effect = cmd.answers_seq;
+            }
             if let Err(e) = core.advance_period(&u[..n]) {
                 cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
                 tracing::error!(seq, "plant stopped at t = {t_s:.4} s: {e}");
@@ -228,6 +300,9 @@ fn lockstep(
                     terminated: false,
                     sim_time_s: t_s,
                 });
+            }
+            if check_protection(cx, core) {
+                in_effect = 0;
             }
         }
         mon.exec(monotonic_ns() - t0);
@@ -255,7 +330,7 @@ fn realtime(
     let mut applied = [0.0; MAX_JOINTS];
     let mut pending: Option<MotorCommand> = None;
     let mut last_answered: u64 = 0;
-    let mut latched = false;
+    let mut in_effect = 0_u64;
     let mut timer = PeriodicTimer::starting_in(START_LEAD_NS, cx.period_ns);
 
     // Sample 0 at t0.
@@ -274,6 +349,11 @@ fn realtime(
         let tick = timer.wait();
         mon.wakeup(tick.latency_ns());
         let prev_ns = timer.deadline_ns(k - 1);
+        if poll_safety(cx, ports, core)? {
+            pending = None;
+            applied = [0.0; MAX_JOINTS];
+            in_effect = 0;
+        }
 
         // The newest command takes effect from the first physics step that starts after it
         // was published.
@@ -293,21 +373,25 @@ fn realtime(
             mon.met();
         } else {
             mon.missed();
-            if !latched && mon.consecutive_misses >= watchdog {
-                latched = true;
+            if cx.diag.msg.fault_bits & FAULT_WATCHDOG == 0 && mon.consecutive_misses >= watchdog {
                 pending = None;
                 applied = [0.0; MAX_JOINTS];
-                cx.diag.msg.fault_bits |= FAULT_WATCHDOG;
-                tracing::error!(
-                    missed = mon.consecutive_misses,
-                    "watchdog: no command for {watchdog} consecutive periods; voltages zeroed, fault latched"
+                in_effect = 0;
+                cx.diag.latch(
+                    FAULT_WATCHDOG,
+                    &format!(
+                        "watchdog: no command for {watchdog} consecutive periods; voltages zeroed"
+                    ),
                 );
             }
         }
         for j in 0..steps {
             if let Some(c) = pending {
-                if !latched && c.header.sent_ns <= prev_ns + j * h_ns {
+                if cx.diag.stopped() {
+                    pending = None;
+                } else if c.header.sent_ns <= prev_ns + j * h_ns {
                     voltages(&c, n, &mut applied);
+                    in_effect = c.answers_seq;
                     pending = None;
                 }
             }
@@ -320,6 +404,11 @@ fn realtime(
                 });
             }
         }
+        if check_protection(cx, core) {
+            pending = None;
+            applied = [0.0; MAX_JOINTS];
+            in_effect = 0;
+        }
         t_s = publish_sample(
             ports,
             core,
@@ -328,6 +417,7 @@ fn realtime(
             &mut js,
             &mut fs,
         )?;
+        publish_applied(ports, core, js.header, in_effect, cx.diag.stopped())?;
         mon.exec(monotonic_ns() - tick.woke_ns);
         cx.diag.tick(mon, t_s)?;
     }
