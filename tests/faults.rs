@@ -1,0 +1,731 @@
+//! Faults with real processes (issue 6): kill -9 of each service, a rogue commander, bad
+//! commands, e-stop and re-enable, the controller's safe stops and the plant's protections.
+//! Every test runs in its own iceoryx2 prefix with bounded waits and asserts behaviour (fault
+//! bits, zero voltages, counters, periods), never absolute times; measured times are printed
+//! (`cargo test --test faults -- --nocapture`).
+
+mod common;
+
+use common::*;
+use hfpc::bus::*;
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+const BOUND: Duration = Duration::from_secs(30);
+/// The real-time tests run one at a time: on a 2-core host three parallel deployments would
+/// starve each other and trip watchdogs that the tests do not provoke.
+static REALTIME: Mutex<()> = Mutex::new(());
+
+fn realtime_lock() -> std::sync::MutexGuard<'static, ()> {
+    REALTIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn set_prefix(prefix: &str) -> String {
+    format!("runtime.iceoryx2_prefix={prefix}")
+}
+
+/// The three services in real time for 60 s (the tests stop them).
+fn deployment(prefix: &str, extra: &[&str]) -> Guard {
+    Guard(vec![
+        spawn(Role::Estimator, prefix, "realtime", 60.0, extra),
+        spawn(Role::Controller, prefix, "realtime", 60.0, extra),
+        spawn(Role::Plant, prefix, "realtime", 60.0, extra),
+    ])
+}
+
+fn stop_all(g: &mut Guard) {
+    for c in g.0.iter_mut() {
+        if c.try_wait().ok().flatten().is_none() {
+            sigterm(c);
+            wait_exit(c, Duration::from_secs(5));
+        }
+    }
+}
+
+fn kill9(c: &mut Child) {
+    signal(c, libc::SIGKILL);
+    let _ = c.wait();
+}
+
+fn monotonic_ns() -> u64 {
+    hfpc::rt::monotonic_ns()
+}
+
+/// `hfpc estop` / `hfpc enable`; returns the notification instant it reports.
+fn safety_cli(what: &str, prefix: &str) -> u64 {
+    let out = Command::new(hfpc())
+        .args([what, "--config", CONFIG, "--set"])
+        .arg(set_prefix(prefix))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "hfpc {what}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["request"], what);
+    assert!(v["listeners"].as_u64().unwrap() >= 1, "{v}");
+    v["sent_ns"].as_u64().unwrap()
+}
+
+/// Records the plant's `<root>/applied_voltage` samples in a thread (latest-value QoS keeps
+/// only the newest: poll fast).
+struct Applied {
+    log: std::sync::Arc<Mutex<Vec<MotorCommand>>>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Applied {
+    fn new(prefix: &str) -> Applied {
+        let log = std::sync::Arc::new(Mutex::new(Vec::<MotorCommand>::new()));
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (l, st, prefix) = (log.clone(), stop.clone(), prefix.to_string());
+        let (tx, rx) = std::sync::mpsc::channel();
+        let thread = std::thread::spawn(move || {
+            let node = create_node("hfpc-test-applied", Some(&prefix)).unwrap();
+            let names = ServiceNames::new(ROOT);
+            let service = open_latest::<MotorCommand>(&node, &names.applied_voltage()).unwrap();
+            let sub = create_subscriber(&service).unwrap();
+            tx.send(()).unwrap();
+            while !st.load(std::sync::atomic::Ordering::Relaxed) {
+                while let Some(m) = take_next(&sub).unwrap() {
+                    let mut v = l.lock().unwrap();
+                    if v.last().map(|x| x.header.seq) != Some(m.header.seq) {
+                        v.push(m);
+                    }
+                }
+                std::thread::sleep(Duration::from_micros(250));
+            }
+        });
+        rx.recv().unwrap();
+        Applied {
+            log,
+            stop,
+            thread: Some(thread),
+        }
+    }
+    fn snapshot(&self) -> Vec<MotorCommand> {
+        self.log.lock().unwrap().clone()
+    }
+    fn last(&self) -> Option<MotorCommand> {
+        self.log.lock().unwrap().last().copied()
+    }
+    /// The first recorded sample after `after_seq` that satisfies `pred` (bounded wait).
+    fn wait_for(
+        &self,
+        bound: Duration,
+        after_seq: u64,
+        pred: impl Fn(&MotorCommand) -> bool,
+    ) -> MotorCommand {
+        let start = Instant::now();
+        loop {
+            if let Some(m) = self
+                .log
+                .lock()
+                .unwrap()
+                .iter()
+                .find(|m| m.header.seq > after_seq && pred(m))
+            {
+                return *m;
+            }
+            assert!(
+                start.elapsed() < bound,
+                "applied voltage: condition not reached within {bound:?}: {:?}",
+                self.last()
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+}
+
+impl Drop for Applied {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn is_zero(m: &MotorCommand) -> bool {
+    m.enable == 0 && m.voltage_v.iter().all(|&u| u == 0.0)
+}
+
+fn is_driving(m: &MotorCommand) -> bool {
+    m.enable == 1 && m.answers_seq > 0 && m.voltage_v[..3].iter().any(|&u| u != 0.0)
+}
+
+#[test]
+fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable_resumes() {
+    let _rt = realtime_lock();
+    let prefix = unique_prefix("fkc");
+    // The arm sags while unpowered (no brakes: ~0.27 m/s on the lead screw with the
+    // armatures shorted); a wide tracking limit lets the new controller pull it back.
+    let relaxed = ["--set", "safety.max_tracking_error_m=0.5"];
+    let mut w = Watcher::new(&prefix);
+    let applied = Applied::new(&prefix);
+    let mut g = deployment(&prefix, &relaxed);
+    w.wait_for(Role::Plant, BOUND, |d| {
+        d.service_state() == ServiceState::Running && d.cycles > 200
+    });
+    applied.wait_for(BOUND, 0, is_driving);
+    let watchdog = 20_u64;
+
+    let t_kill = monotonic_ns();
+    kill9(&mut g.0[1]);
+    let seq_at_kill = applied.last().unwrap().header.seq;
+    let p = w.wait_for(Role::Plant, BOUND, |d| d.fault_bits & FAULT_WATCHDOG != 0);
+    assert_eq!(p.last_fault, FAULT_WATCHDOG);
+    assert!(p.faults_latched >= 1);
+    assert!(p.max_consecutive_misses >= watchdog);
+    assert_ne!(p.flags & FLAG_OUTPUT_STOPPED, 0);
+    let zero = applied.wait_for(BOUND, seq_at_kill, is_zero);
+    // Periods from the last sample driven by a command to the first at 0 V.
+    let last_driven = applied
+        .snapshot()
+        .iter()
+        .rev()
+        .find(|m| is_driving(m) && m.header.seq < zero.header.seq)
+        .copied()
+        .expect("a driven sample before the zero one");
+    // The plant holds the last command (zero-order hold) until the watchdog trips: count the
+    // periods from the last answered sample to the first sample at 0 V.
+    let periods = zero.header.seq - last_driven.answers_seq;
+    println!(
+        "controller kill -9: plant watchdog latched {:.2} ms after the kill, first 0 V sample \
+         {:.2} ms after it, {periods} periods after the last answered sample (watchdog = {watchdog})",
+        (p.last_fault_ns as f64 - t_kill as f64) * 1e-6,
+        (zero.header.sent_ns as f64 - t_kill as f64) * 1e-6
+    );
+    assert!(
+        periods > watchdog / 2 && periods <= watchdog + 3,
+        "zeroed {periods} periods after the last command (watchdog {watchdog})"
+    );
+    // Latched: stays at 0 V.
+    let later = w.wait_for(Role::Plant, BOUND, |d| d.cycles > p.cycles + 100);
+    assert_ne!(later.fault_bits & FAULT_WATCHDOG, 0);
+    let after: Vec<_> = applied
+        .snapshot()
+        .into_iter()
+        .filter(|m| m.header.seq > zero.header.seq)
+        .collect();
+    assert!(after.len() > 50 && after.iter().all(is_zero));
+
+    // A new controller: its commands flow but the latch holds until re-enabled.
+    g.0[1] = spawn(Role::Controller, &prefix, "realtime", 60.0, &relaxed);
+    let c = w.wait_for(Role::Controller, BOUND, |d| {
+        d.pid == g.0[1].id() && d.service_state() == ServiceState::Running && d.cycles > 100
+    });
+    assert_eq!(c.fault_bits & FAULTS_STOPPING, 0, "{c:?}");
+    let before_enable = applied.last().unwrap();
+    assert!(is_zero(&before_enable), "still latched");
+    let t_enable = safety_cli("enable", &prefix);
+    let p2 = w.wait_for(Role::Plant, BOUND, |d| d.enables >= 1);
+    assert_eq!(p2.fault_bits & FAULTS_STOPPING, 0, "{p2:?}");
+    let driven = applied.wait_for(BOUND, before_enable.header.seq, is_driving);
+    println!(
+        "re-enable: plant applies the new controller's voltages {:.2} ms after `hfpc enable`",
+        (driven.header.sent_ns as f64 - t_enable as f64) * 1e-6
+    );
+    let p3 = w.wait_for(Role::Plant, BOUND, |d| d.cycles > p2.cycles + 200);
+    assert_eq!(
+        p3.fault_bits & FAULTS_STOPPING,
+        0,
+        "resumed without a new fault: {p3:?}"
+    );
+    drop(w);
+    drop(applied);
+    stop_all(&mut g);
+    remove_prefix_files(&prefix);
+}
+
+#[test]
+fn estimator_kill9_freezes_adaptation_and_a_new_estimator_resumes_it() {
+    let _rt = realtime_lock();
+    let prefix = unique_prefix("fke");
+    let mut w = Watcher::new(&prefix);
+    let mut g = deployment(&prefix, &[]);
+    let c = w.wait_for(Role::Controller, BOUND, |d| {
+        d.service_state() == ServiceState::Running && d.cycles > 100
+    });
+    assert_eq!(c.flags & FLAG_ADAPTATION_FROZEN, 0);
+    kill9(&mut g.0[0]);
+    let frozen = w.wait_for(Role::Controller, BOUND, |d| {
+        d.flags & FLAG_ADAPTATION_FROZEN != 0
+    });
+    let going = w.wait_for(Role::Controller, BOUND, |d| d.cycles > frozen.cycles + 100);
+    assert_ne!(going.flags & FLAG_ADAPTATION_FROZEN, 0, "still frozen");
+    assert_eq!(going.fault_bits & FAULTS_STOPPING, 0, "goes on, no stop");
+    g.0[0] = spawn(Role::Estimator, &prefix, "realtime", 60.0, &[]);
+    let resumed = w.wait_for(Role::Controller, BOUND, |d| {
+        d.flags & FLAG_ADAPTATION_FROZEN == 0
+    });
+    let e = w.wait_for(Role::Estimator, BOUND, |d| {
+        d.pid == g.0[0].id() && d.cycles > 100
+    });
+    assert_eq!(e.refused_inputs, 0);
+    assert_eq!(resumed.fault_bits & FAULTS_STOPPING, 0);
+    drop(w);
+    stop_all(&mut g);
+    remove_prefix_files(&prefix);
+}
+
+fn dead_nodes(prefix: &str) -> usize {
+    use iceoryx2::prelude::*;
+    let cfg = iceoryx_config(Some(prefix)).unwrap();
+    let mut dead = 0;
+    Node::<ipc::Service>::list(&cfg, |n| {
+        if matches!(n, NodeState::Dead(_)) {
+            dead += 1;
+        }
+        CallbackProgression::Continue
+    })
+    .unwrap();
+    dead
+}
+
+#[test]
+fn plant_kill9_controller_stops_commanding_and_recovers_with_a_new_plant() {
+    let _rt = realtime_lock();
+    let prefix = unique_prefix("fkp");
+    let mut w = Watcher::new(&prefix);
+    let mut g = deployment(&prefix, &[]);
+    w.wait_for(Role::Controller, BOUND, |d| {
+        d.service_state() == ServiceState::Running && d.cycles > 100
+    });
+    kill9(&mut g.0[2]);
+    let absent = w.wait_for(Role::Controller, BOUND, |d| {
+        d.flags & FLAG_PLANT_ABSENT != 0
+    });
+    std::thread::sleep(Duration::from_millis(300));
+    w.poll();
+    let still = w.get(Role::Controller).unwrap();
+    assert_ne!(still.flags & FLAG_PLANT_ABSENT, 0);
+    assert_eq!(still.cycles, absent.cycles, "no commands without samples");
+    assert!(
+        dead_nodes(&prefix) >= 1,
+        "the killed plant left a dead node"
+    );
+
+    // A new plant: its publishers are not refused (the dead node's ports are cleaned up).
+    g.0[2] = spawn(Role::Plant, &prefix, "realtime", 60.0, &[]);
+    let p = w.wait_for(Role::Plant, BOUND, |d| {
+        d.pid == g.0[2].id() && d.service_state() == ServiceState::Running && d.cycles > 200
+    });
+    assert_eq!(
+        p.fault_bits & FAULT_WATCHDOG,
+        0,
+        "the controller answers: {p:?}"
+    );
+    let c = w.wait_for(Role::Controller, BOUND, |d| {
+        d.flags & FLAG_PLANT_ABSENT == 0 && d.cycles > still.cycles + 100
+    });
+    assert_eq!(c.fault_bits & FAULTS_STOPPING, 0, "{c:?}");
+    assert_eq!(dead_nodes(&prefix), 0, "stale node cleaned up");
+    drop(w);
+    stop_all(&mut g);
+    let (services, nodes) = leftovers(&prefix);
+    assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
+    remove_prefix_files(&prefix);
+}
+
+#[test]
+fn estop_zeroes_every_service_and_enable_resumes() {
+    let _rt = realtime_lock();
+    let prefix = unique_prefix("fes");
+    let relaxed = ["--set", "safety.max_tracking_error_m=0.5"];
+    let mut w = Watcher::new(&prefix);
+    let applied = Applied::new(&prefix);
+    let mut g = deployment(&prefix, &relaxed);
+    for r in [Role::Plant, Role::Controller, Role::Estimator] {
+        w.wait_for(r, BOUND, |d| {
+            d.service_state() == ServiceState::Running && d.cycles > 100
+        });
+    }
+    applied.wait_for(BOUND, 0, is_driving);
+    let seq_at_estop = applied.last().unwrap().header.seq;
+    let t_estop = safety_cli("estop", &prefix);
+    let mut latched = Vec::new();
+    for r in [Role::Plant, Role::Controller, Role::Estimator] {
+        let d = w.wait_for(r, BOUND, |d| d.fault_bits & FAULT_ESTOP != 0);
+        assert_ne!(d.flags & FLAG_OUTPUT_STOPPED, 0);
+        latched.push((r, d.last_fault_ns));
+    }
+    let zero = applied.wait_for(BOUND, seq_at_estop, is_zero);
+    for (r, ns) in &latched {
+        println!(
+            "e-stop: {} latched {:.2} ms after `hfpc estop` notified",
+            r.name(),
+            (*ns as f64 - t_estop as f64) * 1e-6
+        );
+    }
+    println!(
+        "e-stop: first 0 V plant sample {:.2} ms after the notification",
+        (zero.header.sent_ns as f64 - t_estop as f64) * 1e-6
+    );
+    // `hfpc stats` shows it.
+    let out = Command::new(hfpc())
+        .args(["stats", "--json", "--once", "--config", CONFIG, "--set"])
+        .arg(set_prefix(&prefix))
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for r in ["plant", "controller", "estimator"] {
+        let s = &v["services"][r];
+        assert!(
+            s["faults"].as_array().unwrap().iter().any(|f| f == "estop"),
+            "{r}: {s}"
+        );
+        assert_eq!(s["last_fault"], "estop");
+        assert!(s["faults_latched"].as_u64().unwrap() >= 1);
+    }
+    // Stays stopped.
+    let after: Vec<_> = applied
+        .snapshot()
+        .into_iter()
+        .filter(|m| m.header.seq > zero.header.seq)
+        .collect();
+    assert!(after.len() > 50 && after.iter().all(is_zero));
+
+    let seq_at_enable = applied.last().unwrap().header.seq;
+    safety_cli("enable", &prefix);
+    for r in [Role::Plant, Role::Controller, Role::Estimator] {
+        let d = w.wait_for(r, BOUND, |d| d.enables >= 1);
+        assert_eq!(d.fault_bits & FAULTS_STOPPING, 0, "{r:?}: {d:?}");
+    }
+    applied.wait_for(BOUND, seq_at_enable, is_driving);
+    drop(w);
+    drop(applied);
+    stop_all(&mut g);
+    remove_prefix_files(&prefix);
+}
+
+#[test]
+fn a_rogue_second_commander_is_refused() {
+    let prefix = unique_prefix("frg");
+    let mut w = Watcher::new(&prefix);
+    let mut g = Guard(vec![spawn(Role::Controller, &prefix, "lockstep", 1.0, &[])]);
+    w.wait_for(Role::Controller, BOUND, |d| {
+        d.service_state() == ServiceState::Ready
+    });
+    let node = create_node("hfpc-test-rogue", Some(&prefix)).unwrap();
+    let names = ServiceNames::new(ROOT);
+    let svc = open_latest::<MotorCommand>(&node, &names.motor_command()).unwrap();
+    match create_publisher(&svc, Role::Controller) {
+        Err(BusError::AlreadyRunning { service, .. }) => {
+            assert_eq!(service, names.motor_command())
+        }
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("a second command publisher was accepted"),
+    }
+    drop(svc);
+    drop(node);
+    drop(w);
+    stop_all(&mut g);
+    remove_prefix_files(&prefix);
+}
+
+/// A test commander on a lockstep plant with no controller.
+struct FakeController {
+    _node: IoxNode,
+    _services: (PubSub<MotorCommand>, Event, PubSub<JointState>),
+    publisher: Pub<MotorCommand>,
+    notifier: Notifier,
+    js: Sub<JointState>,
+    seq: u64,
+}
+
+impl FakeController {
+    fn new(prefix: &str) -> FakeController {
+        let node = create_node("hfpc-test-commander", Some(prefix)).unwrap();
+        let names = ServiceNames::new(ROOT);
+        let js_service = open_latest::<JointState>(&node, &names.joint_state()).unwrap();
+        let js = create_subscriber(&js_service).unwrap();
+        let svc = open_latest::<MotorCommand>(&node, &names.motor_command()).unwrap();
+        let ev = open_event(&node, &names.motor_command()).unwrap();
+        let publisher = create_publisher(&svc, Role::Controller).unwrap();
+        let notifier = create_notifier(&ev).unwrap();
+        FakeController {
+            _node: node,
+            _services: (svc, ev, js_service),
+            publisher,
+            notifier,
+            js,
+            seq: 0,
+        }
+    }
+    fn sample(&mut self, bound: Duration, seq: u64) -> JointState {
+        let start = Instant::now();
+        let mut latest = None;
+        loop {
+            take_latest(&self.js, &mut latest).unwrap();
+            if let Some(j) = latest {
+                if j.header.seq == seq {
+                    return j;
+                }
+            }
+            assert!(start.elapsed() < bound, "no sample {seq}: {latest:?}");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    fn send(&mut self, answers: u64, n_joints: u32, u: [f64; 3]) {
+        self.seq += 1;
+        let mut c = MotorCommand::zeroed();
+        c.header.seq = self.seq;
+        c.header.sent_ns = monotonic_ns();
+        c.answers_seq = answers;
+        c.n_joints = n_joints;
+        c.enable = 1;
+        c.voltage_v[..3].copy_from_slice(&u);
+        publish(&self.publisher, c).unwrap();
+        notify(&self.notifier).unwrap();
+    }
+}
+
+#[test]
+fn bad_commands_are_refused_counted_and_never_applied() {
+    let prefix = unique_prefix("fbc");
+    let mut w = Watcher::new(&prefix);
+    let applied = Applied::new(&prefix);
+    let mut g = Guard(vec![spawn(Role::Plant, &prefix, "lockstep", 1.0, &[])]);
+    w.wait_for(Role::Plant, BOUND, |d| {
+        d.service_state() == ServiceState::Ready
+    });
+    let mut fake = FakeController::new(&prefix);
+    fake.sample(BOUND, 1);
+    let bad: [(u32, [f64; 3], u32); 3] = [
+        (3, [1.0, f64::NAN, 0.0], 1), // non-finite
+        (5, [1.0, 2.0, 3.0], 2),      // joint count
+        (3, [1.0, 2.0, 1.0e4], 4),    // out of range (> 10 × supply)
+    ];
+    for (i, (n, u, code)) in bad.iter().enumerate() {
+        fake.send(1, *n, *u);
+        let d = w.wait_for(Role::Plant, BOUND, |d| d.refused_inputs == i as u64 + 1);
+        assert_eq!(d.last_refusal, *code);
+        assert_ne!(d.fault_bits & FAULT_REFUSED_INPUT, 0);
+        // Not applied: the plant did not advance and holds 0 V.
+        assert_eq!(d.cycles, 0);
+        let a = applied.wait_for(BOUND, 0, |m| m.header.seq == 1);
+        assert!(is_zero(&a), "{a:?}");
+    }
+    // A valid command is applied (saturated at the supply, here within it).
+    fake.send(1, 3, [1.0, 2.0, 3.0]);
+    fake.sample(BOUND, 2);
+    let a = applied.wait_for(BOUND, 1, |m| m.header.seq == 2);
+    assert_eq!(a.enable, 1);
+    assert_eq!(a.answers_seq, 1);
+    assert_eq!(&a.voltage_v[..3], &[1.0, 2.0, 3.0]);
+    let d = w.wait_for(Role::Plant, BOUND, |d| d.cycles == 1);
+    assert_eq!(d.refused_inputs, 3);
+    drop(fake);
+    drop(w);
+    drop(applied);
+    stop_all(&mut g);
+    remove_prefix_files(&prefix);
+}
+
+/// A test plant publishing samples to a real-time controller.
+struct FakePlant {
+    _node: IoxNode,
+    _services: (
+        PubSub<JointState>,
+        PubSub<ForceSensor>,
+        Event,
+        PubSub<MotorCommand>,
+    ),
+    js_pub: Pub<JointState>,
+    fs_pub: Pub<ForceSensor>,
+    notifier: Notifier,
+    cmd: Sub<MotorCommand>,
+    js: JointState,
+    fs: ForceSensor,
+    seq: u64,
+}
+
+impl FakePlant {
+    fn new(prefix: &str) -> FakePlant {
+        let cfg = hfpc::config::Config::load(std::path::Path::new(CONFIG), &[]).unwrap();
+        let mut core = hfpc::rt::wiring::plant_core(&cfg).unwrap();
+        let (mut js, mut fs) = (JointState::zeroed(), ForceSensor::zeroed());
+        core.sense(&mut js, &mut fs);
+        let node = create_node("hfpc-test-plant", Some(prefix)).unwrap();
+        let names = ServiceNames::new(ROOT);
+        let jss = open_latest::<JointState>(&node, &names.joint_state()).unwrap();
+        let fss = open_latest::<ForceSensor>(&node, &names.force_sensor()).unwrap();
+        let ev = open_event(&node, &names.joint_state()).unwrap();
+        let cs = open_latest::<MotorCommand>(&node, &names.motor_command()).unwrap();
+        FakePlant {
+            js_pub: create_publisher(&jss, Role::Plant).unwrap(),
+            fs_pub: create_publisher(&fss, Role::Plant).unwrap(),
+            notifier: create_notifier(&ev).unwrap(),
+            cmd: create_subscriber(&cs).unwrap(),
+            _node: node,
+            _services: (jss, fss, ev, cs),
+            js,
+            fs,
+            seq: 0,
+        }
+    }
+    /// Publish a sample stamped `age_ns` in the past, with `qd[0]` = `qd0`.
+    fn publish(&mut self, age_ns: u64, qd0: f64) {
+        self.seq += 1;
+        let now = monotonic_ns();
+        let h = Header {
+            seq: self.seq,
+            stamp_ns: now - age_ns,
+            sim_time_s: self.seq as f64 * 1e-3,
+            sent_ns: now,
+        };
+        let mut js = self.js;
+        js.qd[0] = qd0;
+        js.header = h;
+        self.fs.header = h;
+        publish(&self.fs_pub, self.fs).unwrap();
+        publish(&self.js_pub, js).unwrap();
+        notify(&self.notifier).unwrap();
+    }
+    fn answer(&mut self, bound: Duration) -> MotorCommand {
+        let start = Instant::now();
+        let mut latest = None;
+        loop {
+            take_latest(&self.cmd, &mut latest).unwrap();
+            if let Some(c) = latest {
+                if c.answers_seq == self.seq {
+                    return c;
+                }
+            }
+            assert!(start.elapsed() < bound, "no answer to {}", self.seq);
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+}
+
+#[test]
+fn controller_safe_stops_on_stale_and_nan_samples() {
+    let _rt = realtime_lock();
+    let prefix = unique_prefix("fcs");
+    let mut w = Watcher::new(&prefix);
+    let mut plant = FakePlant::new(&prefix);
+    let mut g = Guard(vec![spawn(
+        Role::Controller,
+        &prefix,
+        "realtime",
+        60.0,
+        &[],
+    )]);
+    w.wait_for(Role::Controller, BOUND, |d| {
+        d.service_state() == ServiceState::Ready
+    });
+    // A fresh sample is answered with an enabled command.
+    plant.publish(0, 0.0);
+    let c = plant.answer(BOUND);
+    assert_eq!(c.enable, 1);
+    // A sample 1 s old: stale → safe stop, answered with 0 V.
+    plant.publish(1_000_000_000, 0.0);
+    let c = plant.answer(BOUND);
+    assert!(is_zero(&c), "{c:?}");
+    let d = w.wait_for(Role::Controller, BOUND, |d| {
+        d.fault_bits & FAULT_STALE_INPUT != 0
+    });
+    assert_ne!(d.flags & FLAG_OUTPUT_STOPPED, 0);
+    // Latched: a fresh sample is still answered with 0 V until re-enabled.
+    plant.publish(0, 0.0);
+    assert!(is_zero(&plant.answer(BOUND)));
+    safety_cli("enable", &prefix);
+    w.wait_for(Role::Controller, BOUND, |d| d.enables >= 1);
+    plant.publish(0, 0.0);
+    assert_eq!(plant.answer(BOUND).enable, 1);
+    // NaN in a sample: refused, counted, safe stop.
+    plant.publish(0, f64::NAN);
+    let c = plant.answer(BOUND);
+    assert!(is_zero(&c), "{c:?}");
+    let d = w.wait_for(Role::Controller, BOUND, |d| {
+        d.fault_bits & FAULT_BAD_INPUT != 0
+    });
+    assert_eq!(d.refused_inputs, 1);
+    assert_eq!(d.last_refusal, 1);
+    assert_eq!(d.last_fault, FAULT_BAD_INPUT);
+    assert_eq!(d.faults_latched, 2);
+    drop(w);
+    stop_all(&mut g);
+    drop(plant);
+    remove_prefix_files(&prefix);
+}
+
+/// `hfpc run` in lockstep with overrides: (exit code, summary).
+fn lockstep_run(tag: &str, duration: &str, sets: &[&str]) -> (Option<i32>, serde_json::Value) {
+    let prefix = unique_prefix(tag);
+    let dir = tmp_dir(tag);
+    let mut cmd = Command::new(hfpc());
+    cmd.args(["run", "--config", CONFIG, "--mode", "lockstep", "--quiet"])
+        .args(["--duration", duration, "--set"])
+        .arg(set_prefix(&prefix));
+    for s in sets {
+        cmd.arg("--set").arg(s);
+    }
+    let out = cmd
+        .arg("--out")
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .output()
+        .unwrap();
+    let text = std::fs::read_to_string(dir.join("summary.json"))
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+    let _ = std::fs::remove_dir_all(&dir);
+    remove_prefix_files(&prefix);
+    (out.status.code(), serde_json::from_str(&text).unwrap())
+}
+
+fn faults_of(s: &serde_json::Value, role: &str) -> Vec<String> {
+    s["timing"][role]["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn tracking_error_beyond_the_limit_stops_the_controller() {
+    let (code, s) = lockstep_run("ftr", "0.3", &["safety.max_tracking_error_m=1e-4"]);
+    assert_eq!(code, Some(4), "a latched fault fails the run");
+    assert!(faults_of(&s, "controller").contains(&"tracking_error".to_string()));
+    assert!(s["fault"].as_str().unwrap().contains("tracking_error"));
+    // No telemetry rows after the stop: the law no longer runs.
+    assert!(s["samples"].as_u64().unwrap() < 301, "{}", s["samples"]);
+    assert_eq!(s["timing"]["plant"]["state"], "finished");
+}
+
+#[test]
+fn contact_loss_beyond_the_limit_stops_the_controller() {
+    let (code, s) = lockstep_run(
+        "fcl",
+        "0.2",
+        &["contact.model=none", "safety.max_contact_loss_s=0.01"],
+    );
+    assert_eq!(code, Some(4));
+    assert!(faults_of(&s, "controller").contains(&"contact_loss".to_string()));
+    // Stopped after ~10 ms of lost contact (sample time), not at once.
+    let rows = s["samples"].as_u64().unwrap();
+    assert!(rows > 5 && rows < 50, "{rows}");
+}
+
+#[test]
+fn overcurrent_opens_the_drive_and_latches() {
+    // i(0) of joint 1 is 1.86 A: a 1.5 A limit trips at the first physics step.
+    let (code, s) = lockstep_run("foc", "0.1", &["motors[0].current_limit_a=1.5"]);
+    assert_eq!(code, Some(4));
+    assert_eq!(faults_of(&s, "plant"), vec!["overcurrent".to_string()]);
+    assert!(s["fault"].as_str().unwrap().contains("plant: overcurrent"));
+}
+
+#[test]
+fn leaving_the_joint_limits_latches_the_plant() {
+    // Soft limits 0.33 inside the URDF's: joint 1 leaves [0.33, 0.37] m at ~0.7 s.
+    let (code, s) = lockstep_run("fjl", "0.8", &["safety.joint_limit_margin=-0.33"]);
+    assert_eq!(code, Some(4));
+    assert_eq!(faults_of(&s, "plant"), vec!["joint_limit".to_string()]);
+}
