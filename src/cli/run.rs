@@ -348,8 +348,10 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     let cfg = Config::load(&a.config, &a.set).map_err(|e| RunError::Config(e.to_string()))?;
     let duration_s =
         run_duration_s(&cfg, a.duration).map_err(|e| RunError::Config(e.to_string()))?;
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| RunError::Output(format!("output directory {}: {e}", a.out.display())))?;
+    // Nothing starts on a bad configuration or robot file: build every core here first.
+    preflight(&cfg, a.plant)?;
+    crate::experiment::runner::prepare_output_dir(&a.out)
+        .map_err(|e| RunError::Output(e.to_string()))?;
     let config = std::fs::canonicalize(&a.config)
         .map_err(|e| RunError::Config(format!("{}: {e}", a.config.display())))?;
     let out = std::fs::canonicalize(&a.out)
@@ -435,6 +437,15 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         crate::rt::daemon::EXIT_FAULT
     } else {
         0
+    })
+}
+
+/// Build the cores of the services from the configuration (model, reference, start state,
+/// controller, estimator), as the services will: a bad value or robot file is reported here,
+/// naming the key, before any process starts.
+fn preflight(cfg: &Config, plant: PlantSource) -> Result<(), RunError> {
+    crate::rt::wiring::preflight(cfg, plant == PlantSource::Internal).map_err(|(role, e)| {
+        RunError::Config(format!("{} would refuse it: {e}", role.executable()))
     })
 }
 

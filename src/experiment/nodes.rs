@@ -63,8 +63,16 @@ pub fn load_arm(cfg: &Config) -> Result<Arm, NodeError> {
         .collect();
     let urdf = cfg.resolve(&r.urdf);
     let base = r.base_params.as_ref().map(|p| cfg.resolve(p));
-    Arm::from_files(&urdf, &locks, Some(&r.tool_frame), base.as_deref())
-        .map_err(|e| NodeError::new("robot", e))
+    Arm::from_files(&urdf, &locks, Some(&r.tool_frame), base.as_deref()).map_err(|e| {
+        let text = e.to_string();
+        // Name the file (and key) the error is about.
+        match (&base, &r.base_params) {
+            (Some(b), Some(key)) if text.contains(&*b.to_string_lossy()) => {
+                NodeError::new("robot.base_params", format!("{}: {text}", key.display()))
+            }
+            _ => NodeError::new("robot.urdf", format!("{}: {text}", urdf.display())),
+        }
+    })
 }
 
 /// The compliance frame of the task section (spec §4).
@@ -218,6 +226,13 @@ impl PlantNode {
 fn plant_err(key: &str, e: PlantError) -> NodeError {
     match e {
         PlantError::Config { key, message } => NodeError { key, message },
+        e @ (PlantError::IkFailed { .. } | PlantError::IkOutOfLimits { .. }) => NodeError::new(
+            "task.triangle_centroid_m / task.triangle_side_m / task.first_vertex_angle_deg",
+            format!(
+                "the start vertex A of the triangle is not reachable by the arm ({e}); move or \
+                 shrink the triangle, or choose another plant.ik_seed"
+            ),
+        ),
         other => NodeError::new(key, other),
     }
 }

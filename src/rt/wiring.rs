@@ -400,3 +400,16 @@ pub fn estimator_core(cfg: &Config) -> Result<Box<dyn EstimatorCore>, CoreError>
         p,
     }))
 }
+
+/// Build the cores of every role from `cfg` (robot files, start state, reference, controller,
+/// estimator) and drop them: a configuration is valid for the whole deployment or for none of
+/// its services, and a bad value is reported, naming the key, before anything starts. With
+/// `plant = false` the plant core is skipped (an external driver plays the plant).
+pub fn preflight(cfg: &Config, plant: bool) -> Result<(), (bus::Role, CoreError)> {
+    estimator_core(cfg).map_err(|e| (bus::Role::Estimator, e))?;
+    controller_core(cfg, 1).map_err(|e| (bus::Role::Controller, e))?;
+    if plant {
+        plant_core(cfg).map_err(|e| (bus::Role::Plant, e))?;
+    }
+    Ok(())
+}

@@ -76,7 +76,7 @@ pub enum ServiceError {
     #[error(transparent)]
     Bus(#[from] BusError),
     /// The node core failed.
-    #[error("{role}: {source}")]
+    #[error("{source}")]
     Core {
         /// Role name.
         role: &'static str,
@@ -151,6 +151,12 @@ impl Context {
     pub fn load(args: &ServiceArgs) -> Result<Config, ServiceError> {
         let cfg = Config::load(&args.config, &args.set)?;
         run_duration_s(&cfg, args.duration)?;
+        // The whole deployment's config must be valid (the plant's start state too: every
+        // service refuses a config that one of them would refuse).
+        crate::rt::wiring::preflight(&cfg, true).map_err(|(role, source)| ServiceError::Core {
+            role: role.executable(),
+            source,
+        })?;
         Ok(cfg)
     }
 
