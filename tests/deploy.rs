@@ -1,0 +1,29 @@
+//! Deployment (issue 6): the systemd units pass `systemd-analyze verify`, rendered as
+//! `deploy/install.sh` installs them, against the built binaries (`deploy/verify.sh`).
+//! Skips (with a message) where systemd-analyze is not installed; CI installs it.
+
+use std::path::Path;
+use std::process::Command;
+
+#[test]
+fn systemd_units_verify() {
+    if Command::new("systemd-analyze")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIP: systemd-analyze is not installed (apt-get install -y systemd)");
+        return;
+    }
+    let bin = Path::new(env!("CARGO_BIN_EXE_hfpc-plant"))
+        .parent()
+        .unwrap();
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/deploy/verify.sh");
+    let out = Command::new("bash").arg(script).arg(bin).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
