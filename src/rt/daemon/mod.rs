@@ -147,9 +147,11 @@ pub struct Context {
 }
 
 impl Context {
-    /// Load and check the configuration (nothing is opened on the bus).
+    /// Load and check the configuration (nothing is opened on the bus), with the actuation
+    /// delay resolved for `--mode` ([`Config::resolve_mode`]; the same in every process).
     pub fn load(args: &ServiceArgs) -> Result<Config, ServiceError> {
-        let cfg = Config::load(&args.config, &args.set)?;
+        let mut cfg = Config::load(&args.config, &args.set)?;
+        cfg.resolve_mode(args.mode == Mode::Realtime);
         run_duration_s(&cfg, args.duration)?;
         // The whole deployment's config must be valid (the plant's start state too: every
         // service refuses a config that one of them would refuse).
