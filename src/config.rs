@@ -264,6 +264,21 @@ pub struct PlantConfig {
     /// the services use `runtime.realtime_actuation_delay_s` instead ([`Config::resolve_mode`]).
     #[serde(default)]
     pub actuation_delay_s: f64,
+    /// Who plays the plant in `hfpc-plant` (docs/driver.md §9): the simulated arm, or a
+    /// mock drive without physics (bring-up of the bus, timing and protections).
+    #[serde(default)]
+    pub driver: DriverKind,
+}
+
+/// The drive implementation `hfpc-plant` serves ([`crate::rt::driver`]).
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum DriverKind {
+    /// The simulated arm + DC motors + contact (spec §1–§6).
+    #[default]
+    Simulated,
+    /// Joints at rest at `plant.ik_seed`, stalled-motor currents u/R, constant contact force.
+    Mock,
 }
 
 /// Sensor noise and quantisation (all off = ideal sensors, as in the paper experiment).

@@ -10,33 +10,8 @@ use crate::bus::{AdaptationSignals, ForceSensor, JointState, MotorCommand};
 #[error("{0}")]
 pub struct CoreError(pub String);
 
-/// The plant: arm + motors + contact, integrated at `plant.step_s`.
-pub trait PlantCore {
-    /// Active joints.
-    fn n_joints(&self) -> usize;
-    /// Physics steps per control period (T / h).
-    fn steps_per_period(&self) -> usize;
-    /// Write the current sensor sample (q, q̇, i; force) into the message bodies (headers are
-    /// the transport's) and return the plant's simulation time (s).
-    fn sense(&mut self, js: &mut JointState, fs: &mut ForceSensor) -> f64;
-    /// Lockstep: integrate one control period with `voltages_v` (saturated at the supply)
-    /// latched at t_k + d (`plant.actuation_delay_s`; the previous command before) — exactly
-    /// what `hfpc simulate` does.
-    fn advance_period(&mut self, voltages_v: &[f64]) -> Result<(), CoreError>;
-    /// The voltages the drive holds before the first latch (the start state's holding
-    /// voltages, `experiment::nodes::holding_voltages`), `n_joints` values.
-    fn holding_voltages(&self, out: &mut [f64]);
-    /// Real time: hold `voltages_v` (saturated) for one physics step.
-    fn step(&mut self, voltages_v: &[f64]) -> Result<(), CoreError>;
-    /// The voltages the drives hold now (after saturation; V).
-    fn applied_v(&self) -> &[f64];
-    /// Drive protections (current limit, joint limits): the `FAULT_*` bit and the reason of a
-    /// protection that tripped since the last call, else `None`. No allocation when nothing
-    /// tripped.
-    fn check_protection(&mut self) -> Option<(u32, String)>;
-    /// Re-arm the protections after a re-enable (close the open-circuited drives).
-    fn reset_protection(&mut self) -> Result<(), CoreError>;
-}
+/// The plant is a [`crate::rt::driver::Driver`] (the simulated arm is one implementation).
+pub use crate::rt::driver::Driver as PlantCore;
 
 /// The controller: one cycle per sample.
 pub trait ControllerCore {

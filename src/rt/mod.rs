@@ -20,6 +20,7 @@ pub use stats::{DeadlineMonitor, LatencyHistogram};
 pub use timer::{PeriodicTimer, Tick, TimerFd};
 pub mod cores;
 pub mod daemon;
+pub mod driver;
 pub mod report;
 pub mod safety;
 pub mod wiring;

@@ -97,6 +97,9 @@ pub struct PlantAdapter {
 }
 
 impl PlantCore for PlantAdapter {
+    fn name(&self) -> &'static str {
+        "simulated"
+    }
     fn n_joints(&self) -> usize {
         self.node.dof()
     }
@@ -123,7 +126,7 @@ impl PlantCore for PlantAdapter {
     fn applied_v(&self) -> &[f64] {
         self.node.applied_v()
     }
-    fn check_protection(&mut self) -> Option<(u32, String)> {
+    fn faults(&mut self) -> Option<(u32, String)> {
         let plant = self.node.plant();
         let trips = plant.counters().current_faults;
         if trips > self.current_faults_seen {
@@ -154,7 +157,7 @@ impl PlantCore for PlantAdapter {
         }
         None
     }
-    fn reset_protection(&mut self) -> Result<(), CoreError> {
+    fn enable(&mut self) -> Result<(), CoreError> {
         for j in 0..self.node.dof() {
             self.node
                 .plant_mut()
@@ -412,7 +415,7 @@ pub fn preflight(cfg: &Config, plant: bool) -> Result<(), (bus::Role, CoreError)
     estimator_core(cfg).map_err(|e| (bus::Role::Estimator, e))?;
     controller_core(cfg, 1).map_err(|e| (bus::Role::Controller, e))?;
     if plant {
-        plant_core(cfg).map_err(|e| (bus::Role::Plant, e))?;
+        crate::rt::driver::from_config(cfg).map_err(|e| (bus::Role::Plant, e))?;
     }
     Ok(())
 }

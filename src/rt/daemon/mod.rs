@@ -329,6 +329,19 @@ impl Diagnostics {
 /// Entry point of a service binary: parse, set up logging and signals, run the role's loop,
 /// map errors to exit codes (0 also after SIGINT/SIGTERM).
 pub fn main_for(role: Role) -> ExitCode {
+    main_with(role, move |args| match role {
+        Role::Plant => plant::run(args),
+        Role::Controller => controller::run(args),
+        Role::Estimator => estimator::run(args),
+    })
+}
+
+/// [`main_for`] with the role's loop given (a custom plant driver: `run` =
+/// `|args| hfpc::rt::driver::serve(args, factory)`).
+pub fn main_with(
+    role: Role,
+    run: impl FnOnce(ServiceArgs) -> Result<u8, ServiceError>,
+) -> ExitCode {
     use clap::Parser;
     let args = ServiceArgs::parse();
     // Logging needs the config's format; read it best-effort first, errors are reported below.
@@ -340,11 +353,7 @@ pub fn main_for(role: Role) -> ExitCode {
         tracing::error!(role = role.name(), "{e}");
         return ExitCode::from(1);
     }
-    let r = match role {
-        Role::Plant => plant::run(args),
-        Role::Controller => controller::run(args),
-        Role::Estimator => estimator::run(args),
-    };
+    let r = run(args);
     match r {
         Ok(code) => ExitCode::from(code),
         Err(e) => {

@@ -15,7 +15,7 @@
 
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError, EXIT_FAULT};
 use crate::bus::*;
-use crate::rt::cores::PlantCore;
+use crate::rt::cores::{CoreError, PlantCore};
 use crate::rt::safety::{SafetyEvents, SafetyRequest};
 use crate::rt::{monotonic_ns, signals, DeadlineMonitor, PeriodicTimer};
 use core::time::Duration;
@@ -44,10 +44,20 @@ struct Outcome {
     sim_time_s: f64,
 }
 
-/// Run the plant service; returns the exit code.
+/// Run the plant service with the driver of `[plant] driver`; returns the exit code.
 pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
+    serve(args, crate::rt::driver::from_config)
+}
+
+/// The driver runtime ([`crate::rt::driver::serve`]): build the driver with `factory`,
+/// configure it, open the bus, wait for the controller, activate it and run the loop.
+pub fn serve(
+    args: ServiceArgs,
+    factory: impl FnOnce(&crate::config::Config) -> Result<Box<dyn PlantCore>, CoreError>,
+) -> Result<u8, ServiceError> {
     let cfg = Context::load(&args)?;
-    let mut core = crate::rt::wiring::plant_core(&cfg).map_err(core_err(Role::Plant))?;
+    let mut core = factory(&cfg).map_err(core_err(Role::Plant))?;
+    core.configure().map_err(core_err(Role::Plant))?;
     let mut cx = Context::new(Role::Plant, args, cfg)?;
     let limits = Limits::from_config(&cx.cfg);
     let n = core.n_joints();
@@ -93,11 +103,17 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         std::thread::sleep(POLL);
         cx.diag.tick(&mon, 0.0)?;
     }
+    core.activate().map_err(core_err(Role::Plant))?;
+    tracing::info!(driver = core.name(), "driver active");
     cx.diag.set_state(ServiceState::Running, &mon, 0.0)?;
     let outcome = match cx.args.mode {
         Mode::Lockstep => lockstep(&mut cx, &ports, core.as_mut(), &limits, &mut mon)?,
         Mode::Realtime => realtime(&mut cx, &ports, core.as_mut(), &limits, &mut mon)?,
     };
+    // The run is over (or SIGTERM): the drives are disabled and released.
+    if let Err(e) = core.deactivate() {
+        tracing::error!(driver = core.name(), "deactivate: {e}");
+    }
     let end_s = outcome.sim_time_s;
     if outcome.terminated {
         return stop(&mut cx, &mon, end_s);
@@ -201,9 +217,10 @@ fn poll_safety(
                 FAULT_ESTOP,
                 "e-stop raised on the safety service: voltages zeroed",
             );
+            core.disable();
         }
         Some(SafetyRequest::Enable) if cx.diag.msg.fault_bits & FAULT_COMPUTATION == 0 => {
-            core.reset_protection().map_err(core_err(Role::Plant))?;
+            core.enable().map_err(core_err(Role::Plant))?;
             cx.diag.enable();
         }
         Some(SafetyRequest::Enable) => {
@@ -216,8 +233,11 @@ fn poll_safety(
 
 /// Drive protections after physics: latch the tripped one. Returns true when stopped.
 fn check_protection(cx: &mut Context, core: &mut dyn PlantCore) -> bool {
-    if let Some((bit, why)) = core.check_protection() {
+    if let Some((bit, why)) = core.faults() {
         cx.diag.latch(bit, &format!("{why}: voltages zeroed"));
+    }
+    if cx.diag.stopped() {
+        core.disable();
     }
     cx.diag.stopped()
 }
