@@ -31,7 +31,7 @@ struct ResistiveDrive {
 }
 
 impl ResistiveDrive {
-    fn new(cfg: &Config) -> Result<Box<dyn Driver>, CoreError> {
+    fn boxed(cfg: &Config) -> Result<Box<dyn Driver>, CoreError> {
         let n = cfg.motors.len();
         Ok(Box::new(ResistiveDrive {
             n,
@@ -86,10 +86,10 @@ impl Driver for ResistiveDrive {
     }
     fn step(&mut self, voltages_v: &[f64]) -> Result<(), CoreError> {
         // Write the set-points (saturated at the supply) to the drives.
-        for j in 0..self.n {
+        for (j, &u) in voltages_v.iter().enumerate().take(self.n) {
             let s = self.supply_v[j];
             self.setpoint_v[j] = if self.powered && self.trip.is_none() {
-                voltages_v[j].clamp(-s, s)
+                u.clamp(-s, s)
             } else {
                 0.0
             };
@@ -121,5 +121,5 @@ impl Driver for ResistiveDrive {
 }
 
 fn main() -> std::process::ExitCode {
-    hfpc::rt::daemon::main_with(Role::Plant, |args| serve(args, ResistiveDrive::new))
+    hfpc::rt::daemon::main_with(Role::Plant, |args| serve(args, ResistiveDrive::boxed))
 }
