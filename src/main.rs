@@ -31,6 +31,10 @@ enum Command {
     Plot(hfpc::cli::plot::PlotArgs),
     /// Republish a recording's plant messages on the bus.
     Replay(hfpc::cli::replay::ReplayArgs),
+    /// Emergency stop: every service of the deployment zeroes its output (latched).
+    Estop(hfpc::cli::safety::SafetyArgs),
+    /// Re-enable after a fault or an e-stop: every service clears its latched faults.
+    Enable(hfpc::cli::safety::SafetyArgs),
 }
 
 fn main() -> ExitCode {
@@ -46,6 +50,12 @@ fn main() -> ExitCode {
         Command::Record(args) => return hfpc::cli::record::run(args),
         Command::Plot(args) => return hfpc::cli::plot::run(args),
         Command::Replay(args) => return hfpc::cli::replay::run(args),
+        Command::Estop(args) => {
+            return hfpc::cli::safety::run(args, hfpc::rt::safety::SafetyRequest::Estop)
+        }
+        Command::Enable(args) => {
+            return hfpc::cli::safety::run(args, hfpc::rt::safety::SafetyRequest::Enable)
+        }
     };
     match result {
         Ok(()) => {

@@ -7,6 +7,7 @@ pub mod record;
 pub mod replay;
 pub mod run;
 pub mod run_summary;
+pub mod safety;
 pub mod simulate;
 pub mod stats;
 

@@ -386,8 +386,10 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     cfg.resolve_mode(a.mode == Mode::Realtime);
     let duration_s =
         run_duration_s(&cfg, a.duration).map_err(|e| RunError::Config(e.to_string()))?;
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| RunError::Output(format!("output directory {}: {e}", a.out.display())))?;
+    // Nothing starts on a bad configuration or robot file: build every core here first.
+    preflight(&cfg, a.plant)?;
+    crate::experiment::runner::prepare_output_dir(&a.out)
+        .map_err(|e| RunError::Output(e.to_string()))?;
     let config = std::fs::canonicalize(&a.config)
         .map_err(|e| RunError::Config(format!("{}: {e}", a.config.display())))?;
     let out = std::fs::canonicalize(&a.out)
@@ -473,15 +475,14 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
             unclean.join(", ")
         )));
     }
-    let faulted = finals.iter().any(|(_, d)| {
-        d.map(|d| d.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION) != 0)
-            .unwrap_or(false)
-    });
+    let faulted = finals
+        .iter()
+        .any(|(_, d)| d.map(|d| d.fault_bits & FAULTS_FATAL != 0).unwrap_or(false));
     let timing = timing_json(&finals);
     let fault = finals
         .iter()
         .filter_map(|(role, d)| {
-            let bits = d.map(|d| d.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION))?;
+            let bits = d.map(|d| d.fault_bits & FAULTS_FATAL)?;
             (bits != 0).then(|| format!("{}: {}", role.name(), fault_names(bits).join(", ")))
         })
         .collect::<Vec<_>>();
@@ -503,6 +504,15 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     })
 }
 
+/// Build the cores of the services from the configuration (model, reference, start state,
+/// controller, estimator), as the services will: a bad value or robot file is reported here,
+/// naming the key, before any process starts.
+fn preflight(cfg: &Config, plant: PlantSource) -> Result<(), RunError> {
+    crate::rt::wiring::preflight(cfg, plant == PlantSource::Internal).map_err(|(role, e)| {
+        RunError::Config(format!("{} would refuse it: {e}", role.executable()))
+    })
+}
+
 fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value {
     let mut m = serde_json::Map::new();
     for (role, d) in finals {
@@ -516,6 +526,7 @@ fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value 
                         "faults".into(),
                         serde_json::json!(fault_names(d.fault_bits)),
                     );
+                    o.insert("faults_latched".into(), d.faults_latched.into());
                 }
                 v
             }
