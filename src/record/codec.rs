@@ -712,11 +712,15 @@ struct NodeDiagnosticsJson {
     refused_inputs: u64,
     overruns: u64,
     last_refusal: u32,
+    faults_latched: u64,
+    last_fault_ns: u64,
+    last_fault: u32,
+    enables: u32,
 }
 
 impl BusMessage for NodeDiagnostics {
     const KIND: MessageKind = MessageKind::NodeDiagnostics;
-    const TYPE_NAME: &'static str = "hfpc.NodeDiagnostics.v1";
+    const TYPE_NAME: &'static str = "hfpc.NodeDiagnostics.v2";
     fn header(&self) -> &Header {
         &self.header
     }
@@ -747,6 +751,10 @@ impl BusMessage for NodeDiagnostics {
                 refused_inputs: self.refused_inputs,
                 overruns: self.overruns,
                 last_refusal: self.last_refusal,
+                faults_latched: self.faults_latched,
+                last_fault_ns: self.last_fault_ns,
+                last_fault: self.last_fault,
+                enables: self.enables,
             },
             out,
         );
@@ -771,6 +779,10 @@ impl BusMessage for NodeDiagnostics {
         m.refused_inputs = j.refused_inputs;
         m.overruns = j.overruns;
         m.last_refusal = j.last_refusal;
+        m.faults_latched = j.faults_latched;
+        m.last_fault_ns = j.last_fault_ns;
+        m.last_fault = j.last_fault;
+        m.enables = j.enables;
         Ok(m)
     }
     fn json_schema() -> Value {
@@ -800,11 +812,18 @@ impl BusMessage for NodeDiagnostics {
                 ),
                 (
                     "fault_bits",
-                    uint("1 watchdog, 2 computation, 4 refused input"),
+                    uint(
+                        "1 watchdog, 2 computation, 4 refused input, 8 e-stop, 16 over-current, \
+                         32 joint limit, 64 stale input, 128 bad input, 256 contact loss, \
+                         512 tracking error",
+                    ),
                 ),
                 (
                     "flags",
-                    uint("1 adaptation frozen, 2 SCHED_FIFO, 4 mlockall, 8 pinned, 16 lockstep"),
+                    uint(
+                        "1 adaptation frozen, 2 SCHED_FIFO, 4 mlockall, 8 pinned, 16 lockstep, \
+                         32 plant absent, 64 output stopped",
+                    ),
                 ),
                 ("pid", uint("process id")),
                 ("cycles", uint("cycles run")),
@@ -834,6 +853,13 @@ impl BusMessage for NodeDiagnostics {
                     uint("cycles that woke more than one period late"),
                 ),
                 ("last_refusal", uint("code of the last refusal, 0 none")),
+                ("faults_latched", uint("faults latched since the start")),
+                (
+                    "last_fault_ns",
+                    uint("CLOCK_MONOTONIC (ns) of the last latch, 0 none"),
+                ),
+                ("last_fault", uint("fault bit of the last latch, 0 none")),
+                ("enables", uint("re-enables that cleared latched faults")),
             ],
         );
         // The informative names are optional.

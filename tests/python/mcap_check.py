@@ -18,7 +18,7 @@ TYPES = {
     "motor_command": "hfpc.MotorCommand.v1",
     "adaptation_signals": "hfpc.AdaptationSignals.v1",
     "parameter_estimate": "hfpc.ParameterEstimate.v1",
-    "diagnostics": "hfpc.NodeDiagnostics.v1",
+    "diagnostics": "hfpc.NodeDiagnostics.v2",
 }
 
 
