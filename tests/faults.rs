@@ -336,7 +336,18 @@ fn plant_kill9_controller_stops_commanding_and_recovers_with_a_new_plant() {
 fn estop_zeroes_every_service_and_enable_resumes() {
     let _rt = realtime_lock();
     let prefix = unique_prefix("fes");
-    let relaxed = ["--set", "safety.max_tracking_error_m=0.5"];
+    // Only the e-stop may latch here: a host stall of this shared machine must not add a
+    // watchdog or stale-input latch (tests of their own cover those).
+    let relaxed = [
+        "--set",
+        "safety.max_tracking_error_m=0.5",
+        "--set",
+        "runtime.watchdog_missed_commands=100000",
+        "--set",
+        "safety.max_input_age_s=5",
+        "--set",
+        "safety.plant_timeout_s=5",
+    ];
     let mut w = Watcher::new(&prefix);
     let applied = Applied::new(&prefix);
     let mut g = deployment(&prefix, &relaxed);
