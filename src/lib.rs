@@ -8,6 +8,7 @@
 //! - [`cli`]: the `hfpc` subcommands (`src/main.rs` only dispatches).
 #![forbid(unsafe_op_in_unsafe_fn)]
 
+pub mod bench;
 pub mod bus;
 pub mod cli;
 pub mod config;

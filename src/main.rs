@@ -25,6 +25,8 @@ enum Command {
     Run(hfpc::cli::run::RunArgs),
     /// Live per-service diagnostics of a running deployment.
     Stats(hfpc::cli::stats::StatsArgs),
+    /// Whole-system benchmarks, each next to a baseline measured in the same run.
+    Bench(hfpc::cli::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +39,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => return hfpc::cli::simulate::run(args),
         Command::Run(args) => return hfpc::cli::run::run(args),
         Command::Stats(args) => return hfpc::cli::stats::run(args),
+        Command::Bench(args) => return hfpc::cli::bench::run(args),
     };
     match result {
         Ok(()) => {

@@ -1,5 +1,6 @@
 //! The `hfpc` command line: one module per subcommand group; `src/main.rs` only dispatches.
 
+pub mod bench;
 pub mod model;
 pub mod plant;
 pub mod run;

@@ -1,0 +1,335 @@
+//! `hfpc bench`: whole-system benchmarks (issue 8), each figure next to a baseline measured in
+//! the same run, as a ratio (see [`crate::bench`] and docs/performance.md).
+//!
+//! ```text
+//! hfpc bench bus      [--round-trips N] [--runs R] [--period-us P]   round trip vs bare iceoryx2
+//! hfpc bench jitter   [--duration S] [--runs R]                      services vs absolute-sleep probe
+//! hfpc bench lockstep [--duration S] [--runs R]                      3 processes vs 1 process
+//! hfpc bench realtime [--duration 60]                                long real-time run
+//! common: --config FILE, --set KEY=VALUE..., --quick, --json, --out DIR
+//! ```
+//! Exit codes: 0 done (whatever the figures), 1 a run failed, 2 bad arguments or configuration.
+
+use crate::bench::{self, BenchError, Common, Report};
+use crate::bus::Role;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Options of every benchmark.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CommonArgs {
+    /// Deployment configuration (TOML).
+    #[arg(long, default_value = "config/paper.toml")]
+    pub config: PathBuf,
+    /// Override a config value, passed on to every child (repeatable), e.g.
+    /// `--set runtime.controller.fifo_priority=80`.
+    #[arg(long = "set", value_name = "DOTTED.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Smoke-test sizes (seconds, not minutes; the figures mean little).
+    #[arg(long)]
+    pub quick: bool,
+    /// Print the figures as one JSON document instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Keep the children's outputs (summaries, telemetry, logs) here; default: a temporary
+    /// directory that is removed afterwards.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `hfpc bench bus`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BusArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Timed round trips per variant (split over the runs).
+    #[arg(long, default_value_t = 20_000)]
+    round_trips: u64,
+    /// Interleaved runs per variant.
+    #[arg(long, default_value_t = 10)]
+    runs: u32,
+    /// Warm-up round trips per run (not timed).
+    #[arg(long, default_value_t = 200)]
+    warmup: u64,
+    /// One round trip per period (µs) on an absolute grid; 0 = back to back.
+    #[arg(long, default_value_t = 0)]
+    period_us: u64,
+}
+
+/// `hfpc bench jitter`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct JitterArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Length of each run (s).
+    #[arg(long, default_value_t = 10.0)]
+    duration: f64,
+    /// Runs of each kind (probe, services).
+    #[arg(long, default_value_t = 3)]
+    runs: u32,
+}
+
+/// `hfpc bench lockstep`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LockstepArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Simulated length (s); default: the paper experiment's.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Runs of each kind.
+    #[arg(long, default_value_t = 3)]
+    runs: u32,
+}
+
+/// `hfpc bench realtime`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RealtimeArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Length of the run (s).
+    #[arg(long, default_value_t = 60.0)]
+    duration: f64,
+    /// Keep `task.laps` as configured (by default it is raised so that the triangle is traced
+    /// for the whole run).
+    #[arg(long)]
+    no_fill_laps: bool,
+}
+
+/// `hfpc bench peer` (internal: one end of a bus-benchmark run).
+#[derive(Debug, Clone, clap::Args)]
+pub struct PeerArgs {
+    #[arg(long)]
+    config: PathBuf,
+    #[arg(long = "set")]
+    set: Vec<String>,
+    #[arg(long, value_enum)]
+    variant: bench::bus::Variant,
+    #[arg(long, value_enum)]
+    side: bench::bus::Side,
+    #[arg(long)]
+    prefix: String,
+    #[arg(long)]
+    round_trips: u64,
+    #[arg(long)]
+    warmup: u64,
+    #[arg(long, default_value_t = 0)]
+    period_ns: u64,
+}
+
+/// Role whose scheduling the probe takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ProbeRole {
+    /// `runtime.plant`.
+    Plant,
+    /// `runtime.controller`.
+    Controller,
+    /// `runtime.estimator`.
+    Estimator,
+}
+
+/// `hfpc bench probe` (internal: the reference absolute-sleep loop).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ProbeArgs {
+    #[arg(long)]
+    config: PathBuf,
+    #[arg(long = "set")]
+    set: Vec<String>,
+    #[arg(long, value_enum, default_value = "controller")]
+    role: ProbeRole,
+    #[arg(long)]
+    duration: f64,
+}
+
+/// The benchmarks.
+#[derive(Debug, Clone, clap::Subcommand)]
+pub enum BenchCommand {
+    /// Bus overhead: hfpc round trip vs bare iceoryx2 ping-pong (goal ≤ 1.3×).
+    Bus(BusArgs),
+    /// Jitter and deadlines: services vs absolute-sleep probe, interleaved (goal ≤ 1.2× at p99).
+    Jitter(JitterArgs),
+    /// Lockstep throughput: 3 processes vs 1 process (goal ≥ 0.5×).
+    Lockstep(LockstepArgs),
+    /// Long real-time run: controller vs concurrent probe, CPU, tracking vs lockstep.
+    Realtime(RealtimeArgs),
+    /// Internal: one end of a bus-benchmark run.
+    #[command(hide = true)]
+    Peer(PeerArgs),
+    /// Internal: the reference probe.
+    #[command(hide = true)]
+    Probe(ProbeArgs),
+}
+
+/// Arguments of `hfpc bench`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    command: BenchCommand,
+}
+
+fn check_duration(d: f64) -> Result<f64, BenchError> {
+    if d.is_finite() && d > 0.0 {
+        Ok(d)
+    } else {
+        Err(BenchError::Config(format!(
+            "--duration must be a positive number of seconds, got {d}"
+        )))
+    }
+}
+
+fn common(a: &CommonArgs) -> Result<(Common, bool), BenchError> {
+    let (work_dir, temporary) = match &a.out {
+        Some(d) => (d.clone(), false),
+        None => (
+            std::env::temp_dir().join(format!("hfpc-bench-{}", std::process::id())),
+            true,
+        ),
+    };
+    std::fs::create_dir_all(&work_dir)
+        .map_err(|e| BenchError::Io(format!("{}: {e}", work_dir.display())))?;
+    let c = Common {
+        config: std::fs::canonicalize(&a.config)
+            .map_err(|e| BenchError::Config(format!("{}: {e}", a.config.display())))?,
+        sets: a.set.clone(),
+        quick: a.quick,
+        work_dir,
+    };
+    // Refuse a bad configuration before starting anything.
+    c.load(&[])?;
+    Ok((c, temporary))
+}
+
+fn run_bench(cmd: &BenchCommand) -> Result<(Report, CommonArgs, Common, bool), BenchError> {
+    Ok(match cmd {
+        BenchCommand::Bus(a) => {
+            let (c, tmp) = common(&a.common)?;
+            let spec = if a.common.quick {
+                bench::bus::BusSpec {
+                    round_trips: 400,
+                    runs: 2,
+                    warmup: 50,
+                    period_ns: a.period_us * 1000,
+                }
+            } else {
+                bench::bus::BusSpec {
+                    round_trips: a.round_trips.max(1),
+                    runs: a.runs.max(1),
+                    warmup: a.warmup,
+                    period_ns: a.period_us * 1000,
+                }
+            };
+            (bench::bus::run(&c, &spec)?, a.common.clone(), c, tmp)
+        }
+        BenchCommand::Jitter(a) => {
+            let (c, tmp) = common(&a.common)?;
+            let spec = if a.common.quick {
+                bench::jitter::JitterSpec {
+                    duration_s: 0.3,
+                    runs: 1,
+                }
+            } else {
+                bench::jitter::JitterSpec {
+                    duration_s: check_duration(a.duration)?,
+                    runs: a.runs.max(1),
+                }
+            };
+            (bench::jitter::run(&c, &spec)?, a.common.clone(), c, tmp)
+        }
+        BenchCommand::Lockstep(a) => {
+            let (c, tmp) = common(&a.common)?;
+            let spec = if a.common.quick {
+                bench::lockstep::LockstepSpec {
+                    duration_s: Some(0.2),
+                    runs: 1,
+                }
+            } else {
+                bench::lockstep::LockstepSpec {
+                    duration_s: a.duration.map(check_duration).transpose()?,
+                    runs: a.runs.max(1),
+                }
+            };
+            (bench::lockstep::run(&c, &spec)?, a.common.clone(), c, tmp)
+        }
+        BenchCommand::Realtime(a) => {
+            let (c, tmp) = common(&a.common)?;
+            let spec = bench::realtime::RealtimeSpec {
+                duration_s: if a.common.quick {
+                    0.3
+                } else {
+                    check_duration(a.duration)?
+                },
+                fill_laps: !a.no_fill_laps,
+            };
+            (bench::realtime::run(&c, &spec)?, a.common.clone(), c, tmp)
+        }
+        BenchCommand::Peer(_) | BenchCommand::Probe(_) => {
+            unreachable!("children are dispatched before")
+        }
+    })
+}
+
+fn child(cmd: &BenchCommand) -> Option<Result<(), BenchError>> {
+    let load = |config: &PathBuf, set: &[String]| {
+        crate::config::Config::load(config, set).map_err(|e| BenchError::Config(e.to_string()))
+    };
+    match cmd {
+        BenchCommand::Peer(a) => Some(load(&a.config, &a.set).and_then(|cfg| {
+            bench::bus::child_main(
+                &cfg,
+                &bench::bus::PeerSpec {
+                    variant: a.variant,
+                    side: a.side,
+                    prefix: a.prefix.clone(),
+                    round_trips: a.round_trips,
+                    warmup: a.warmup,
+                    period_ns: a.period_ns,
+                },
+            )
+        })),
+        BenchCommand::Probe(a) => Some(load(&a.config, &a.set).and_then(|cfg| {
+            let role = match a.role {
+                ProbeRole::Plant => Role::Plant,
+                ProbeRole::Controller => Role::Controller,
+                ProbeRole::Estimator => Role::Estimator,
+            };
+            check_duration(a.duration).and_then(|d| bench::probe::child_main(&cfg, role, d))
+        })),
+        _ => None,
+    }
+}
+
+/// Run `hfpc bench`.
+pub fn run(args: &BenchArgs) -> ExitCode {
+    if let Some(r) = child(&args.command) {
+        return match r {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("hfpc bench: {e}");
+                ExitCode::from(e.exit_code())
+            }
+        };
+    }
+    match run_bench(&args.command) {
+        Ok((report, a, c, temporary)) => {
+            if a.json {
+                match serde_json::to_string_pretty(&report.json) {
+                    Ok(s) => println!("{s}"),
+                    Err(e) => {
+                        eprintln!("hfpc bench: {e}");
+                        return ExitCode::from(1);
+                    }
+                }
+            } else {
+                print!("{}", report.text);
+            }
+            if temporary {
+                let _ = std::fs::remove_dir_all(&c.work_dir);
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("hfpc bench: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

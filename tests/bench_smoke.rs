@@ -1,0 +1,119 @@
+//! `hfpc bench <each> --quick --json` runs and prints parseable JSON with the expected keys.
+//! Behaviour only: no assertion on any timing figure (they are noise on a shared machine).
+
+use serde_json::Value;
+use std::process::Command;
+
+const CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/paper.toml");
+
+fn bench(which: &str) -> Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_hfpc"))
+        .args(["bench", which, "--quick", "--json", "--config", CONFIG])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "hfpc bench {which} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("hfpc bench {which}: not JSON ({e})"));
+    assert_eq!(v["bench"], which);
+    assert_eq!(v["quick"], true);
+    for k in ["cpus", "loadavg_start", "build", "kernel"] {
+        assert!(!v["machine"][k].is_null(), "{which}: machine.{k} missing");
+    }
+    v
+}
+
+fn has(v: &Value, path: &str) {
+    let mut x = v;
+    for k in path.split('.') {
+        x = &x[k];
+    }
+    assert!(!x.is_null(), "{} missing in {v:#}", path);
+}
+
+#[test]
+fn bus_bench_emits_both_variants_and_the_ratio() {
+    let v = bench("bus");
+    for k in [
+        "hfpc.p50",
+        "hfpc.p99",
+        "bare.p50",
+        "bare.p99",
+        "ratio_p50",
+        "ratio_p99",
+        "request_bytes",
+        "reply_bytes",
+    ] {
+        has(&v, k);
+    }
+    // Every timed round trip is in the distributions (2 runs × 200 per variant in --quick).
+    assert_eq!(v["hfpc"]["count"], v["bare"]["count"]);
+    assert_eq!(v["hfpc"]["count"], 400);
+    assert_eq!(v["request_bytes"], 288);
+    assert_eq!(v["reply_bytes"], 112);
+}
+
+#[test]
+fn jitter_bench_emits_services_next_to_the_probe() {
+    let v = bench("jitter");
+    for k in [
+        "probe.wakeup_latency_ns.p99",
+        "probe.misses_per_1e5",
+        "services.controller.wakeup_latency_ns.p99",
+        "services.controller.deadline_misses_per_1e5",
+        "services.plant.wakeup_latency_ns.p99",
+        "ratio_p99_controller",
+    ] {
+        has(&v, k);
+    }
+    // 0.3 s at 1 kHz: the probe and the plant both wake N + 1 = 301 times.
+    assert_eq!(v["probe"]["cycles"], 301);
+    assert_eq!(v["services"]["plant"]["cycles"], 301);
+}
+
+#[test]
+fn lockstep_bench_emits_both_throughputs_and_agrees_with_one_process() {
+    let v = bench("lockstep");
+    for k in [
+        "single.cycling_sim_s_per_wall_s",
+        "multi.cycling_sim_s_per_wall_s",
+        "single.end_to_end_sim_s_per_wall_s",
+        "multi.end_to_end_sim_s_per_wall_s",
+        "ratio",
+        "ratio_end_to_end",
+    ] {
+        has(&v, k);
+    }
+    assert_eq!(v["periods"], 200);
+    // Lockstep across processes computes the same numbers as one process.
+    assert!(v["summary_max_rel_diff"].as_f64().unwrap() <= 1e-9, "{v:#}");
+}
+
+#[test]
+fn realtime_bench_emits_probe_cpu_and_tracking() {
+    let v = bench("realtime");
+    for k in [
+        "controller.wakeup_latency_ns.p99",
+        "controller.deadline_misses_per_1e5",
+        "probe.wakeup_latency_ns.p99",
+        "probe_misses_per_1e5",
+        "ratio_p99",
+        "cpu.services_total",
+        "cpu.per_service.plant",
+        "cpu.per_service.controller",
+        "cpu.per_service.estimator",
+        "tracking.realtime.position_error_rms_m",
+        "tracking.lockstep.position_error_rms_m",
+    ] {
+        has(&v, k);
+    }
+    assert_eq!(v["tracking"]["lockstep"]["samples"], 301);
+    let cpu = v["cpu"]["services_total"].as_f64().unwrap();
+    assert!(
+        (0.0..=2.0).contains(&cpu),
+        "CPU share of 2 cores at most: {cpu}"
+    );
+}
