@@ -15,7 +15,10 @@
 //! `[u8; 112]` (= MotorCommand) back, default-like QoS (no history, buffer 1), a notifier and a
 //! listener (`timed_wait`) on each side; no WaitSet, no validation, no second message.
 //!
-//! The round trip is timed on the plant side (publish → valid answer received).
+//! The round trip is timed on the plant side (publish → valid answer received). Both peer
+//! processes hold the ports of both variants and alternate between them in short blocks
+//! (ABBA order), so a phase of the shared machine hits both variants alike; each run starts a
+//! fresh pair of processes.
 
 use super::{
     exe, fmt_ratio, init_child_logging, median, parse_child_json, ratio, unique_prefix, us,
@@ -27,8 +30,8 @@ use crate::rt::{monotonic_ns, s_to_ns, LatencyHistogram, PeriodicTimer, TimerFd}
 use core::mem::size_of;
 use core::time::Duration;
 use iceoryx2::prelude::{
-    ipc, CallbackProgression, PortFactory, ServiceName, SignalHandlingMode, WaitSetBuilder,
-    ZeroCopySend,
+    ipc, CallbackProgression, PortFactory, ServiceName, SignalHandlingMode, WaitSet,
+    WaitSetBuilder, WaitSetGuard, ZeroCopySend,
 };
 use std::process::{Command, Stdio};
 
@@ -43,47 +46,61 @@ const POLL: Duration = Duration::from_millis(50);
 const PEER_TIMEOUT_NS: u64 = 10_000_000_000;
 
 /// Which message path.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Variant {
     /// hfpc's services, QoS, WaitSet, validation.
-    Hfpc,
+    Hfpc = 0,
     /// Bare iceoryx2 ping-pong of the same sizes.
-    Bare,
-}
-
-impl Variant {
-    fn name(self) -> &'static str {
-        match self {
-            Variant::Hfpc => "hfpc",
-            Variant::Bare => "bare",
-        }
-    }
+    Bare = 1,
 }
 
 /// Which end of the round trip.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Side {
-    /// Sends the sample, times the round trip.
+    /// Sends the samples, times the round trips.
     Plant,
     /// Answers.
     Controller,
 }
 
-/// One peer process of a run.
+/// One peer process of a run. Both peers hold the ports of both variants and follow the same
+/// schedule: warm-up blocks, then `blocks` rounds of one block of each variant, the order
+/// alternating from round to round (ABBA…), so that both variants see the same machine state.
 #[derive(Debug, Clone)]
 pub struct PeerSpec {
-    /// Message path.
-    pub variant: Variant,
     /// End.
     pub side: Side,
     /// iceoryx2 prefix of the run.
     pub prefix: String,
-    /// Round trips timed (after the warm-up).
-    pub round_trips: u64,
-    /// Round trips before timing.
+    /// Round trips per block.
+    pub block: u64,
+    /// Rounds (each: one timed block per variant).
+    pub rounds: u64,
+    /// Warm-up round trips per variant (not timed).
     pub warmup: u64,
     /// 0 = back to back; else one round trip per period on an absolute grid (ns).
     pub period_ns: u64,
+}
+
+impl PeerSpec {
+    /// The schedule: (variant, round trips, timed) in order.
+    fn schedule(&self) -> Vec<(Variant, u64, bool)> {
+        let mut v = vec![
+            (Variant::Bare, self.warmup, false),
+            (Variant::Hfpc, self.warmup, false),
+        ];
+        for r in 0..self.rounds {
+            let order = if r % 2 == 0 {
+                [Variant::Bare, Variant::Hfpc]
+            } else {
+                [Variant::Hfpc, Variant::Bare]
+            };
+            for x in order {
+                v.push((x, self.block, true));
+            }
+        }
+        v
+    }
 }
 
 fn iox(op: &'static str, service: &str, e: impl core::fmt::Debug) -> BenchError {
@@ -101,33 +118,80 @@ fn timeout(what: &str) -> BenchError {
     ))
 }
 
-/// Entry point of `hfpc bench peer`: the plant side prints `{"round_trip_ns": [...]}`.
+/// Entry point of `hfpc bench peer`: the plant side prints
+/// `{"hfpc": [round trip ns …], "bare": […]}`.
 pub fn child_main(cfg: &Config, spec: &PeerSpec) -> Result<(), BenchError> {
     init_child_logging();
-    let sched = match spec.side {
-        Side::Plant => (&cfg.runtime.plant, "runtime.plant"),
-        Side::Controller => (&cfg.runtime.controller, "runtime.controller"),
-    };
     let node = create_node(
-        &format!(
-            "hfpc-bench-{}-{}",
-            spec.variant.name(),
-            side_name(spec.side)
-        ),
+        &format!("hfpc-bench-{}", side_name(spec.side)),
         Some(spec.prefix.as_str()),
     )?;
-    let total = spec.warmup + spec.round_trips;
-    match (spec.variant, spec.side) {
-        (Variant::Hfpc, Side::Plant) => {
-            let rt = hfpc_plant(cfg, &node, spec, sched)?;
-            print_round_trips(&rt)
+    match spec.side {
+        Side::Plant => {
+            let mut hfpc = HfpcPlant::new(cfg, &node)?;
+            let mut bare = BarePlant::new(&node)?;
+            crate::rt::sched::apply(&cfg.runtime.plant, "bench-plant", "runtime.plant");
+            hfpc.wait_for_peer()?;
+            bare.wait_for_peer()?;
+            let mut out = [Vec::new(), Vec::new()];
+            let mut grid = (spec.period_ns > 0)
+                .then(|| PeriodicTimer::starting_in(20_000_000, spec.period_ns));
+            for (variant, n, timed) in spec.schedule() {
+                for _ in 0..n {
+                    if let Some(g) = grid.as_mut() {
+                        g.wait();
+                    }
+                    let rt = match variant {
+                        Variant::Hfpc => hfpc.round_trip()?,
+                        Variant::Bare => bare.round_trip()?,
+                    };
+                    if timed {
+                        out[variant as usize].push(rt);
+                    }
+                }
+            }
+            let line = serde_json::to_string(&serde_json::json!({
+                "hfpc": out[Variant::Hfpc as usize],
+                "bare": out[Variant::Bare as usize],
+            }))
+            .map_err(|e| BenchError::Io(e.to_string()))?;
+            println!("{line}");
+            Ok(())
         }
-        (Variant::Hfpc, Side::Controller) => hfpc_controller(cfg, &node, total, sched),
-        (Variant::Bare, Side::Plant) => {
-            let rt = bare_plant(&node, spec, sched)?;
-            print_round_trips(&rt)
+        Side::Controller => {
+            let hfpc = HfpcController::new(cfg, &node)?;
+            let mut bare = BareController::new(&node)?;
+            let waitset = WaitSetBuilder::new()
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<ipc::Service>()
+                .map_err(|e| iox("create", "WaitSet", e))?;
+            let wakeups = Wakeups {
+                sample: waitset
+                    .attach_notification(&hfpc.sample_listener)
+                    .map_err(|e| iox("attach", "WaitSet", e))?,
+                timer: waitset
+                    .attach_notification(&hfpc.deadline_timer)
+                    .map_err(|e| iox("attach", "WaitSet", e))?,
+                waitset: &waitset,
+            };
+            crate::rt::sched::apply(
+                &cfg.runtime.controller,
+                "bench-controller",
+                "runtime.controller",
+            );
+            let mut st = ControllerState::default();
+            for (variant, n, _) in spec.schedule() {
+                match variant {
+                    Variant::Hfpc => hfpc.serve(&mut st, &wakeups, n)?,
+                    Variant::Bare => {
+                        for _ in 0..n {
+                            bare.serve_one()?;
+                        }
+                    }
+                }
+            }
+            Ok(())
         }
-        (Variant::Bare, Side::Controller) => bare_controller(&node, total, sched),
     }
 }
 
@@ -138,79 +202,91 @@ fn side_name(s: Side) -> &'static str {
     }
 }
 
-fn print_round_trips(rt: &[u64]) -> Result<(), BenchError> {
-    let line = serde_json::to_string(&serde_json::json!({ "round_trip_ns": rt }))
-        .map_err(|e| BenchError::Io(e.to_string()))?;
-    println!("{line}");
-    Ok(())
+/// The plant end of hfpc's message path (as `hfpc-plant` in lockstep).
+struct HfpcPlant {
+    js_pub: Pub<JointState>,
+    fs_pub: Pub<ForceSensor>,
+    notifier: Notifier,
+    cmd_service: PubSub<MotorCommand>,
+    cmd_sub: Sub<MotorCommand>,
+    cmd_listener: Listener,
+    limits: Limits,
+    n: usize,
+    period_s: f64,
+    js: JointState,
+    fs: ForceSensor,
+    k: u64,
 }
 
-type Sched<'a> = (&'a crate::config::SchedConfig, &'a str);
-
-fn hfpc_plant(
-    cfg: &Config,
-    node: &IoxNode,
-    spec: &PeerSpec,
-    sched: Sched<'_>,
-) -> Result<Vec<u64>, BenchError> {
-    let names = ServiceNames::new(&cfg.runtime.service_root);
-    let js_service = open_latest::<JointState>(node, &names.joint_state())?;
-    let fs_service = open_latest::<ForceSensor>(node, &names.force_sensor())?;
-    let js_event = open_event(node, &names.joint_state())?;
-    let cmd_service = open_latest::<MotorCommand>(node, &names.motor_command())?;
-    let cmd_event = open_event(node, &names.motor_command())?;
-    let js_pub = create_publisher(&js_service, Role::Plant)?;
-    let fs_pub = create_publisher(&fs_service, Role::Plant)?;
-    let notifier = create_notifier(&js_event)?;
-    let cmd_sub = create_subscriber(&cmd_service)?;
-    let cmd_listener = create_listener(&cmd_event)?;
-    crate::rt::sched::apply(sched.0, "bench-plant", sched.1);
-    let start = monotonic_ns();
-    while cmd_service.dynamic_config().number_of_publishers() == 0 {
-        if monotonic_ns() - start > PEER_TIMEOUT_NS {
-            return Err(timeout("no controller side"));
-        }
-        std::thread::sleep(Duration::from_millis(5));
+impl HfpcPlant {
+    fn new(cfg: &Config, node: &IoxNode) -> Result<Self, BenchError> {
+        let names = ServiceNames::new(&cfg.runtime.service_root);
+        let js_service = open_latest::<JointState>(node, &names.joint_state())?;
+        let fs_service = open_latest::<ForceSensor>(node, &names.force_sensor())?;
+        let js_event = open_event(node, &names.joint_state())?;
+        let cmd_service = open_latest::<MotorCommand>(node, &names.motor_command())?;
+        let cmd_event = open_event(node, &names.motor_command())?;
+        let limits = Limits::from_config(cfg);
+        let n = (limits.n_joints as usize).min(MAX_JOINTS);
+        let mut js = JointState::zeroed();
+        let mut fs = ForceSensor::zeroed();
+        js.n_joints = n as u32;
+        fs.normal_force_n = 10.0;
+        fs.in_contact = 1;
+        Ok(HfpcPlant {
+            js_pub: create_publisher(&js_service, Role::Plant)?,
+            fs_pub: create_publisher(&fs_service, Role::Plant)?,
+            notifier: create_notifier(&js_event)?,
+            cmd_sub: create_subscriber(&cmd_service)?,
+            cmd_listener: create_listener(&cmd_event)?,
+            cmd_service,
+            limits,
+            n,
+            period_s: cfg.controller.period_s,
+            js,
+            fs,
+            k: 0,
+        })
     }
-    let limits = Limits::from_config(cfg);
-    let n = (limits.n_joints as usize).min(MAX_JOINTS);
-    let mut js = JointState::zeroed();
-    let mut fs = ForceSensor::zeroed();
-    js.n_joints = n as u32;
-    fs.normal_force_n = 10.0;
-    fs.in_contact = 1;
-    let total = spec.warmup + spec.round_trips;
-    let mut out = Vec::with_capacity(spec.round_trips as usize);
-    let mut grid =
-        (spec.period_ns > 0).then(|| PeriodicTimer::starting_in(20_000_000, spec.period_ns));
-    for k in 0..total {
-        if let Some(g) = grid.as_mut() {
-            g.wait();
+
+    fn wait_for_peer(&self) -> Result<(), BenchError> {
+        let start = monotonic_ns();
+        while self.cmd_service.dynamic_config().number_of_publishers() == 0 {
+            if monotonic_ns() - start > PEER_TIMEOUT_NS {
+                return Err(timeout("no controller side"));
+            }
+            std::thread::sleep(Duration::from_millis(5));
         }
+        Ok(())
+    }
+
+    fn round_trip(&mut self) -> Result<u64, BenchError> {
+        let k = self.k;
+        self.k += 1;
         let seq = k + 1;
-        for j in 0..n {
+        for j in 0..self.n {
             let x = 1e-3 * ((k + j as u64) % 1000) as f64;
-            js.q[j] = x;
-            js.qd[j] = -x;
-            js.current_a[j] = 0.1 * x;
+            self.js.q[j] = x;
+            self.js.qd[j] = -x;
+            self.js.current_a[j] = 0.1 * x;
         }
         let t0 = monotonic_ns();
         let h = Header {
             seq,
             stamp_ns: t0,
-            sim_time_s: k as f64 * cfg.controller.period_s,
+            sim_time_s: k as f64 * self.period_s,
             sent_ns: t0,
         };
-        js.header = h;
-        fs.header = h;
-        publish(&fs_pub, fs)?;
-        publish(&js_pub, js)?;
-        notify(&notifier)?;
+        self.js.header = h;
+        self.fs.header = h;
+        publish(&self.fs_pub, self.fs)?;
+        publish(&self.js_pub, self.js)?;
+        notify(&self.notifier)?;
         loop {
             let mut latest = None;
-            take_latest(&cmd_sub, &mut latest)?;
+            take_latest(&self.cmd_sub, &mut latest)?;
             if let Some(c) = latest {
-                c.validate(&limits)
+                c.validate(&self.limits)
                     .map_err(|r| BenchError::Child(format!("refused command: {r}")))?;
                 if c.answers_seq == seq {
                     break;
@@ -219,134 +295,167 @@ fn hfpc_plant(
             if monotonic_ns() - t0 > PEER_TIMEOUT_NS {
                 return Err(timeout("no command"));
             }
-            wait_event(&cmd_listener, POLL)?;
+            wait_event(&self.cmd_listener, POLL)?;
         }
-        let t1 = monotonic_ns();
-        if k >= spec.warmup {
-            out.push(t1 - t0);
-        }
+        Ok(monotonic_ns() - t0)
     }
-    Ok(out)
 }
 
-fn hfpc_controller(
-    cfg: &Config,
-    node: &IoxNode,
-    total: u64,
-    sched: Sched<'_>,
-) -> Result<(), BenchError> {
-    let names = ServiceNames::new(&cfg.runtime.service_root);
-    let period_ns = s_to_ns(cfg.controller.period_s);
-    // Inputs first, then outputs (as the controller service).
-    let js_service = open_latest::<JointState>(node, &names.joint_state())?;
-    let fs_service = open_latest::<ForceSensor>(node, &names.force_sensor())?;
-    let js_event = open_event(node, &names.joint_state())?;
-    let est_service = open_latest::<ParameterEstimate>(node, &names.parameter_estimate())?;
-    let js_sub = create_subscriber(&js_service)?;
-    let fs_sub = create_subscriber(&fs_service)?;
-    let sample_listener = create_listener(&js_event)?;
-    let est_sub = create_subscriber(&est_service)?;
-    let cmd_service = open_latest::<MotorCommand>(node, &names.motor_command())?;
-    let cmd_event = open_event(node, &names.motor_command())?;
-    let cmd_pub = create_publisher(&cmd_service, Role::Controller)?;
-    let cmd_notifier = create_notifier(&cmd_event)?;
-    let deadline_timer = TimerFd::new().map_err(|e| BenchError::Io(e.to_string()))?;
-    let waitset = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| iox("create", "WaitSet", e))?;
-    let sample_guard = waitset
-        .attach_notification(&sample_listener)
-        .map_err(|e| iox("attach", "WaitSet", e))?;
-    let timer_guard = waitset
-        .attach_notification(&deadline_timer)
-        .map_err(|e| iox("attach", "WaitSet", e))?;
-    crate::rt::sched::apply(sched.0, "bench-controller", sched.1);
-    let limits = Limits::from_config(cfg);
-    let n = (limits.n_joints as usize).min(MAX_JOINTS);
-    let mut cmd = MotorCommand::zeroed();
-    let mut latest_js: Option<JointState> = None;
-    let mut latest_fs: Option<ForceSensor> = None;
-    let mut latest_est: Option<ParameterEstimate> = None;
-    let mut last_seq = 0;
-    let mut cmd_seq = 0;
-    let mut served = 0;
-    let mut last_activity = monotonic_ns();
-    while served < total {
-        let mut sample_event = false;
-        let mut timer_event = false;
-        waitset
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&sample_guard) {
-                        sample_event = true;
-                    }
-                    if id.has_event_from(&timer_guard) {
-                        timer_event = true;
-                    }
-                    CallbackProgression::Continue
-                },
-                POLL,
-            )
-            .map_err(|e| iox("wait", "WaitSet", e))?;
-        if timer_event {
-            deadline_timer.drain();
-        }
-        if sample_event {
-            drain(&sample_listener)?;
-        }
-        take_latest(&js_sub, &mut latest_js)?;
-        let fresh = latest_js.filter(|j| j.header.seq > last_seq);
-        let Some(j) = fresh else {
-            if monotonic_ns() - last_activity > PEER_TIMEOUT_NS {
-                return Err(timeout("no sample"));
-            }
-            continue;
-        };
-        let mut matched = false;
-        for _ in 0..100 {
-            take_latest(&fs_sub, &mut latest_fs)?;
-            match latest_fs.map(|f| f.header.seq) {
-                Some(s) if s == j.header.seq => {
-                    matched = true;
-                    break;
-                }
-                Some(s) if s > j.header.seq => break,
-                _ => std::thread::yield_now(),
-            }
-        }
-        let (Some(fs), true) = (latest_fs, matched) else {
-            last_seq = j.header.seq;
-            continue;
-        };
-        j.validate(&limits)
-            .and_then(|_| fs.validate(&limits))
-            .map_err(|r| BenchError::Child(format!("refused sample: {r}")))?;
-        take_latest(&est_sub, &mut latest_est)?;
-        last_seq = j.header.seq;
-        last_activity = monotonic_ns();
-        cmd_seq += 1;
-        cmd.n_joints = n as u32;
-        cmd.enable = 1;
-        for k in 0..n {
-            cmd.voltage_v[k] = -2.0 * j.q[k] - 0.1 * j.qd[k];
-        }
-        let now = monotonic_ns();
-        cmd.header = Header {
-            seq: cmd_seq,
-            stamp_ns: j.header.stamp_ns,
-            sim_time_s: j.header.sim_time_s,
-            sent_ns: now,
-        };
-        cmd.answers_seq = j.header.seq;
-        publish(&cmd_pub, cmd)?;
-        notify(&cmd_notifier)?;
-        deadline_timer
-            .arm_at(j.header.stamp_ns + period_ns + period_ns / 2)
-            .map_err(|e| BenchError::Io(e.to_string()))?;
-        served += 1;
+/// The controller end of hfpc's message path (as `hfpc-controller`, without the control law):
+/// the ports (borrowed by the WaitSet's guards for the whole run) …
+struct HfpcController {
+    js_sub: Sub<JointState>,
+    fs_sub: Sub<ForceSensor>,
+    sample_listener: Listener,
+    est_sub: Sub<ParameterEstimate>,
+    cmd_pub: Pub<MotorCommand>,
+    cmd_notifier: Notifier,
+    deadline_timer: TimerFd,
+    limits: Limits,
+    n: usize,
+    period_ns: u64,
+}
+
+/// … and its state.
+#[derive(Default)]
+struct ControllerState {
+    cmd: Option<MotorCommand>,
+    latest_js: Option<JointState>,
+    latest_fs: Option<ForceSensor>,
+    latest_est: Option<ParameterEstimate>,
+    last_seq: u64,
+    cmd_seq: u64,
+}
+
+/// The controller's WaitSet with the sample listener and the deadline timer attached.
+struct Wakeups<'w, 'a> {
+    waitset: &'w WaitSet<ipc::Service>,
+    sample: WaitSetGuard<'w, 'a, ipc::Service>,
+    timer: WaitSetGuard<'w, 'a, ipc::Service>,
+}
+
+impl HfpcController {
+    fn new(cfg: &Config, node: &IoxNode) -> Result<Self, BenchError> {
+        let names = ServiceNames::new(&cfg.runtime.service_root);
+        // Inputs first, then outputs (as the controller service).
+        let js_service = open_latest::<JointState>(node, &names.joint_state())?;
+        let fs_service = open_latest::<ForceSensor>(node, &names.force_sensor())?;
+        let js_event = open_event(node, &names.joint_state())?;
+        let est_service = open_latest::<ParameterEstimate>(node, &names.parameter_estimate())?;
+        let js_sub = create_subscriber(&js_service)?;
+        let fs_sub = create_subscriber(&fs_service)?;
+        let sample_listener = create_listener(&js_event)?;
+        let est_sub = create_subscriber(&est_service)?;
+        let cmd_service = open_latest::<MotorCommand>(node, &names.motor_command())?;
+        let cmd_event = open_event(node, &names.motor_command())?;
+        let cmd_pub = create_publisher(&cmd_service, Role::Controller)?;
+        let cmd_notifier = create_notifier(&cmd_event)?;
+        let deadline_timer = TimerFd::new().map_err(|e| BenchError::Io(e.to_string()))?;
+        let limits = Limits::from_config(cfg);
+        let n = (limits.n_joints as usize).min(MAX_JOINTS);
+        Ok(HfpcController {
+            js_sub,
+            fs_sub,
+            sample_listener,
+            est_sub,
+            cmd_pub,
+            cmd_notifier,
+            deadline_timer,
+            limits,
+            n,
+            period_ns: s_to_ns(cfg.controller.period_s),
+        })
     }
-    Ok(())
+
+    /// Answer the next `count` samples.
+    fn serve(
+        &self,
+        st: &mut ControllerState,
+        w: &Wakeups<'_, '_>,
+        count: u64,
+    ) -> Result<(), BenchError> {
+        let mut served = 0;
+        let mut last_activity = monotonic_ns();
+        while served < count {
+            let mut sample_event = false;
+            let mut timer_event = false;
+            w.waitset
+                .wait_and_process_once_with_timeout(
+                    |id| {
+                        if id.has_event_from(&w.sample) {
+                            sample_event = true;
+                        }
+                        if id.has_event_from(&w.timer) {
+                            timer_event = true;
+                        }
+                        CallbackProgression::Continue
+                    },
+                    POLL,
+                )
+                .map_err(|e| iox("wait", "WaitSet", e))?;
+            if timer_event {
+                self.deadline_timer.drain();
+            }
+            if sample_event {
+                drain(&self.sample_listener)?;
+            }
+            take_latest(&self.js_sub, &mut st.latest_js)?;
+            let last_seq = st.last_seq;
+            let Some(j) = st.latest_js.filter(|j| j.header.seq > last_seq) else {
+                if monotonic_ns() - last_activity > PEER_TIMEOUT_NS {
+                    return Err(timeout("no sample"));
+                }
+                continue;
+            };
+            let mut matched = false;
+            for _ in 0..100 {
+                take_latest(&self.fs_sub, &mut st.latest_fs)?;
+                match st.latest_fs.map(|f| f.header.seq) {
+                    Some(s) if s == j.header.seq => {
+                        matched = true;
+                        break;
+                    }
+                    Some(s) if s > j.header.seq => break,
+                    _ => std::thread::yield_now(),
+                }
+            }
+            let (Some(fs), true) = (st.latest_fs, matched) else {
+                return Err(BenchError::Child(format!(
+                    "no force sample for joint state {}",
+                    j.header.seq
+                )));
+            };
+            j.validate(&self.limits)
+                .and_then(|_| fs.validate(&self.limits))
+                .map_err(|r| BenchError::Child(format!("refused sample: {r}")))?;
+            take_latest(&self.est_sub, &mut st.latest_est)?;
+            st.last_seq = j.header.seq;
+            last_activity = monotonic_ns();
+            st.cmd_seq += 1;
+            let n = self.n;
+            let cmd = st.cmd.get_or_insert_with(MotorCommand::zeroed);
+            cmd.n_joints = n as u32;
+            cmd.enable = 1;
+            for k in 0..n {
+                cmd.voltage_v[k] = -2.0 * j.q[k] - 0.1 * j.qd[k];
+            }
+            let now = monotonic_ns();
+            cmd.header = Header {
+                seq: st.cmd_seq,
+                stamp_ns: j.header.stamp_ns,
+                sim_time_s: j.header.sim_time_s,
+                sent_ns: now,
+            };
+            cmd.answers_seq = j.header.seq;
+            publish(&self.cmd_pub, *cmd)?;
+            notify(&self.cmd_notifier)?;
+            self.deadline_timer
+                .arm_at(j.header.stamp_ns + self.period_ns + self.period_ns / 2)
+                .map_err(|e| BenchError::Io(e.to_string()))?;
+            served += 1;
+        }
+        Ok(())
+    }
 }
 
 type Request = [u8; REQUEST_BYTES];
@@ -377,131 +486,166 @@ fn bare_event(node: &IoxNode, name: &str) -> Result<Event, BenchError> {
 const A2B: &str = "hfpc-bench/bare/a2b";
 const B2A: &str = "hfpc-bench/bare/b2a";
 
-fn bare_plant(node: &IoxNode, spec: &PeerSpec, sched: Sched<'_>) -> Result<Vec<u64>, BenchError> {
-    let a2b = bare_service::<Request>(node, A2B)?;
-    let b2a = bare_service::<Reply>(node, B2A)?;
-    let a2b_ev = bare_event(node, A2B)?;
-    let b2a_ev = bare_event(node, B2A)?;
-    let publisher = a2b
-        .publisher_builder()
-        .create()
-        .map_err(|e| iox("create publisher", A2B, e))?;
-    let subscriber = b2a
-        .subscriber_builder()
-        .create()
-        .map_err(|e| iox("create subscriber", B2A, e))?;
-    let notifier = a2b_ev
-        .notifier_builder()
-        .create()
-        .map_err(|e| iox("create notifier", A2B, e))?;
-    let listener = b2a_ev
-        .listener_builder()
-        .create()
-        .map_err(|e| iox("create listener", B2A, e))?;
-    crate::rt::sched::apply(sched.0, "bench-plant", sched.1);
-    let start = monotonic_ns();
-    while b2a.dynamic_config().number_of_publishers() == 0 {
-        if monotonic_ns() - start > PEER_TIMEOUT_NS {
-            return Err(timeout("no controller side"));
-        }
-        std::thread::sleep(Duration::from_millis(5));
+/// The plant end of the bare ping-pong.
+struct BarePlant {
+    b2a: PubSub<Reply>,
+    publisher: Pub<Request>,
+    subscriber: Sub<Reply>,
+    notifier: Notifier,
+    listener: Listener,
+    request: Request,
+    k: u64,
+}
+
+impl BarePlant {
+    fn new(node: &IoxNode) -> Result<Self, BenchError> {
+        let a2b = bare_service::<Request>(node, A2B)?;
+        let b2a = bare_service::<Reply>(node, B2A)?;
+        let a2b_ev = bare_event(node, A2B)?;
+        let b2a_ev = bare_event(node, B2A)?;
+        Ok(BarePlant {
+            publisher: a2b
+                .publisher_builder()
+                .create()
+                .map_err(|e| iox("create publisher", A2B, e))?,
+            subscriber: b2a
+                .subscriber_builder()
+                .create()
+                .map_err(|e| iox("create subscriber", B2A, e))?,
+            notifier: a2b_ev
+                .notifier_builder()
+                .create()
+                .map_err(|e| iox("create notifier", A2B, e))?,
+            listener: b2a_ev
+                .listener_builder()
+                .create()
+                .map_err(|e| iox("create listener", B2A, e))?,
+            b2a,
+            request: [0; REQUEST_BYTES],
+            k: 0,
+        })
     }
-    let mut request: Request = [0; REQUEST_BYTES];
-    let total = spec.warmup + spec.round_trips;
-    let mut out = Vec::with_capacity(spec.round_trips as usize);
-    let mut grid =
-        (spec.period_ns > 0).then(|| PeriodicTimer::starting_in(20_000_000, spec.period_ns));
-    for k in 0..total {
-        if let Some(g) = grid.as_mut() {
-            g.wait();
+
+    fn wait_for_peer(&self) -> Result<(), BenchError> {
+        let start = monotonic_ns();
+        while self.b2a.dynamic_config().number_of_publishers() == 0 {
+            if monotonic_ns() - start > PEER_TIMEOUT_NS {
+                return Err(timeout("no controller side"));
+            }
+            std::thread::sleep(Duration::from_millis(5));
         }
+        Ok(())
+    }
+
+    fn round_trip(&mut self) -> Result<u64, BenchError> {
+        let k = self.k;
+        self.k += 1;
         let seq = k + 1;
-        request[8..].fill((k % 251) as u8);
+        self.request[8..].fill((k % 251) as u8);
         let t0 = monotonic_ns();
-        request[..8].copy_from_slice(&seq.to_le_bytes());
-        publisher
-            .send_copy(request)
+        self.request[..8].copy_from_slice(&seq.to_le_bytes());
+        self.publisher
+            .send_copy(self.request)
             .map_err(|e| iox("send", A2B, e))?;
-        notifier.notify().map_err(|e| iox("notify", A2B, e))?;
+        self.notifier.notify().map_err(|e| iox("notify", A2B, e))?;
         loop {
-            match subscriber.receive().map_err(|e| iox("receive", B2A, e))? {
+            match self
+                .subscriber
+                .receive()
+                .map_err(|e| iox("receive", B2A, e))?
+            {
                 Some(s) if s.payload()[..8] == seq.to_le_bytes() => break,
                 Some(_) => {}
                 None => {
                     if monotonic_ns() - t0 > PEER_TIMEOUT_NS {
                         return Err(timeout("no reply"));
                     }
-                    listener
+                    self.listener
                         .timed_wait(|_| {}, POLL)
                         .map_err(|e| iox("timed_wait", B2A, e))?;
                 }
             }
         }
-        let t1 = monotonic_ns();
-        if k >= spec.warmup {
-            out.push(t1 - t0);
-        }
+        Ok(monotonic_ns() - t0)
     }
-    Ok(out)
 }
 
-fn bare_controller(node: &IoxNode, total: u64, sched: Sched<'_>) -> Result<(), BenchError> {
-    let a2b = bare_service::<Request>(node, A2B)?;
-    let b2a = bare_service::<Reply>(node, B2A)?;
-    let a2b_ev = bare_event(node, A2B)?;
-    let b2a_ev = bare_event(node, B2A)?;
-    let subscriber = a2b
-        .subscriber_builder()
-        .create()
-        .map_err(|e| iox("create subscriber", A2B, e))?;
-    let listener = a2b_ev
-        .listener_builder()
-        .create()
-        .map_err(|e| iox("create listener", A2B, e))?;
-    let publisher = b2a
-        .publisher_builder()
-        .create()
-        .map_err(|e| iox("create publisher", B2A, e))?;
-    let notifier = b2a_ev
-        .notifier_builder()
-        .create()
-        .map_err(|e| iox("create notifier", B2A, e))?;
-    crate::rt::sched::apply(sched.0, "bench-controller", sched.1);
-    let mut reply: Reply = [0; REPLY_BYTES];
-    let mut served = 0;
-    let mut last_activity = monotonic_ns();
-    while served < total {
-        listener
-            .timed_wait(|_| {}, POLL)
-            .map_err(|e| iox("timed_wait", A2B, e))?;
-        let mut got = false;
-        while let Some(s) = subscriber.receive().map_err(|e| iox("receive", A2B, e))? {
-            reply[..8].copy_from_slice(&s.payload()[..8]);
-            reply[8] = s.payload()[8];
-            publisher
-                .send_copy(reply)
-                .map_err(|e| iox("send", B2A, e))?;
-            notifier.notify().map_err(|e| iox("notify", B2A, e))?;
-            served += 1;
-            got = true;
-        }
-        if got {
-            last_activity = monotonic_ns();
-        } else if monotonic_ns() - last_activity > PEER_TIMEOUT_NS {
-            return Err(timeout("no request"));
+/// The controller end of the bare ping-pong.
+struct BareController {
+    subscriber: Sub<Request>,
+    listener: Listener,
+    publisher: Pub<Reply>,
+    notifier: Notifier,
+    reply: Reply,
+}
+
+impl BareController {
+    fn new(node: &IoxNode) -> Result<Self, BenchError> {
+        let a2b = bare_service::<Request>(node, A2B)?;
+        let b2a = bare_service::<Reply>(node, B2A)?;
+        let a2b_ev = bare_event(node, A2B)?;
+        let b2a_ev = bare_event(node, B2A)?;
+        // Inputs first, then outputs (the plant side waits for the reply publisher).
+        let subscriber = a2b
+            .subscriber_builder()
+            .create()
+            .map_err(|e| iox("create subscriber", A2B, e))?;
+        let listener = a2b_ev
+            .listener_builder()
+            .create()
+            .map_err(|e| iox("create listener", A2B, e))?;
+        Ok(BareController {
+            subscriber,
+            listener,
+            publisher: b2a
+                .publisher_builder()
+                .create()
+                .map_err(|e| iox("create publisher", B2A, e))?,
+            notifier: b2a_ev
+                .notifier_builder()
+                .create()
+                .map_err(|e| iox("create notifier", B2A, e))?,
+            reply: [0; REPLY_BYTES],
+        })
+    }
+
+    /// Wait for the next request and answer it.
+    fn serve_one(&mut self) -> Result<(), BenchError> {
+        let start = monotonic_ns();
+        loop {
+            if let Some(s) = self
+                .subscriber
+                .receive()
+                .map_err(|e| iox("receive", A2B, e))?
+            {
+                self.reply[..8].copy_from_slice(&s.payload()[..8]);
+                self.reply[8] = s.payload()[8];
+                self.publisher
+                    .send_copy(self.reply)
+                    .map_err(|e| iox("send", B2A, e))?;
+                self.notifier.notify().map_err(|e| iox("notify", B2A, e))?;
+                return Ok(());
+            }
+            if monotonic_ns() - start > PEER_TIMEOUT_NS {
+                return Err(timeout("no request"));
+            }
+            self.listener
+                .timed_wait(|_| {}, POLL)
+                .map_err(|e| iox("timed_wait", A2B, e))?;
         }
     }
-    Ok(())
 }
 
 /// Sizes of a bus benchmark.
 #[derive(Debug, Clone)]
 pub struct BusSpec {
-    /// Timed round trips per variant (split over the runs).
+    /// Timed round trips per variant (split over the runs and blocks).
     pub round_trips: u64,
-    /// Interleaved runs per variant.
+    /// Runs: a fresh pair of peer processes each.
     pub runs: u32,
-    /// Warm-up round trips per run.
+    /// Round trips per block (the variants alternate block by block).
+    pub block: u64,
+    /// Warm-up round trips per variant and run.
     pub warmup: u64,
     /// 0 = back to back, else paced (ns).
     pub period_ns: u64,
@@ -509,10 +653,9 @@ pub struct BusSpec {
 
 fn spawn_peer(
     c: &Common,
-    variant: Variant,
     side: Side,
     prefix: &str,
-    round_trips: u64,
+    rounds: u64,
     spec: &BusSpec,
 ) -> Result<std::process::Child, BenchError> {
     let mut cmd = Command::new(exe()?);
@@ -520,10 +663,11 @@ fn spawn_peer(
     for s in &c.sets {
         cmd.arg("--set").arg(s);
     }
-    cmd.args(["--variant", variant.name(), "--side", side_name(side)])
-        .args(["--prefix", prefix])
-        .arg("--round-trips")
-        .arg(round_trips.to_string())
+    cmd.args(["--side", side_name(side), "--prefix", prefix])
+        .arg("--block")
+        .arg(spec.block.to_string())
+        .arg("--rounds")
+        .arg(rounds.to_string())
         .arg("--warmup")
         .arg(spec.warmup.to_string())
         .arg("--period-ns")
@@ -538,16 +682,11 @@ fn spawn_peer(
         .map_err(|e| BenchError::Child(format!("cannot start a bus peer: {e}")))
 }
 
-/// One run of one variant: two processes; returns the round trips (ns).
-fn run_pair(
-    c: &Common,
-    variant: Variant,
-    round_trips: u64,
-    spec: &BusSpec,
-) -> Result<Vec<u64>, BenchError> {
-    let prefix = unique_prefix(&format!("bus{}", variant.name()));
-    let mut ctrl = spawn_peer(c, variant, Side::Controller, &prefix, round_trips, spec)?;
-    let plant = match spawn_peer(c, variant, Side::Plant, &prefix, round_trips, spec) {
+/// One run: a pair of peer processes; returns the round trips (ns) of [hfpc, bare].
+fn run_pair(c: &Common, rounds: u64, spec: &BusSpec) -> Result<[Vec<u64>; 2], BenchError> {
+    let prefix = unique_prefix("bus");
+    let mut ctrl = spawn_peer(c, Side::Controller, &prefix, rounds, spec)?;
+    let plant = match spawn_peer(c, Side::Plant, &prefix, rounds, spec) {
         Ok(p) => p,
         Err(e) => {
             let _ = ctrl.kill();
@@ -562,8 +701,7 @@ fn run_pair(
     let out = out?;
     if !out.status.success() {
         return Err(BenchError::Child(format!(
-            "{} plant-side peer failed ({})",
-            variant.name(),
+            "plant-side bus peer failed ({})",
             out.status
         )));
     }
@@ -571,21 +709,24 @@ fn run_pair(
         Ok(s) if s.success() => {}
         other => {
             return Err(BenchError::Child(format!(
-                "{} controller-side peer failed ({other:?})",
-                variant.name()
+                "controller-side bus peer failed ({other:?})"
             )))
         }
     }
     let v = parse_child_json("bus peer", &out.stdout)?;
-    let rt: Vec<u64> = serde_json::from_value(v["round_trip_ns"].clone())
-        .map_err(|e| BenchError::Child(format!("bus peer output: {e}")))?;
-    if rt.len() as u64 != round_trips {
-        return Err(BenchError::Child(format!(
-            "bus peer timed {} round trips, expected {round_trips}",
-            rt.len()
-        )));
-    }
-    Ok(rt)
+    let get = |k: &str| -> Result<Vec<u64>, BenchError> {
+        let rt: Vec<u64> = serde_json::from_value(v[k].clone())
+            .map_err(|e| BenchError::Child(format!("bus peer output: {e}")))?;
+        if rt.len() as u64 != rounds * spec.block {
+            return Err(BenchError::Child(format!(
+                "bus peer timed {} {k} round trips, expected {}",
+                rt.len(),
+                rounds * spec.block
+            )));
+        }
+        Ok(rt)
+    };
+    Ok([get("hfpc")?, get("bare")?])
 }
 
 /// Run the bus benchmark.
@@ -593,22 +734,21 @@ pub fn run(c: &Common, spec: &BusSpec) -> Result<Report, BenchError> {
     let cfg = c.load(&[])?;
     let mut machine = Machine::start();
     let runs = spec.runs.max(1);
-    let per_run = (spec.round_trips / u64::from(runs)).max(1);
+    let block = spec.block.max(1);
+    let spec = &BusSpec {
+        block,
+        ..spec.clone()
+    };
+    let rounds = (spec.round_trips / u64::from(runs) / block).max(1);
+    let per_run = rounds * block;
     let mut hist = [LatencyHistogram::new(), LatencyHistogram::new()];
     let mut per_run_p50 = [Vec::new(), Vec::new()];
     let mut per_run_p99 = [Vec::new(), Vec::new()];
-    for r in 0..runs {
-        // Alternate the order so that a drift of the machine hits both variants alike.
-        let order = if r % 2 == 0 {
-            [Variant::Bare, Variant::Hfpc]
-        } else {
-            [Variant::Hfpc, Variant::Bare]
-        };
-        for v in order {
-            let i = v as usize;
-            let rt = run_pair(c, v, per_run, spec)?;
+    for _ in 0..runs {
+        let both = run_pair(c, rounds, spec)?;
+        for (i, rt) in both.iter().enumerate() {
             let mut h = LatencyHistogram::new();
-            for &x in &rt {
+            for &x in rt {
                 h.record(x);
                 hist[i].record(x);
             }
@@ -627,6 +767,11 @@ pub fn run(c: &Common, spec: &BusSpec) -> Result<Report, BenchError> {
         .zip(&per_run_p50[1])
         .map(|(h, b)| ratio(*h, *b))
         .collect();
+    let per_run_ratio_p99: Vec<Option<f64>> = per_run_p99[0]
+        .iter()
+        .zip(&per_run_p99[1])
+        .map(|(h, b)| ratio(*h, *b))
+        .collect();
     let med_run_ratio = median(
         &per_run_ratio_p50
             .iter()
@@ -643,6 +788,7 @@ pub fn run(c: &Common, spec: &BusSpec) -> Result<Report, BenchError> {
         "reply_bytes": REPLY_BYTES,
         "runs": runs,
         "round_trips_per_run": per_run,
+        "block": block,
         "warmup_per_run": spec.warmup,
         "period_ns": spec.period_ns,
         "sched": {
@@ -655,13 +801,14 @@ pub fn run(c: &Common, spec: &BusSpec) -> Result<Report, BenchError> {
         "ratio_p99": r99,
         "per_run_ratio_p50": per_run_ratio_p50,
         "median_per_run_ratio_p50": med_run_ratio,
+        "per_run_ratio_p99": per_run_ratio_p99,
         "goal_ratio_max": GOAL,
         "meets_goal_p50": r50.map(|r| r <= GOAL),
         "meets_goal_p99": r99.map(|r| r <= GOAL),
     });
     let mut t = String::new();
     t.push_str(&format!(
-        "hfpc bench bus: plant→controller→plant round trip, {runs} interleaved runs × {per_run} round trips per variant{}\n",
+        "hfpc bench bus: plant→controller→plant round trip, {runs} runs × {per_run} round trips per variant, alternating in blocks of {block}{}\n",
         if spec.period_ns > 0 {
             format!(", one per {} µs", spec.period_ns / 1000)
         } else {

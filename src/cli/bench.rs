@@ -45,10 +45,13 @@ pub struct BusArgs {
     /// Timed round trips per variant (split over the runs).
     #[arg(long, default_value_t = 20_000)]
     round_trips: u64,
-    /// Interleaved runs per variant.
-    #[arg(long, default_value_t = 10)]
+    /// Runs (a fresh pair of peer processes each).
+    #[arg(long, default_value_t = 4)]
     runs: u32,
-    /// Warm-up round trips per run (not timed).
+    /// Round trips per block: the two variants alternate block by block.
+    #[arg(long, default_value_t = 50)]
+    block: u64,
+    /// Warm-up round trips per variant and run (not timed).
     #[arg(long, default_value_t = 200)]
     warmup: u64,
     /// One round trip per period (µs) on an absolute grid; 0 = back to back.
@@ -104,13 +107,13 @@ pub struct PeerArgs {
     #[arg(long = "set")]
     set: Vec<String>,
     #[arg(long, value_enum)]
-    variant: bench::bus::Variant,
-    #[arg(long, value_enum)]
     side: bench::bus::Side,
     #[arg(long)]
     prefix: String,
     #[arg(long)]
-    round_trips: u64,
+    block: u64,
+    #[arg(long)]
+    rounds: u64,
     #[arg(long)]
     warmup: u64,
     #[arg(long, default_value_t = 0)]
@@ -207,6 +210,7 @@ fn run_bench(cmd: &BenchCommand) -> Result<(Report, CommonArgs, Common, bool), B
                 bench::bus::BusSpec {
                     round_trips: 400,
                     runs: 2,
+                    block: 50,
                     warmup: 50,
                     period_ns: a.period_us * 1000,
                 }
@@ -214,6 +218,7 @@ fn run_bench(cmd: &BenchCommand) -> Result<(Report, CommonArgs, Common, bool), B
                 bench::bus::BusSpec {
                     round_trips: a.round_trips.max(1),
                     runs: a.runs.max(1),
+                    block: a.block.max(1),
                     warmup: a.warmup,
                     period_ns: a.period_us * 1000,
                 }
@@ -277,10 +282,10 @@ fn child(cmd: &BenchCommand) -> Option<Result<(), BenchError>> {
             bench::bus::child_main(
                 &cfg,
                 &bench::bus::PeerSpec {
-                    variant: a.variant,
                     side: a.side,
                     prefix: a.prefix.clone(),
-                    round_trips: a.round_trips,
+                    block: a.block,
+                    rounds: a.rounds,
                     warmup: a.warmup,
                     period_ns: a.period_ns,
                 },
