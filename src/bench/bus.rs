@@ -50,8 +50,26 @@ const PEER_TIMEOUT_NS: u64 = 10_000_000_000;
 pub enum Variant {
     /// hfpc's services, QoS, WaitSet, validation.
     Hfpc = 0,
-    /// Bare iceoryx2 ping-pong of the same sizes.
-    Bare = 1,
+    /// Bare iceoryx2 ping-pong of the same sizes, the controller side waiting in a WaitSet
+    /// (the wakeup mechanism of `hfpc-controller`): the baseline.
+    BareWaitSet = 1,
+    /// Bare ping-pong, the controller side blocking on the listener itself (as iceoryx2's own
+    /// event benchmark).
+    Bare = 2,
+}
+
+/// All variants, in output order.
+pub const VARIANTS: [Variant; 3] = [Variant::Hfpc, Variant::BareWaitSet, Variant::Bare];
+
+impl Variant {
+    /// Key in the output.
+    pub fn key(self) -> &'static str {
+        match self {
+            Variant::Hfpc => "hfpc",
+            Variant::BareWaitSet => "bare_waitset",
+            Variant::Bare => "bare",
+        }
+    }
 }
 
 /// Which end of the round trip.
@@ -64,8 +82,8 @@ pub enum Side {
 }
 
 /// One peer process of a run. Both peers hold the ports of both variants and follow the same
-/// schedule: warm-up blocks, then `blocks` rounds of one block of each variant, the order
-/// alternating from round to round (ABBA…), so that both variants see the same machine state.
+/// schedule: warm-up blocks, then `rounds` rounds of one block of each variant, the order
+/// rotating from round to round, so that every variant sees the same machine state.
 #[derive(Debug, Clone)]
 pub struct PeerSpec {
     /// End.
@@ -85,18 +103,11 @@ pub struct PeerSpec {
 impl PeerSpec {
     /// The schedule: (variant, round trips, timed) in order.
     fn schedule(&self) -> Vec<(Variant, u64, bool)> {
-        let mut v = vec![
-            (Variant::Bare, self.warmup, false),
-            (Variant::Hfpc, self.warmup, false),
-        ];
-        for r in 0..self.rounds {
-            let order = if r % 2 == 0 {
-                [Variant::Bare, Variant::Hfpc]
-            } else {
-                [Variant::Hfpc, Variant::Bare]
-            };
-            for x in order {
-                v.push((x, self.block, true));
+        let mut v: Vec<_> = VARIANTS.iter().map(|&x| (x, self.warmup, false)).collect();
+        for r in 0..self.rounds as usize {
+            // Rotate the order from round to round (a drift hits every variant alike).
+            for i in 0..VARIANTS.len() {
+                v.push((VARIANTS[(i + r) % VARIANTS.len()], self.block, true));
             }
         }
         v
@@ -133,7 +144,7 @@ pub fn child_main(cfg: &Config, spec: &PeerSpec) -> Result<(), BenchError> {
             crate::rt::sched::apply(&cfg.runtime.plant, "bench-plant", "runtime.plant");
             hfpc.wait_for_peer()?;
             bare.wait_for_peer()?;
-            let mut out = [Vec::new(), Vec::new()];
+            let mut out = [Vec::new(), Vec::new(), Vec::new()];
             let mut grid = (spec.period_ns > 0)
                 .then(|| PeriodicTimer::starting_in(20_000_000, spec.period_ns));
             for (variant, n, timed) in spec.schedule() {
@@ -143,7 +154,7 @@ pub fn child_main(cfg: &Config, spec: &PeerSpec) -> Result<(), BenchError> {
                     }
                     let rt = match variant {
                         Variant::Hfpc => hfpc.round_trip()?,
-                        Variant::Bare => bare.round_trip()?,
+                        Variant::Bare | Variant::BareWaitSet => bare.round_trip()?,
                     };
                     if timed {
                         out[variant as usize].push(rt);
@@ -152,6 +163,7 @@ pub fn child_main(cfg: &Config, spec: &PeerSpec) -> Result<(), BenchError> {
             }
             let line = serde_json::to_string(&serde_json::json!({
                 "hfpc": out[Variant::Hfpc as usize],
+                "bare_waitset": out[Variant::BareWaitSet as usize],
                 "bare": out[Variant::Bare as usize],
             }))
             .map_err(|e| BenchError::Io(e.to_string()))?;
@@ -160,7 +172,7 @@ pub fn child_main(cfg: &Config, spec: &PeerSpec) -> Result<(), BenchError> {
         }
         Side::Controller => {
             let hfpc = HfpcController::new(cfg, &node)?;
-            let mut bare = BareController::new(&node)?;
+            let bare = BareController::new(&node)?;
             let waitset = WaitSetBuilder::new()
                 .signal_handling_mode(SignalHandlingMode::Disabled)
                 .create::<ipc::Service>()
@@ -174,6 +186,13 @@ pub fn child_main(cfg: &Config, spec: &PeerSpec) -> Result<(), BenchError> {
                     .map_err(|e| iox("attach", "WaitSet", e))?,
                 waitset: &waitset,
             };
+            let bare_waitset = WaitSetBuilder::new()
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<ipc::Service>()
+                .map_err(|e| iox("create", "WaitSet", e))?;
+            let bare_guard = bare_waitset
+                .attach_notification(&bare.listener)
+                .map_err(|e| iox("attach", "WaitSet", e))?;
             crate::rt::sched::apply(
                 &cfg.runtime.controller,
                 "bench-controller",
@@ -186,6 +205,11 @@ pub fn child_main(cfg: &Config, spec: &PeerSpec) -> Result<(), BenchError> {
                     Variant::Bare => {
                         for _ in 0..n {
                             bare.serve_one()?;
+                        }
+                    }
+                    Variant::BareWaitSet => {
+                        for _ in 0..n {
+                            bare.serve_one_waitset(&bare_waitset, &bare_guard)?;
                         }
                     }
                 }
@@ -576,7 +600,6 @@ struct BareController {
     listener: Listener,
     publisher: Pub<Reply>,
     notifier: Notifier,
-    reply: Reply,
 }
 
 impl BareController {
@@ -605,25 +628,33 @@ impl BareController {
                 .notifier_builder()
                 .create()
                 .map_err(|e| iox("create notifier", B2A, e))?,
-            reply: [0; REPLY_BYTES],
         })
     }
 
-    /// Wait for the next request and answer it.
-    fn serve_one(&mut self) -> Result<(), BenchError> {
+    /// Answer a pending request, if there is one.
+    fn answer(&self) -> Result<bool, BenchError> {
+        let Some(s) = self
+            .subscriber
+            .receive()
+            .map_err(|e| iox("receive", A2B, e))?
+        else {
+            return Ok(false);
+        };
+        let mut reply: Reply = [0; REPLY_BYTES];
+        reply[..8].copy_from_slice(&s.payload()[..8]);
+        reply[8] = s.payload()[8];
+        self.publisher
+            .send_copy(reply)
+            .map_err(|e| iox("send", B2A, e))?;
+        self.notifier.notify().map_err(|e| iox("notify", B2A, e))?;
+        Ok(true)
+    }
+
+    /// Wait for the next request (blocking on the listener) and answer it.
+    fn serve_one(&self) -> Result<(), BenchError> {
         let start = monotonic_ns();
         loop {
-            if let Some(s) = self
-                .subscriber
-                .receive()
-                .map_err(|e| iox("receive", A2B, e))?
-            {
-                self.reply[..8].copy_from_slice(&s.payload()[..8]);
-                self.reply[8] = s.payload()[8];
-                self.publisher
-                    .send_copy(self.reply)
-                    .map_err(|e| iox("send", B2A, e))?;
-                self.notifier.notify().map_err(|e| iox("notify", B2A, e))?;
+            if self.answer()? {
                 return Ok(());
             }
             if monotonic_ns() - start > PEER_TIMEOUT_NS {
@@ -632,6 +663,38 @@ impl BareController {
             self.listener
                 .timed_wait(|_| {}, POLL)
                 .map_err(|e| iox("timed_wait", A2B, e))?;
+        }
+    }
+
+    /// Wait for the next request in a WaitSet (then drain the listener) and answer it.
+    fn serve_one_waitset(
+        &self,
+        waitset: &WaitSet<ipc::Service>,
+        guard: &WaitSetGuard<'_, '_, ipc::Service>,
+    ) -> Result<(), BenchError> {
+        let start = monotonic_ns();
+        loop {
+            let mut event = false;
+            waitset
+                .wait_and_process_once_with_timeout(
+                    |id| {
+                        if id.has_event_from(guard) {
+                            event = true;
+                        }
+                        CallbackProgression::Continue
+                    },
+                    POLL,
+                )
+                .map_err(|e| iox("wait", "WaitSet", e))?;
+            if event {
+                drain(&self.listener)?;
+            }
+            if self.answer()? {
+                return Ok(());
+            }
+            if monotonic_ns() - start > PEER_TIMEOUT_NS {
+                return Err(timeout("no request"));
+            }
         }
     }
 }
@@ -682,8 +745,9 @@ fn spawn_peer(
         .map_err(|e| BenchError::Child(format!("cannot start a bus peer: {e}")))
 }
 
-/// One run: a pair of peer processes; returns the round trips (ns) of [hfpc, bare].
-fn run_pair(c: &Common, rounds: u64, spec: &BusSpec) -> Result<[Vec<u64>; 2], BenchError> {
+/// One run: a pair of peer processes; returns the round trips (ns) per variant
+/// ([`VARIANTS`] order).
+fn run_pair(c: &Common, rounds: u64, spec: &BusSpec) -> Result<Vec<Vec<u64>>, BenchError> {
     let prefix = unique_prefix("bus");
     let mut ctrl = spawn_peer(c, Side::Controller, &prefix, rounds, spec)?;
     let plant = match spawn_peer(c, Side::Plant, &prefix, rounds, spec) {
@@ -726,7 +790,7 @@ fn run_pair(c: &Common, rounds: u64, spec: &BusSpec) -> Result<[Vec<u64>; 2], Be
         }
         Ok(rt)
     };
-    Ok([get("hfpc")?, get("bare")?])
+    VARIANTS.iter().map(|v| get(v.key())).collect()
 }
 
 /// Run the bus benchmark.
@@ -741,44 +805,35 @@ pub fn run(c: &Common, spec: &BusSpec) -> Result<Report, BenchError> {
     };
     let rounds = (spec.round_trips / u64::from(runs) / block).max(1);
     let per_run = rounds * block;
-    let mut hist = [LatencyHistogram::new(), LatencyHistogram::new()];
-    let mut per_run_p50 = [Vec::new(), Vec::new()];
-    let mut per_run_p99 = [Vec::new(), Vec::new()];
+    let nv = VARIANTS.len();
+    let mut hist: Vec<LatencyHistogram> = (0..nv).map(|_| LatencyHistogram::new()).collect();
+    let mut runs_dist: Vec<Vec<Dist>> = vec![Vec::new(); nv];
     for _ in 0..runs {
-        let both = run_pair(c, rounds, spec)?;
-        for (i, rt) in both.iter().enumerate() {
+        let all = run_pair(c, rounds, spec)?;
+        for (i, rt) in all.iter().enumerate() {
             let mut h = LatencyHistogram::new();
             for &x in rt {
                 h.record(x);
                 hist[i].record(x);
             }
-            let d = Dist::of(&h);
-            per_run_p50[i].push(d.p50 as f64);
-            per_run_p99[i].push(d.p99 as f64);
+            runs_dist[i].push(Dist::of(&h));
         }
     }
     machine.finish();
-    let hfpc = Dist::of(&hist[Variant::Hfpc as usize]);
-    let bare = Dist::of(&hist[Variant::Bare as usize]);
-    let r50 = ratio(hfpc.p50 as f64, bare.p50 as f64);
-    let r99 = ratio(hfpc.p99 as f64, bare.p99 as f64);
-    let per_run_ratio_p50: Vec<Option<f64>> = per_run_p50[0]
-        .iter()
-        .zip(&per_run_p50[1])
-        .map(|(h, b)| ratio(*h, *b))
-        .collect();
-    let per_run_ratio_p99: Vec<Option<f64>> = per_run_p99[0]
-        .iter()
-        .zip(&per_run_p99[1])
-        .map(|(h, b)| ratio(*h, *b))
-        .collect();
-    let med_run_ratio = median(
-        &per_run_ratio_p50
+    let d: Vec<Dist> = hist.iter().map(Dist::of).collect();
+    let (hfpc, base, bare) = (d[0], d[1], d[2]);
+    let r = |a: u64, b: u64| ratio(a as f64, b as f64);
+    let (r50, r99) = (r(hfpc.p50, base.p50), r(hfpc.p99, base.p99));
+    let per_run_ratio = |q: fn(&Dist) -> u64| -> Vec<Option<f64>> {
+        runs_dist[0]
             .iter()
-            .flatten()
-            .copied()
-            .collect::<Vec<_>>(),
-    );
+            .zip(&runs_dist[1])
+            .map(|(h, b)| r(q(h), q(b)))
+            .collect()
+    };
+    let pr50 = per_run_ratio(|d| d.p50);
+    let pr99 = per_run_ratio(|d| d.p99);
+    let med = |v: &[Option<f64>]| median(&v.iter().flatten().copied().collect::<Vec<_>>());
     const GOAL: f64 = 1.3;
     let json = serde_json::json!({
         "bench": "bus",
@@ -796,19 +851,25 @@ pub fn run(c: &Common, spec: &BusSpec) -> Result<Report, BenchError> {
             "controller_side": super::sched_json(&cfg.runtime.controller),
         },
         "hfpc": hfpc,
+        "bare_waitset": base,
         "bare": bare,
         "ratio_p50": r50,
         "ratio_p99": r99,
-        "per_run_ratio_p50": per_run_ratio_p50,
-        "median_per_run_ratio_p50": med_run_ratio,
-        "per_run_ratio_p99": per_run_ratio_p99,
+        "ratio_p50_vs_listener": r(hfpc.p50, bare.p50),
+        "ratio_p99_vs_listener": r(hfpc.p99, bare.p99),
+        "waitset_cost_ratio_p50": r(base.p50, bare.p50),
+        "per_run_ratio_p50": pr50,
+        "per_run_ratio_p99": pr99,
+        "median_per_run_ratio_p50": med(&pr50),
+        "median_per_run_ratio_p99": med(&pr99),
         "goal_ratio_max": GOAL,
         "meets_goal_p50": r50.map(|r| r <= GOAL),
         "meets_goal_p99": r99.map(|r| r <= GOAL),
     });
     let mut t = String::new();
     t.push_str(&format!(
-        "hfpc bench bus: plant→controller→plant round trip, {runs} runs × {per_run} round trips per variant, alternating in blocks of {block}{}\n",
+        "hfpc bench bus: plant→controller→plant round trip, {runs} runs × {per_run} round trips per variant, \
+         variants alternating in blocks of {block}{}\n",
         if spec.period_ns > 0 {
             format!(", one per {} µs", spec.period_ns / 1000)
         } else {
@@ -816,27 +877,17 @@ pub fn run(c: &Common, spec: &BusSpec) -> Result<Report, BenchError> {
         }
     ));
     t.push_str(&format!(
-        "  payload {REQUEST_BYTES} B out (JointState + ForceSensor), {REPLY_BYTES} B back (MotorCommand); event wakeups on both sides\n"
+        "  payload {REQUEST_BYTES} B out (JointState + ForceSensor), {REPLY_BYTES} B back (MotorCommand); iceoryx2 events both ways\n"
     ));
     t.push_str(&format!(
-        "  {:<16}{:>14}{:>16}{:>10}{:>8}\n",
-        "round trip", "hfpc bus", "bare iceoryx2", "ratio", "goal"
+        "  {:<10}{:>12}{:>20}{:>10}{:>8}{:>20}\n",
+        "round trip", "hfpc bus", "bare (WaitSet)", "ratio", "goal", "bare (listener)"
     ));
-    for (name, h, b, r) in [
-        ("p50", hfpc.p50, bare.p50, r50),
-        ("p99", hfpc.p99, bare.p99, r99),
-        (
-            "p99.9",
-            hfpc.p999,
-            bare.p999,
-            ratio(hfpc.p999 as f64, bare.p999 as f64),
-        ),
-        (
-            "max",
-            hfpc.max,
-            bare.max,
-            ratio(hfpc.max as f64, bare.max as f64),
-        ),
+    for (name, q) in [
+        ("p50", (|d: &Dist| d.p50) as fn(&Dist) -> u64),
+        ("p99", |d| d.p99),
+        ("p99.9", |d| d.p999),
+        ("max", |d| d.max),
     ] {
         let goal = if name == "p50" || name == "p99" {
             format!("≤ {GOAL}")
@@ -844,16 +895,20 @@ pub fn run(c: &Common, spec: &BusSpec) -> Result<Report, BenchError> {
             String::new()
         };
         t.push_str(&format!(
-            "  {:<16}{:>14}{:>16}{:>10}{:>8}\n",
+            "  {:<10}{:>12}{:>20}{:>10}{:>8}{:>20}\n",
             name,
-            us(h as f64),
-            us(b as f64),
-            fmt_ratio(r),
-            goal
+            us(q(&hfpc) as f64),
+            us(q(&base) as f64),
+            fmt_ratio(r(q(&hfpc), q(&base))),
+            goal,
+            us(q(&bare) as f64),
         ));
     }
     t.push_str(&format!(
-        "  median of the per-run p50 ratios: {med_run_ratio:.2}×\n  {}\n",
+        "  median of the per-run ratios: p50 {:.2}×, p99 {:.2}×; the baseline's WaitSet vs a listener wait: {} at p50\n  {}\n",
+        med(&pr50),
+        med(&pr99),
+        fmt_ratio(r(base.p50, bare.p50)),
         machine.line()
     ));
     Ok(Report { json, text: t })
