@@ -40,6 +40,8 @@ fn bus_bench_emits_both_variants_and_the_ratio() {
     for k in [
         "hfpc.p50",
         "hfpc.p99",
+        "bare_waitset.p50",
+        "bare_waitset.p99",
         "bare.p50",
         "bare.p99",
         "ratio_p50",
@@ -51,6 +53,7 @@ fn bus_bench_emits_both_variants_and_the_ratio() {
     }
     // Every timed round trip is in the distributions (2 runs × 200 per variant in --quick).
     assert_eq!(v["hfpc"]["count"], v["bare"]["count"]);
+    assert_eq!(v["hfpc"]["count"], v["bare_waitset"]["count"]);
     assert_eq!(v["hfpc"]["count"], 400);
     assert_eq!(v["request_bytes"], 288);
     assert_eq!(v["reply_bytes"], 112);
