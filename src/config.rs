@@ -81,6 +81,9 @@ pub struct Config {
     /// Processes, bus and real-time settings.
     #[serde(default)]
     pub runtime: RuntimeConfig,
+    /// Safe-stop limits of the controller and the drive protections (docs/safety.md).
+    #[serde(default)]
+    pub safety: SafetyConfig,
     /// Directory of the config file (set by the loader; paths are resolved against it).
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -252,6 +255,30 @@ pub struct PlantConfig {
     /// Sensor models.
     #[serde(default)]
     pub sensors: SensorConfig,
+    /// Actuation delay d (s) of simulated time (`hfpc simulate`, lockstep): the drive latches
+    /// the command answering the sample taken at t_k at the fixed instant t_k + d and holds it
+    /// until the next latch (over [t_k, t_k + d) the previous command still acts). A whole
+    /// multiple of `step_s`, 0 <= d <= `controller.period_s`. The plant (latch instant) and the
+    /// controller (compensation, spec §7.4) both read this one value. 0 (default) = the
+    /// command acts at the sample instant (the spec's zero-delay results). In real-time mode
+    /// the services use `runtime.realtime_actuation_delay_s` instead ([`Config::resolve_mode`]).
+    #[serde(default)]
+    pub actuation_delay_s: f64,
+    /// Who plays the plant in `hfpc-plant` (docs/driver.md §9): the simulated arm, or a
+    /// mock drive without physics (bring-up of the bus, timing and protections).
+    #[serde(default)]
+    pub driver: DriverKind,
+}
+
+/// The drive implementation `hfpc-plant` serves ([`crate::rt::driver`]).
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum DriverKind {
+    /// The simulated arm + DC motors + contact (spec §1–§6).
+    #[default]
+    Simulated,
+    /// Joints at rest at `plant.ik_seed`, stalled-motor currents u/R, constant contact force.
+    Mock,
 }
 
 /// Sensor noise and quantisation (all off = ideal sensors, as in the paper experiment).
@@ -343,6 +370,20 @@ pub struct AdaptationConfig {
     /// Use the W3 row of the regressor (eq. 37). Off only for ablation studies.
     #[serde(default = "yes")]
     pub w3_row: bool,
+    /// Improvement (opt-in, docs/improvements.md §2; 0 = off = the spec's plain gradient):
+    /// margin β ∈ (0, 1] of the normalised gradient of the ξ rows. The Euler step
+    /// π̂_{k+1} = π̂_k + T·dπ̂/dt adds ½T²γ‖W̃ᵀy‖² to the Lyapunov function V = ½yᵀy +
+    /// ½Δρᵀ Δρ/γ per period, against the continuous decrease T·K_min‖y‖²; dividing the ξ-row
+    /// rate by m² = 1 + γT‖W̃‖²/(2βK_min) (W̃ = W·diag(π̂(0)), K_min = min(K1, K2, K3)) keeps
+    /// that term below β times the decrease for any γ and any regressor size.
+    #[serde(default)]
+    pub normalization_margin: f64,
+    /// Improvement (opt-in, docs/improvements.md §3; 0 = off = the spec's force row): bandwidth
+    /// ω_f (1/s) of the normalised force row. With λ − f_d ≈ W4Δπ/(1 + k_F) the force row is an
+    /// integral loop of gain g = γγ_f‖W̃4‖²/(1 + k_F)² (1/s); dividing the force-row rate by
+    /// m_f² = 1 + g/ω_f bounds it by ω_f whatever ‖W̃4‖² is along the path.
+    #[serde(default)]
+    pub force_row_bandwidth_per_s: f64,
 }
 
 fn yes() -> bool {
@@ -359,6 +400,8 @@ impl Default for AdaptationConfig {
             projection_epsilon_fraction: 0.1,
             error_filter: true,
             w3_row: true,
+            normalization_margin: 0.0,
+            force_row_bandwidth_per_s: 0.0,
         }
     }
 }
@@ -456,6 +499,18 @@ pub struct RuntimeConfig {
     /// Log format of the services.
     #[serde(default)]
     pub log_format: LogFormat,
+    /// Actuation delay d (s) of real-time mode: every service started with `--mode realtime`
+    /// (and the MuJoCo driver) uses it as `plant.actuation_delay_s` ([`Config::resolve_mode`]),
+    /// so the plant's latch instant t_k + d and the controller's compensation agree. A whole
+    /// multiple of `plant.step_s`, 0 < d <= `controller.period_s` (a command must have time to
+    /// arrive; a command sent after t_k + d is a deadline miss). Default 0.8 ms: the measured
+    /// sample→command latency on the shared 2-core test host is 0.13–0.15 ms at p50 but
+    /// 0.64–1.1 ms at p99 (event wakeup stalls); d = 0.5 ms missed 4–14 % of the latches in
+    /// 6.2 s runs, d = 0.8 ms about 2 %, and the compensation keeps the tracking of the
+    /// zero-delay run up to d = 0.8 T (tests/actuation_delay.rs); at d = T the force loop
+    /// becomes marginal (src/control/delay.rs).
+    #[serde(default = "default_realtime_actuation_delay")]
+    pub realtime_actuation_delay_s: f64,
     /// Plant scheduling.
     #[serde(default)]
     pub plant: SchedConfig,
@@ -471,6 +526,66 @@ fn default_estimator_timeout() -> f64 {
     0.05
 }
 
+/// Safe-stop limits and drive protections (docs/safety.md). A tripped limit zeroes the
+/// voltages (`enable = 0`) and latches a fault until `hfpc enable`. `inf` disables a limit.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SafetyConfig {
+    /// Controller, real time: a sample older than this when it is processed (now − its
+    /// `stamp_ns`) is stale → safe stop (s).
+    #[serde(default = "default_max_input_age")]
+    pub max_input_age_s: f64,
+    /// Controller, real time: no new sample for this long → "plant absent" (no commands; not a
+    /// fault, the controller resumes when samples return) (s).
+    #[serde(default = "default_plant_timeout")]
+    pub plant_timeout_s: f64,
+    /// Controller: the measured normal force stays ≤ 0 (contact lost) longer than this → safe
+    /// stop (s).
+    #[serde(default = "default_max_contact_loss")]
+    pub max_contact_loss_s: f64,
+    /// Controller: in-plane distance of the tool point to the reference beyond this → safe
+    /// stop (m).
+    #[serde(default = "default_max_tracking_error")]
+    pub max_tracking_error_m: f64,
+    /// Plant/driver: trip when a joint leaves its URDF limits [lower − margin, upper + margin]
+    /// (m or rad; negative = soft limits inside the URDF range).
+    #[serde(default)]
+    pub joint_limit_margin: f64,
+    /// Plant/driver: joint-limit protection on (uses the URDF limits).
+    #[serde(default = "yes")]
+    pub joint_limits: bool,
+}
+
+fn default_max_input_age() -> f64 {
+    0.05
+}
+fn default_plant_timeout() -> f64 {
+    0.05
+}
+fn default_max_contact_loss() -> f64 {
+    0.1
+}
+fn default_max_tracking_error() -> f64 {
+    0.05
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        SafetyConfig {
+            max_input_age_s: default_max_input_age(),
+            plant_timeout_s: default_plant_timeout(),
+            max_contact_loss_s: default_max_contact_loss(),
+            max_tracking_error_m: default_max_tracking_error(),
+            joint_limit_margin: 0.0,
+            joint_limits: true,
+        }
+    }
+}
+
+fn default_realtime_actuation_delay() -> f64 {
+    8.0e-4
+}
+
 impl Default for RuntimeConfig {
     fn default() -> Self {
         RuntimeConfig {
@@ -480,6 +595,7 @@ impl Default for RuntimeConfig {
             diagnostics_rate_hz: 10.0,
             estimator_timeout_s: default_estimator_timeout(),
             log_format: LogFormat::Human,
+            realtime_actuation_delay_s: default_realtime_actuation_delay(),
             plant: SchedConfig::default(),
             controller: SchedConfig::default(),
             estimator: SchedConfig::default(),
@@ -522,6 +638,16 @@ impl Config {
         cfg.base_dir = base_dir;
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// Make `plant.actuation_delay_s` the effective actuation delay d of the run mode: in real
+    /// time (`realtime = true`) it becomes `runtime.realtime_actuation_delay_s`; simulated time
+    /// (`hfpc simulate`, lockstep) keeps `plant.actuation_delay_s`. Every process calls this
+    /// with its mode right after loading, so the plant and the controller use the same d.
+    pub fn resolve_mode(&mut self, realtime: bool) {
+        if realtime {
+            self.plant.actuation_delay_s = self.runtime.realtime_actuation_delay_s;
+        }
     }
 
     /// Resolve a path from the config against the config file's directory.
@@ -683,11 +809,64 @@ impl Config {
                 ),
             ));
         }
-        positive("controller.k1_per_s", k.k1_per_s)?;
-        positive("controller.k2_per_s", k.k2_per_s)?;
-        positive("controller.k3_per_s", k.k3_per_s)?;
+        let whole_steps = |key: &str, d: f64| -> Result<(), ConfigError> {
+            let r = d / p.step_s;
+            if d > k.period_s * (1.0 + 1e-9) || (r - r.round()).abs() > 1e-6 {
+                return Err(ConfigError::key(
+                    key,
+                    format!(
+                        "must be a whole multiple of plant.step_s = {} s within [0, controller.period_s = {} s], got {d} s",
+                        p.step_s, k.period_s
+                    ),
+                ));
+            }
+            Ok(())
+        };
+        non_negative("plant.actuation_delay_s", p.actuation_delay_s)?;
+        whole_steps("plant.actuation_delay_s", p.actuation_delay_s)?;
+        positive(
+            "runtime.realtime_actuation_delay_s",
+            self.runtime.realtime_actuation_delay_s,
+        )?;
+        whole_steps(
+            "runtime.realtime_actuation_delay_s",
+            self.runtime.realtime_actuation_delay_s,
+        )?;
+        // Stability of the backstepping error system (spec §7.5, A_s Hurwitz): K1, K2, K3 > 0;
+        // a sampled controller cannot realise a gain beyond its sampling rate: K·T < 1.
+        for (key, g) in [
+            ("controller.k1_per_s", k.k1_per_s),
+            ("controller.k2_per_s", k.k2_per_s),
+            ("controller.k3_per_s", k.k3_per_s),
+        ] {
+            finite(key, g)?;
+            if g <= 0.0 {
+                return Err(ConfigError::key(
+                    key,
+                    format!("must be > 0 for stability (A_s Hurwitz, spec §7.5), got {g}"),
+                ));
+            }
+            if g * k.period_s >= 1.0 {
+                return Err(ConfigError::key(
+                    key,
+                    format!(
+                        "{g} 1/s violates the sampling condition K·T < 1 with controller.period_s = {} s",
+                        k.period_s
+                    ),
+                ));
+            }
+        }
         // Condition (30) of the paper becomes k_F > 0 with the force law of spec §7.3.
-        positive("controller.force_gain", k.force_gain)?;
+        finite("controller.force_gain", k.force_gain)?;
+        if k.force_gain <= 0.0 {
+            return Err(ConfigError::key(
+                "controller.force_gain",
+                format!(
+                    "must be > 0 (stability condition (30) of the paper, k_F > 0), got {}",
+                    k.force_gain
+                ),
+            ));
+        }
         positive("controller.derivative_step_s", k.derivative_step_s)?;
         if k.derivative_step_s >= k.period_s {
             return Err(ConfigError::key(
@@ -716,6 +895,33 @@ impl Config {
             "adaptation.projection_epsilon_fraction",
             a.projection_epsilon_fraction,
         )?;
+        non_negative("adaptation.normalization_margin", a.normalization_margin)?;
+        if a.normalization_margin > 1.0 {
+            return Err(ConfigError::key(
+                "adaptation.normalization_margin",
+                format!(
+                    "must be in [0, 1] (0 = off; β > 1 lets the Euler step outgrow the \
+                     Lyapunov decrease), got {}",
+                    a.normalization_margin
+                ),
+            ));
+        }
+        non_negative(
+            "adaptation.force_row_bandwidth_per_s",
+            a.force_row_bandwidth_per_s,
+        )?;
+        // The rigid-contact force row is a delayed integrator x_{k+1} = x_k − ω_f T x_{k−1}:
+        // its roots stay real (no ringing) for ω_f T ≤ 1/4.
+        if a.force_row_bandwidth_per_s * k.period_s > 0.25 {
+            return Err(ConfigError::key(
+                "adaptation.force_row_bandwidth_per_s",
+                format!(
+                    "must be ≤ 0.25/controller.period_s = {} 1/s, got {}",
+                    0.25 / k.period_s,
+                    a.force_row_bandwidth_per_s
+                ),
+            ));
+        }
 
         let h = &self.hybrid;
         non_negative("hybrid.kp_n_per_m", h.kp_n_per_m)?;
@@ -748,6 +954,22 @@ impl Config {
         }
         positive("runtime.diagnostics_rate_hz", r.diagnostics_rate_hz)?;
         positive("runtime.estimator_timeout_s", r.estimator_timeout_s)?;
+        let sf = &self.safety;
+        for (key, v) in [
+            ("safety.max_input_age_s", sf.max_input_age_s),
+            ("safety.plant_timeout_s", sf.plant_timeout_s),
+            ("safety.max_contact_loss_s", sf.max_contact_loss_s),
+            ("safety.max_tracking_error_m", sf.max_tracking_error_m),
+        ] {
+            // `inf` disables the limit.
+            if v.is_nan() || v <= 0.0 {
+                return Err(ConfigError::key(
+                    key,
+                    format!("must be > 0 (inf disables it), got {v}"),
+                ));
+            }
+        }
+        finite("safety.joint_limit_margin", sf.joint_limit_margin)?;
         for (name, s) in [
             ("plant", &r.plant),
             ("controller", &r.controller),
@@ -869,6 +1091,40 @@ mod tests {
             s.contains("motors[2].resistance_ohm") && s.contains("> 0"),
             "{s}"
         );
+    }
+
+    #[test]
+    fn actuation_delay_defaults_and_mode_resolution() {
+        let mut c = load(&[]).unwrap();
+        assert_eq!(c.plant.actuation_delay_s, 0.0);
+        assert_eq!(c.runtime.realtime_actuation_delay_s, 8.0e-4);
+        c.resolve_mode(false);
+        assert_eq!(c.plant.actuation_delay_s, 0.0);
+        c.resolve_mode(true);
+        assert_eq!(c.plant.actuation_delay_s, 8.0e-4);
+        let c = load(&["plant.actuation_delay_s=1e-3"]).unwrap();
+        assert_eq!(c.plant.actuation_delay_s, 1e-3);
+    }
+
+    #[test]
+    fn actuation_delay_must_be_whole_steps_within_a_period() {
+        for (set, key) in [
+            ("plant.actuation_delay_s=-1e-4", "plant.actuation_delay_s"),
+            ("plant.actuation_delay_s=2.5e-4", "plant.actuation_delay_s"),
+            ("plant.actuation_delay_s=1.1e-3", "plant.actuation_delay_s"),
+            ("plant.actuation_delay_s=nan", "plant.actuation_delay_s"),
+            (
+                "runtime.realtime_actuation_delay_s=0",
+                "runtime.realtime_actuation_delay_s",
+            ),
+            (
+                "runtime.realtime_actuation_delay_s=1.5e-4",
+                "runtime.realtime_actuation_delay_s",
+            ),
+        ] {
+            let e = load(&[set]).unwrap_err();
+            assert!(e.to_string().contains(key), "{set}: {e}");
+        }
     }
 
     #[test]

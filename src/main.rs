@@ -25,6 +25,16 @@ enum Command {
     Run(hfpc::cli::run::RunArgs),
     /// Live per-service diagnostics of a running deployment.
     Stats(hfpc::cli::stats::StatsArgs),
+    /// Record every message of a deployment to MCAP (Foxglove, PlotJuggler).
+    Record(hfpc::cli::record::RecordArgs),
+    /// Figures (paper's 2-7 and timing) from an MCAP recording.
+    Plot(hfpc::cli::plot::PlotArgs),
+    /// Republish a recording's plant messages on the bus.
+    Replay(hfpc::cli::replay::ReplayArgs),
+    /// Emergency stop: every service of the deployment zeroes its output (latched).
+    Estop(hfpc::cli::safety::SafetyArgs),
+    /// Re-enable after a fault or an e-stop: every service clears its latched faults.
+    Enable(hfpc::cli::safety::SafetyArgs),
     /// Whole-system benchmarks, each next to a baseline measured in the same run.
     Bench(hfpc::cli::bench::BenchArgs),
 }
@@ -39,6 +49,15 @@ fn main() -> ExitCode {
         Command::Simulate(args) => return hfpc::cli::simulate::run(args),
         Command::Run(args) => return hfpc::cli::run::run(args),
         Command::Stats(args) => return hfpc::cli::stats::run(args),
+        Command::Record(args) => return hfpc::cli::record::run(args),
+        Command::Plot(args) => return hfpc::cli::plot::run(args),
+        Command::Replay(args) => return hfpc::cli::replay::run(args),
+        Command::Estop(args) => {
+            return hfpc::cli::safety::run(args, hfpc::rt::safety::SafetyRequest::Estop)
+        }
+        Command::Enable(args) => {
+            return hfpc::cli::safety::run(args, hfpc::rt::safety::SafetyRequest::Enable)
+        }
         Command::Bench(args) => return hfpc::cli::bench::run(args),
     };
     match result {

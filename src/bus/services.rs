@@ -31,6 +31,12 @@ pub const MAX_SUBSCRIBERS: usize = 16;
 pub const MAX_NODES: usize = 32;
 /// Queue depth of the adaptation-signal service (the estimator consumes every message).
 pub const SIGNALS_QUEUE_DEPTH: usize = 8;
+/// `subscriber_max_buffer_size` of every service: the deepest subscriber queue a party may
+/// ask for. The live parties ask for 1 ("latest value", [`create_subscriber`]) or
+/// [`SIGNALS_QUEUE_DEPTH`] (the estimator); a recorder (`hfpc record`, issue 7) asks for this
+/// depth so that it loses no message while it writes (iceoryx2 fixes the maximum when the
+/// service is created, so every party must agree on it).
+pub const RECORDER_BUFFER_DEPTH: usize = 1024;
 
 /// The three services of a deployment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
@@ -153,6 +159,17 @@ impl ServiceNames {
     pub fn diagnostics(&self, role: Role) -> String {
         format!("{}/diagnostics/{}", self.root, role.name())
     }
+    /// `<root>/safety`: event service of the e-stop and re-enable requests
+    /// ([`SAFETY_EVENT_ESTOP`](crate::bus::SAFETY_EVENT_ESTOP),
+    /// [`SAFETY_EVENT_ENABLE`](crate::bus::SAFETY_EVENT_ENABLE)); any process may notify.
+    pub fn safety(&self) -> String {
+        format!("{}/safety", self.root)
+    }
+    /// `<root>/applied_voltage` ([`MotorCommand`](crate::bus::MotorCommand), plant): the
+    /// voltages the drives hold at each sample (after saturation, zero when stopped).
+    pub fn applied_voltage(&self) -> String {
+        format!("{}/applied_voltage", self.root)
+    }
 }
 
 /// iceoryx2 configuration with an optional `global.prefix` (isolates runs from each other).
@@ -185,15 +202,16 @@ fn service_name(name: &str) -> Result<ServiceName, BusError> {
     ServiceName::new(name).map_err(|e| BusError::iox("name service", name, e))
 }
 
-/// "Latest value" state service: buffer 1, safe overflow, history 1 for late joiners, one
-/// publisher.
+/// "Latest value" state service: subscribers of buffer 1 ([`create_subscriber`]), safe
+/// overflow, history 1 for late joiners, one publisher; a recorder may ask for up to
+/// [`RECORDER_BUFFER_DEPTH`].
 pub fn open_latest<T: Debug + ZeroCopySend + Copy + 'static>(
     node: &IoxNode,
     name: &str,
 ) -> Result<PubSub<T>, BusError> {
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
-        .subscriber_max_buffer_size(1)
+        .subscriber_max_buffer_size(RECORDER_BUFFER_DEPTH)
         .history_size(1)
         .enable_safe_overflow(true)
         .max_publishers(1)
@@ -212,7 +230,7 @@ pub fn open_latest_existing<T: Debug + ZeroCopySend + Copy + 'static>(
     match node
         .service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
-        .subscriber_max_buffer_size(1)
+        .subscriber_max_buffer_size(RECORDER_BUFFER_DEPTH)
         .history_size(1)
         .enable_safe_overflow(true)
         .max_publishers(1)
@@ -226,8 +244,9 @@ pub fn open_latest_existing<T: Debug + ZeroCopySend + Copy + 'static>(
     }
 }
 
-/// Queue service: buffer `depth`, safe overflow (the oldest is dropped), no history, one
-/// publisher.
+/// Queue service: subscribers of buffer `depth` ([`create_subscriber_with_buffer`]), safe
+/// overflow (the oldest is dropped), no history, one publisher; a recorder may ask for up to
+/// [`RECORDER_BUFFER_DEPTH`].
 pub fn open_queue<T: Debug + ZeroCopySend + Copy + 'static>(
     node: &IoxNode,
     name: &str,
@@ -235,7 +254,7 @@ pub fn open_queue<T: Debug + ZeroCopySend + Copy + 'static>(
 ) -> Result<PubSub<T>, BusError> {
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
-        .subscriber_max_buffer_size(depth)
+        .subscriber_max_buffer_size(depth.max(RECORDER_BUFFER_DEPTH))
         .history_size(0)
         .enable_safe_overflow(true)
         .max_publishers(1)
@@ -256,6 +275,57 @@ pub fn open_event(node: &IoxNode, name: &str) -> Result<Event, BusError> {
         .map_err(|e| BusError::iox("open_or_create event", name, e))
 }
 
+/// Maximum notifiers of the `<root>/safety` event (the services, `hfpc estop`, `hfpc enable`,
+/// tools).
+pub const SAFETY_MAX_NOTIFIERS: usize = 16;
+
+/// The `<root>/safety` event service (e-stop / re-enable; any process may notify).
+pub fn open_safety_event(node: &IoxNode, name: &str) -> Result<Event, BusError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(SAFETY_MAX_NOTIFIERS)
+        .max_listeners(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| BusError::iox("open_or_create event", name, e))
+}
+
+/// Notify `id` on an event service.
+pub fn notify_id(notifier: &Notifier, id: usize) -> Result<(), BusError> {
+    notifier
+        .notify_with_custom_event_id(EventId::new(id))
+        .map(|_| ())
+        .map_err(|e| BusError::iox("notify", "notifier", e))
+}
+
+/// Drain a listener's pending events, calling `f` with each event id.
+pub fn drain_ids(listener: &Listener, mut f: impl FnMut(usize)) -> Result<u64, BusError> {
+    listener
+        .try_wait(|a| f(a.id.as_value()))
+        .map_err(|e| BusError::iox("try_wait", "listener", e))
+}
+
+/// Remove the resources of dead nodes (a process killed with SIGKILL leaves its ports and
+/// shared memory behind until someone cleans up). Returns how many dead nodes were removed.
+pub fn cleanup_dead_nodes(prefix: Option<&str>) -> Result<usize, BusError> {
+    let cfg = iceoryx_config(prefix)?;
+    let mut dead = Vec::new();
+    Node::<ipc::Service>::list(&cfg, |state| {
+        if let NodeState::Dead(d) = state {
+            dead.push(d);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| BusError::iox("list nodes", "node", e))?;
+    let mut removed = 0;
+    for d in dead {
+        if d.try_remove_stale_resources().is_ok() {
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
 /// Create the one publisher of a service owned by `role`; a second instance of the role gets
 /// [`BusError::AlreadyRunning`].
 pub fn create_publisher<T: Debug + ZeroCopySend + Copy + 'static>(
@@ -272,13 +342,23 @@ pub fn create_publisher<T: Debug + ZeroCopySend + Copy + 'static>(
     })
 }
 
-/// Create a subscriber.
+/// Create a "latest value" subscriber (buffer 1: a new sample replaces an unread one).
 pub fn create_subscriber<T: Debug + ZeroCopySend + Copy + 'static>(
     service: &PubSub<T>,
+) -> Result<Sub<T>, BusError> {
+    create_subscriber_with_buffer(service, 1)
+}
+
+/// Create a subscriber with a queue of `depth` samples (at most the service's
+/// `subscriber_max_buffer_size`, [`RECORDER_BUFFER_DEPTH`] for hfpc services).
+pub fn create_subscriber_with_buffer<T: Debug + ZeroCopySend + Copy + 'static>(
+    service: &PubSub<T>,
+    depth: usize,
 ) -> Result<Sub<T>, BusError> {
     let name = service.name().to_string();
     service
         .subscriber_builder()
+        .buffer_size(depth)
         .create()
         .map_err(|e| BusError::iox("create subscriber", &name, e))
 }

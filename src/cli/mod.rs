@@ -3,8 +3,12 @@
 pub mod bench;
 pub mod model;
 pub mod plant;
+pub mod plot;
+pub mod record;
+pub mod replay;
 pub mod run;
 pub mod run_summary;
+pub mod safety;
 pub mod simulate;
 pub mod stats;
 

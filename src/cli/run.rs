@@ -53,6 +53,10 @@ pub struct RunArgs {
     /// No progress line.
     #[arg(long)]
     pub quiet: bool,
+    /// Record every message of the run to this MCAP file (as `hfpc record`; report in
+    /// `DIR/recording.json`).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     /// Who plays the plant: `hfpc-plant` started here, or an external driver (started
     /// separately, e.g. drivers/mujoco; docs/driver.md) that the launcher waits for.
     #[arg(long, value_enum, default_value = "internal")]
@@ -212,6 +216,15 @@ fn spawn(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
         cmd.arg("--telemetry").arg(out.join("telemetry.csv"));
     }
     cmd.stdin(Stdio::null());
+    // Each service logs to DIR/logs/<service>.log so the terminal shows only the launcher's
+    // progress; a failing service's log tail is shown with the error (see `log_tail`).
+    let log_path = log_file(out, role);
+    let log = std::fs::File::create(&log_path)
+        .map_err(|e| RunError::Output(format!("{}: {e}", log_path.display())))?;
+    let log_err = log
+        .try_clone()
+        .map_err(|e| RunError::Output(format!("{}: {e}", log_path.display())))?;
+    cmd.stdout(Stdio::from(log)).stderr(Stdio::from(log_err));
     let child = cmd
         .spawn()
         .map_err(|e| RunError::Service(format!("cannot start {}: {e}", exe.display())))?;
@@ -222,6 +235,29 @@ fn spawn(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
         service,
         latest: None,
     })
+}
+
+/// Log file of one service in the output directory.
+fn log_file(out: &Path, role: Role) -> PathBuf {
+    out.join("logs").join(format!("{}.log", role.executable()))
+}
+
+/// The last lines of a service's log, indented, for error messages.
+fn log_tail(out: &Path, role: Role, lines: usize) -> String {
+    let path = log_file(out, role);
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return String::new();
+    };
+    let all: Vec<&str> = text.lines().collect();
+    let tail = &all[all.len().saturating_sub(lines)..];
+    if tail.is_empty() {
+        return String::new();
+    }
+    format!(
+        "\n  last lines of {}:\n    {}",
+        path.display(),
+        tail.join("\n    ")
+    )
 }
 
 fn check_alive(d: &mut Daemon) -> Result<(), RunError> {
@@ -345,15 +381,21 @@ pub fn run(a: &RunArgs) -> ExitCode {
 }
 
 fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
-    let cfg = Config::load(&a.config, &a.set).map_err(|e| RunError::Config(e.to_string()))?;
+    let mut cfg = Config::load(&a.config, &a.set).map_err(|e| RunError::Config(e.to_string()))?;
+    // The services resolve the actuation delay for their `--mode` the same way.
+    cfg.resolve_mode(a.mode == Mode::Realtime);
     let duration_s =
         run_duration_s(&cfg, a.duration).map_err(|e| RunError::Config(e.to_string()))?;
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| RunError::Output(format!("output directory {}: {e}", a.out.display())))?;
+    // Nothing starts on a bad configuration or robot file: build every core here first.
+    preflight(&cfg, a.plant)?;
+    crate::experiment::runner::prepare_output_dir(&a.out)
+        .map_err(|e| RunError::Output(e.to_string()))?;
     let config = std::fs::canonicalize(&a.config)
         .map_err(|e| RunError::Config(format!("{}: {e}", a.config.display())))?;
     let out = std::fs::canonicalize(&a.out)
         .map_err(|e| RunError::Output(format!("{}: {e}", a.out.display())))?;
+    std::fs::create_dir_all(out.join("logs"))
+        .map_err(|e| RunError::Output(format!("{}: {e}", out.join("logs").display())))?;
     let telemetry = out.join("telemetry.csv");
     let _ = std::fs::remove_file(&telemetry);
     let dir = bin_dir(a)?;
@@ -363,6 +405,14 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         cfg.runtime.iceoryx2_prefix.as_deref(),
     )?;
 
+    // The recorder subscribes before any service starts, so it gets every message.
+    let recorder = match &a.record {
+        Some(file) => Some(
+            crate::cli::record::start_for_run(&cfg, a, duration_s, file)
+                .map_err(RunError::Output)?,
+        ),
+        None => None,
+    };
     let launch = Launch {
         dir: &dir,
         args: a,
@@ -398,7 +448,19 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     let finals: Vec<(Role, Option<NodeDiagnostics>)> =
         daemons.iter().map(|d| (d.role, d.latest)).collect();
     let exits = stop_all(&mut daemons);
-    result?;
+    if let Some(r) = recorder {
+        crate::cli::record::finish_for_run(r, &out, a.quiet).map_err(RunError::Output)?;
+    }
+    if let Err(e) = result {
+        let tails: String = exits
+            .iter()
+            .map(|(role, _)| log_tail(&out, *role, 8))
+            .collect();
+        return Err(match e {
+            RunError::Service(m) => RunError::Service(format!("{m}{tails}")),
+            other => other,
+        });
+    }
     let mut unclean = Vec::new();
     for (role, status) in &exits {
         match status {
@@ -413,29 +475,41 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
             unclean.join(", ")
         )));
     }
-    let faulted = finals.iter().any(|(_, d)| {
-        d.map(|d| d.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION) != 0)
-            .unwrap_or(false)
-    });
+    let faulted = finals
+        .iter()
+        .any(|(_, d)| d.map(|d| d.fault_bits & FAULTS_FATAL != 0).unwrap_or(false));
     let timing = timing_json(&finals);
     let fault = finals
         .iter()
         .filter_map(|(role, d)| {
-            let bits = d.map(|d| d.fault_bits & (FAULT_WATCHDOG | FAULT_COMPUTATION))?;
+            let bits = d.map(|d| d.fault_bits & FAULTS_FATAL)?;
             (bits != 0).then(|| format!("{}: {}", role.name(), fault_names(bits).join(", ")))
         })
         .collect::<Vec<_>>();
     let fault = (!fault.is_empty()).then(|| fault.join("; "));
-    let summary =
+    let report =
         crate::cli::run_summary::write(&cfg, a.duration, a.mode, &out, &telemetry, timing, fault)
             .map_err(RunError::Output)?;
     if !a.quiet {
-        println!("{summary}");
+        println!("{report}");
+        println!(
+            "wrote summary.json, telemetry.csv, figures and logs/ to {}",
+            out.display()
+        );
     }
     Ok(if faulted {
         crate::rt::daemon::EXIT_FAULT
     } else {
         0
+    })
+}
+
+/// Build the cores of the services from the configuration (model, reference, start state,
+/// controller, estimator), as the services will: a bad value or robot file is reported here,
+/// naming the key, before any process starts.
+fn preflight(cfg: &Config, plant: PlantSource) -> Result<(), RunError> {
+    crate::rt::wiring::preflight(cfg, plant == PlantSource::Internal).map_err(|(role, e)| {
+        RunError::Config(format!("{} would refuse it: {e}", role.executable()))
     })
 }
 
@@ -452,6 +526,7 @@ fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value 
                         "faults".into(),
                         serde_json::json!(fault_names(d.fault_bits)),
                     );
+                    o.insert("faults_latched".into(), d.faults_latched.into());
                 }
                 v
             }

@@ -10,21 +10,8 @@ use crate::bus::{AdaptationSignals, ForceSensor, JointState, MotorCommand};
 #[error("{0}")]
 pub struct CoreError(pub String);
 
-/// The plant: arm + motors + contact, integrated at `plant.step_s`.
-pub trait PlantCore {
-    /// Active joints.
-    fn n_joints(&self) -> usize;
-    /// Physics steps per control period (T / h).
-    fn steps_per_period(&self) -> usize;
-    /// Write the current sensor sample (q, q̇, i; force) into the message bodies (headers are
-    /// the transport's) and return the plant's simulation time (s).
-    fn sense(&mut self, js: &mut JointState, fs: &mut ForceSensor) -> f64;
-    /// Lockstep: hold `voltages_v` (saturated at the supply) and integrate one control period —
-    /// exactly what `hfpc simulate` does.
-    fn advance_period(&mut self, voltages_v: &[f64]) -> Result<(), CoreError>;
-    /// Real time: hold `voltages_v` (saturated) for one physics step.
-    fn step(&mut self, voltages_v: &[f64]) -> Result<(), CoreError>;
-}
+/// The plant is a [`crate::rt::driver::Driver`] (the simulated arm is one implementation).
+pub use crate::rt::driver::Driver as PlantCore;
 
 /// The controller: one cycle per sample.
 pub trait ControllerCore {
@@ -50,6 +37,9 @@ pub trait ControllerCore {
     ) -> Result<bool, CoreError>;
     /// Write the telemetry recorded so far (CSV) to `path`.
     fn write_telemetry(&self, path: &std::path::Path) -> Result<(), CoreError>;
+    /// In-plane distance of the measured tool point to the reference at the last cycle's
+    /// sample (m; NaN before the first cycle).
+    fn tracking_error_m(&self) -> f64;
 }
 
 /// The estimator: one update per adaptation-signals message.
