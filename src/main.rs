@@ -35,6 +35,8 @@ enum Command {
     Estop(hfpc::cli::safety::SafetyArgs),
     /// Re-enable after a fault or an e-stop: every service clears its latched faults.
     Enable(hfpc::cli::safety::SafetyArgs),
+    /// Whole-system benchmarks, each next to a baseline measured in the same run.
+    Bench(hfpc::cli::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -56,6 +58,7 @@ fn main() -> ExitCode {
         Command::Enable(args) => {
             return hfpc::cli::safety::run(args, hfpc::rt::safety::SafetyRequest::Enable)
         }
+        Command::Bench(args) => return hfpc::cli::bench::run(args),
     };
     match result {
         Ok(()) => {
