@@ -111,9 +111,15 @@ fn short_realtime_run_completes_without_fault() {
     let c = t["controller"]["cycles"].as_u64().unwrap();
     assert!(c > 250 && c <= 501, "controller cycles {c}");
     assert!(t["estimator"]["cycles"].as_u64().unwrap() > 250);
-    // One telemetry row per answered sample; complete when none was skipped.
+    // One telemetry row per answered sample; complete when the last sample was answered (a
+    // busy host may make the controller skip some in between).
     assert_eq!(a["samples"].as_u64().unwrap(), c);
-    assert_eq!(a["completed"], c == 501);
+    let last_t = a["duration_s"].as_f64().unwrap();
+    assert_eq!(
+        a["completed"],
+        last_t >= 0.4995,
+        "last sample at {last_t} s"
+    );
     for role in ["plant", "controller", "estimator"] {
         assert_eq!(t[role]["state"], "finished", "{role}");
         assert_eq!(t[role]["faults"], serde_json::json!([]), "{role}");

@@ -249,8 +249,14 @@ pub fn summarize(telemetry: &Telemetry, info: &RunInfo) -> Summary {
         .zip(&info.params_true)
         .map(|(a, b)| a / b)
         .collect();
-    let completed = info.fault.is_none() && count >= info.expected_samples;
     let duration_s = telemetry.last().map(|r| r.t_s()).unwrap_or(0.0);
+    // Completed = no fault and the run reached its last sample instant. A real-time run may
+    // have skipped a few samples (counted by the services as stale inputs) and still be
+    // complete; a run that stopped early is not.
+    let last_instant_s = info.expected_samples.saturating_sub(1) as f64 * info.period_s;
+    let reached_end = count >= info.expected_samples
+        || (count > 0 && duration_s >= last_instant_s - 0.5 * info.period_s);
+    let completed = info.fault.is_none() && reached_end;
     Summary {
         controller: info.controller.clone(),
         contact: info.contact.clone(),
@@ -381,27 +387,32 @@ mod tests {
 
     /// Samples at t = kT with in-plane error `e[k]` (along t1), force `f[k]`, voltage `u[k]`.
     fn table(e: &[f64], f: &[f64], u: &[[f64; 2]], i: &[[f64; 2]]) -> Telemetry {
+        table_at(&(0..e.len()).collect::<Vec<_>>(), e, f, u, i)
+    }
+
+    /// The same with the samples at t = k·T for the given `ks` only (skipped samples).
+    fn table_at(ks: &[usize], e: &[f64], f: &[f64], u: &[[f64; 2]], i: &[[f64; 2]]) -> Telemetry {
         let layout = TelemetryLayout {
             prismatic: vec![true, false],
             num_params: 2,
         };
         let mut t = Telemetry::with_capacity(layout, e.len());
-        for k in 0..e.len() {
+        for (j, &k) in ks.iter().enumerate() {
             let params = [1.0 + k as f64, 4.0];
             let q = [0.1, 0.2];
-            let ua = [u[k][0].clamp(-48.0, 48.0), u[k][1].clamp(-48.0, 48.0)];
+            let ua = [u[j][0].clamp(-48.0, 48.0), u[j][1].clamp(-48.0, 48.0)];
             t.push(&TelemetrySample {
                 t_s: k as f64 * T,
                 q: &q,
                 qd: &[0.0, 1.0],
-                current_a: &i[k],
-                voltage_demanded_v: &u[k],
+                current_a: &i[j],
+                voltage_demanded_v: &u[j],
                 voltage_applied_v: &ua,
                 tool_position_m: Vector3::zeros(),
                 reference_position_m: Vector3::zeros(),
-                tool_in_plane_m: Vector2::new(e[k], 0.0),
+                tool_in_plane_m: Vector2::new(e[j], 0.0),
                 reference_in_plane_m: Vector2::zeros(),
-                normal_force_n: f[k],
+                normal_force_n: f[j],
                 desired_force_n: 10.0,
                 phi_m: 0.0,
                 params: &params,
@@ -410,6 +421,21 @@ mod tests {
             .unwrap();
         }
         t
+    }
+
+    #[test]
+    fn skipped_samples_do_not_make_a_run_incomplete_but_stopping_early_does() {
+        let e = [0.0; 4];
+        let f = [10.0; 4];
+        let u = [[1.0, 1.0]; 4];
+        let i = [[0.1, 0.1]; 4];
+        // Samples 0, 1, 3, 4 of 5: sample 2 skipped, the last one answered.
+        let s = summarize(&table_at(&[0, 1, 3, 4], &e, &f, &u, &i), &info(5));
+        assert!(s.completed && s.stable, "{s:?}");
+        assert_eq!(s.samples, 4);
+        // Samples 0..=3 of 5: the run stopped before its end.
+        let s = summarize(&table_at(&[0, 1, 2, 3], &e, &f, &u, &i), &info(5));
+        assert!(!s.completed && !s.stable, "{s:?}");
     }
 
     #[test]
