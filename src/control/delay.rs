@@ -203,22 +203,7 @@ impl DelayCompensation {
 mod tests {
     use super::*;
     use crate::config::MotorConfig;
-
-    fn motor(n: f64) -> MotorConfig {
-        MotorConfig {
-            joint: "j".into(),
-            inductance_h: 3.16e-3,
-            resistance_ohm: 11.5,
-            torque_constant_nm_per_a: 2.124,
-            back_emf_v_per_rad_s: 2.0,
-            gear_ratio: n,
-            supply_voltage_v: 48.0,
-            rotor_inertia_kg_m2: 0.0,
-            viscous_friction: 0.0,
-            coulomb_friction: 0.0,
-            current_limit_a: 10.0,
-        }
-    }
+    use crate::control::motor_inversion::tests::motor;
 
     /// RK4 of L di/dt + R i + K_e N (q̇ + s q̈) = u(s) with u = u0 for s < d, u1 after (fine
     /// steps on a grid through d; independent of the closed forms under test).

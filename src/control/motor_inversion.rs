@@ -156,10 +156,11 @@ impl MotorInversion {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn motor(n: f64) -> MotorConfig {
+    /// A paper motor (Table 1) with gear ratio `n`.
+    pub(crate) fn motor(n: f64) -> MotorConfig {
         MotorConfig {
             joint: "j".into(),
             inductance_h: 3.16e-3,
