@@ -109,18 +109,8 @@ fn task_error(e: TaskError) -> PlantError {
     }
 }
 
-/// Inverse kinematics of the tool point by continuation: the target moves in straight steps
-/// of at most 1 cm from the seed's tool point to `target_m`, each solved by damped least
-/// squares from the previous solution ([`solve_ik_local`]), so the solution stays on the
-/// seed's branch and far seeds converge.
-pub fn solve_ik(
-    model: &mut dyn ArmDynamics,
-    target_m: &Vector3<f64>,
-    seed: &[f64],
-    tolerance_m: f64,
-    max_iterations: usize,
-) -> Result<IkSolution, PlantError> {
-    let n = model.dof();
+/// An IK seed has one finite value per active joint.
+fn check_seed(seed: &[f64], n: usize) -> Result<(), PlantError> {
     if seed.len() != n {
         return Err(PlantError::StateLength {
             name: "ik_seed",
@@ -135,6 +125,22 @@ pub fn solve_ik(
             value,
         });
     }
+    Ok(())
+}
+
+/// Inverse kinematics of the tool point by continuation: the target moves in straight steps
+/// of at most 1 cm from the seed's tool point to `target_m`, each solved by damped least
+/// squares from the previous solution ([`solve_ik_local`]), so the solution stays on the
+/// seed's branch and far seeds converge.
+pub fn solve_ik(
+    model: &mut dyn ArmDynamics,
+    target_m: &Vector3<f64>,
+    seed: &[f64],
+    tolerance_m: f64,
+    max_iterations: usize,
+) -> Result<IkSolution, PlantError> {
+    let n = model.dof();
+    check_seed(seed, n)?;
     let q0 = DVector::from_column_slice(seed);
     let mut p0 = Vector3::zeros();
     let mut jv = DMatrix::zeros(3, n);
@@ -163,20 +169,7 @@ pub fn solve_ik_local(
     max_iterations: usize,
 ) -> Result<IkSolution, PlantError> {
     let n = model.dof();
-    if seed.len() != n {
-        return Err(PlantError::StateLength {
-            name: "ik_seed",
-            expected: n,
-            got: seed.len(),
-        });
-    }
-    if let Some((joint, &value)) = seed.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(PlantError::NonFiniteState {
-            name: "ik_seed",
-            joint,
-            value,
-        });
-    }
+    check_seed(seed, n)?;
     let mut q = DVector::from_column_slice(seed);
     let qd = DVector::zeros(n);
     let mut p = Vector3::zeros();
