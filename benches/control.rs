@@ -15,14 +15,12 @@
 mod common;
 
 use common::{time_each, time_per_call, Percentiles};
-use hfpc::config::{Config, ContactModel, ControllerKind};
-use hfpc::control::{
-    AdaptationSignals, AdaptiveController, Estimator, Measurement, CONTROLLED_JOINTS,
-};
-use hfpc::dynamics::{rnea, Arm, ArmDynamics};
-use hfpc::experiment::nodes::{load_arm, ControllerNode, EstimatorNode, PlantNode};
-use hfpc::plant::{Plant, SensorReading};
-use hfpc::task::ReferenceSample;
+use hfpc_config::{Config, ContactModel, ControllerKind};
+use hfpc_control::{AdaptationSignals, Estimator, Measurement, CONTROLLED_JOINTS};
+use hfpc_dynamics::{rnea, Arm, ArmDynamics};
+use hfpc_nodes::nodes::{load_arm, ControllerNode, EstimatorNode, PlantNode};
+use hfpc_sim::SensorReading;
+use hfpc_task::ReferenceSample;
 use nalgebra::{DMatrix, DVector, Vector3};
 use std::hint::black_box;
 use std::path::Path;
@@ -42,7 +40,7 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// Run the paper experiment once (node order of hfpc::experiment::nodes) and record it.
+/// Run the paper experiment once (node order of hfpc_nodes::nodes) and record it.
 fn record(cfg: &Config) -> Vec<Period> {
     let arm = load_arm(cfg).expect("robot");
     let pi = arm.base_params().to_vec();
@@ -113,8 +111,8 @@ fn state(n: usize) -> (DVector<f64>, DVector<f64>, DVector<f64>) {
 /// Median time of one 100 µs RK4 step of `arm` (µs) under a small varying voltage.
 fn plant_step_us(arm: Arm, cfg: &Config) -> f64 {
     let n = arm.dof();
-    let mut p =
-        Plant::from_config_with_contact(Box::new(arm), cfg, ContactModel::None).expect("plant");
+    let mut p = hfpc_config::build::plant_with_contact(Box::new(arm), cfg, ContactModel::None)
+        .expect("plant");
     let (q, qd, _) = state(n);
     p.set_state(q.as_slice(), qd.as_slice(), &vec![0.0; n])
         .expect("state");
@@ -152,11 +150,11 @@ struct DynamicsCost {
 }
 
 fn dynamics_cost(name: &str, cfg: &Config) -> DynamicsCost {
-    let locks: Vec<hfpc::model::JointLock> = cfg
+    let locks: Vec<hfpc_model::JointLock> = cfg
         .robot
         .locked_joints
         .iter()
-        .map(|(j, v)| hfpc::model::JointLock {
+        .map(|(j, v)| hfpc_model::JointLock {
             joint: j.clone(),
             value: *v,
         })
@@ -211,7 +209,7 @@ fn main() {
     let arm = load_arm(&cfg).expect("robot");
     let pi = arm.base_params().to_vec();
     let mut controller =
-        AdaptiveController::from_config(&cfg, Box::new(arm.clone())).expect("controller");
+        hfpc_config::build::adaptive_controller(&cfg, Box::new(arm.clone())).expect("controller");
     assert_eq!(controller.num_params(), pi.len());
 
     // 1. Controller step over the recorded inputs.
@@ -242,7 +240,7 @@ fn main() {
     let (model, mut data) = {
         let a = load_arm(&cfg).expect("robot");
         let m = a.model().clone();
-        let d = hfpc::dynamics::Data::new(&m);
+        let d = hfpc_dynamics::Data::new(&m);
         (m, d)
     };
     let q = DVector::from_column_slice(&run[700].measurement.q[..CONTROLLED_JOINTS]);

@@ -8,11 +8,11 @@ mod common;
 use common::time_per_call;
 use std::hint::black_box;
 
-use hfpc::dynamics::{
+use hfpc_dynamics::{
     aba, compute_coriolis_matrix, compute_frame_jacobian, crba, forward_kinematics,
     frame_placement, joint_torque_regressor, rnea, Arm, ArmDynamics, Data,
 };
-use hfpc::model::load_urdf;
+use hfpc_model::load_urdf;
 use nalgebra::{DMatrix, DVector};
 
 /// Pinocchio through Python (µs per call) and the binding overhead included in it.

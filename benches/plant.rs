@@ -5,10 +5,10 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use hfpc::config::{Config, ContactModel};
-use hfpc::dynamics::Arm;
-use hfpc::model::JointLock;
-use hfpc::plant::{InitialStateOptions, Plant, SensorReading};
+use hfpc_config::{Config, ContactModel};
+use hfpc_dynamics::Arm;
+use hfpc_model::JointLock;
+use hfpc_sim::{Plant, SensorReading};
 
 const ANCHOR_US: f64 = 71.0;
 const GOAL_US: f64 = 5.0;
@@ -30,9 +30,9 @@ fn plant(cfg: &Config, contact: ContactModel) -> (Plant, Vec<f64>) {
         None,
     )
     .expect("paper4dof URDF");
-    let mut p = Plant::from_config_with_contact(Box::new(arm), cfg, contact).expect("plant");
+    let mut p = hfpc_config::build::plant_with_contact(Box::new(arm), cfg, contact).expect("plant");
     let s = p
-        .reset_to_start(&cfg.task, &InitialStateOptions::from_config(cfg))
+        .reset_to_start(&cfg.task, &hfpc_config::build::initial_state_options(cfg))
         .expect("start");
     (p, s.voltages_v.as_slice().to_vec())
 }

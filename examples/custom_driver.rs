@@ -11,10 +11,10 @@
 //! ```
 //! It then plays the role `plant` for `hfpc run --plant external` (or the systemd units).
 
-use hfpc::bus::{ForceSensor, JointState, Role, FAULT_OVERCURRENT, MAX_JOINTS};
-use hfpc::config::Config;
-use hfpc::rt::cores::CoreError;
-use hfpc::rt::driver::{serve, Driver};
+use hfpc_bus::{ForceSensor, JointState, Role, FAULT_OVERCURRENT, MAX_JOINTS};
+use hfpc_config::Config;
+use hfpc_services::cores::CoreError;
+use hfpc_services::driver::{serve, Driver};
 
 struct ResistiveDrive {
     n: usize,
@@ -121,5 +121,5 @@ impl Driver for ResistiveDrive {
 }
 
 fn main() -> std::process::ExitCode {
-    hfpc::rt::daemon::main_with(Role::Plant, |args| serve(args, ResistiveDrive::boxed))
+    hfpc_services::main_with(Role::Plant, |args| serve(args, ResistiveDrive::boxed))
 }

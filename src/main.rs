@@ -53,10 +53,10 @@ fn main() -> ExitCode {
         Command::Plot(args) => return hfpc::cli::plot::run(args),
         Command::Replay(args) => return hfpc::cli::replay::run(args),
         Command::Estop(args) => {
-            return hfpc::cli::safety::run(args, hfpc::rt::safety::SafetyRequest::Estop)
+            return hfpc::cli::safety::run(args, hfpc_bus::safety::SafetyRequest::Estop)
         }
         Command::Enable(args) => {
-            return hfpc::cli::safety::run(args, hfpc::rt::safety::SafetyRequest::Enable)
+            return hfpc::cli::safety::run(args, hfpc_bus::safety::SafetyRequest::Enable)
         }
         Command::Bench(args) => return hfpc::cli::bench::run(args),
     };

@@ -2,10 +2,10 @@
 //! deterministic, in simulated time (`hfpc simulate`'s runner): the plant latches the command
 //! answering sample k at t_k + d; the controller predicts across d.
 
-use hfpc::config::Config;
-use hfpc::experiment::nodes::ControllerNode;
-use hfpc::experiment::runner::Experiment;
-use hfpc::experiment::Summary;
+use hfpc_config::Config;
+use hfpc_experiment::Experiment;
+use hfpc_nodes::nodes::ControllerNode;
+use hfpc_nodes::Summary;
 use std::path::Path;
 
 /// The paper's experiment up to the third corner (two edges with their ramps, 2.3 s).
@@ -74,7 +74,7 @@ fn compensated_delay_tracks_like_no_delay_and_uncompensated_is_clearly_worse() {
 
 #[test]
 fn plant_node_holds_the_previous_command_until_the_latch() {
-    use hfpc::experiment::nodes::PlantNode;
+    use hfpc_nodes::nodes::PlantNode;
     let (u0, u1) = ([20.0, -5.0, 8.0], [-10.0, 12.0, 60.0]); // 60 V saturates at 48 V
     for d in [5e-4, 1e-3] {
         let mut latched =

@@ -7,8 +7,8 @@
 mod common;
 
 use common::*;
-use hfpc::bus::Role;
-use hfpc::config::Config;
+use hfpc_bus::Role;
+use hfpc_config::Config;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

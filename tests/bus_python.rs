@@ -4,7 +4,7 @@
 
 mod common;
 
-use hfpc::bus::*;
+use hfpc_bus::*;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 

@@ -3,7 +3,7 @@
 use std::process::Command;
 
 use hfpc::cli::model::evaluate;
-use hfpc::model::load_urdf;
+use hfpc_model::load_urdf;
 use nalgebra::DVector;
 use serde_json::Value;
 

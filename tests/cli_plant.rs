@@ -1,6 +1,6 @@
 //! `hfpc plant open-loop` end to end: JSON keys, equilibrium hold, exit code 2 on bad input.
 
-use hfpc::config::Config;
+use hfpc_config::Config;
 use serde_json::Value;
 use std::process::Command;
 
@@ -16,12 +16,9 @@ fn hfpc(args: &[&str]) -> std::process::Output {
 fn equilibrium_voltages() -> String {
     let cfg = Config::load(CONFIG.as_ref(), &[]).unwrap();
     let arm = hfpc::cli::plant::arm_from_config(&cfg).unwrap();
-    let mut p = hfpc::plant::Plant::from_config(Box::new(arm), &cfg).unwrap();
+    let mut p = hfpc_config::build::plant(Box::new(arm), &cfg).unwrap();
     let s = p
-        .reset_to_start(
-            &cfg.task,
-            &hfpc::plant::InitialStateOptions::from_config(&cfg),
-        )
+        .reset_to_start(&cfg.task, &hfpc_config::build::initial_state_options(&cfg))
         .unwrap();
     s.voltages_v
         .iter()

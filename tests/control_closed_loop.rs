@@ -3,13 +3,11 @@
 //! both the plant and the controllers, controller at 1 kHz, the full 6.2 s reference on the
 //! rigid contact (spec §10 targets). Metrics as spec §9.
 
-use hfpc::config::{Config, ContactModel, ControllerKind};
-use hfpc::control::{
-    baseline_params, AdaptiveController, Estimator, HybridController, Measurement,
-};
-use hfpc::dynamics::{Arm, ArmDynamics};
-use hfpc::plant::{InitialStateOptions, Plant, SensorReading};
-use hfpc::task::Reference;
+use hfpc_config::{Config, ContactModel, ControllerKind};
+use hfpc_control::{baseline_params, Estimator, Measurement};
+use hfpc_dynamics::{Arm, ArmDynamics};
+use hfpc_sim::SensorReading;
+use hfpc_task::Reference;
 use std::path::Path;
 
 fn config(overrides: &[&str]) -> Config {
@@ -61,12 +59,12 @@ fn run_with(kind: ControllerKind, contact: ContactModel, overrides: &[&str]) -> 
     let cfg = config(overrides);
     let reference = Reference::from_config(&cfg.task).unwrap();
     let frame = *reference.frame();
-    let mut plant = Plant::from_config_with_contact(arm(&cfg), &cfg, contact).unwrap();
+    let mut plant = hfpc_config::build::plant_with_contact(arm(&cfg), &cfg, contact).unwrap();
     plant
-        .reset_to_start(&cfg.task, &InitialStateOptions::from_config(&cfg))
+        .reset_to_start(&cfg.task, &hfpc_config::build::initial_state_options(&cfg))
         .unwrap();
-    let mut adaptive = AdaptiveController::from_config(&cfg, arm(&cfg)).unwrap();
-    let mut hybrid = HybridController::from_config(&cfg, arm(&cfg)).unwrap();
+    let mut adaptive = hfpc_config::build::adaptive_controller(&cfg, arm(&cfg)).unwrap();
+    let mut hybrid = hfpc_config::build::hybrid_controller(&cfg, arm(&cfg)).unwrap();
     let true_pi = adaptive.true_params().to_vec();
     let params = baseline_params(kind, &true_pi, &cfg.adaptation).unwrap();
     let mut estimator = Estimator::new(&params, &cfg.controller, &cfg.adaptation).unwrap();

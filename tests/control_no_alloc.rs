@@ -1,12 +1,10 @@
 //! The control steps and the estimator update allocate nothing (NOTES: no heap allocation in
 //! hot paths). A counting global allocator wraps the system one in this test binary.
 
-use hfpc::config::Config;
-use hfpc::control::{
-    baseline_params, AdaptiveController, Estimator, HybridController, Measurement,
-};
-use hfpc::dynamics::{Arm, ArmDynamics};
-use hfpc::task::Reference;
+use hfpc_config::Config;
+use hfpc_control::{baseline_params, Estimator, Measurement};
+use hfpc_dynamics::{Arm, ArmDynamics};
+use hfpc_task::Reference;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -51,10 +49,10 @@ fn arm() -> Box<dyn ArmDynamics + Send> {
 fn steps_do_not_allocate() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut cfg = Config::load(&root.join("config/paper.toml"), &[]).unwrap();
-    let mut ctl = AdaptiveController::from_config(&cfg, arm()).unwrap();
+    let mut ctl = hfpc_config::build::adaptive_controller(&cfg, arm()).unwrap();
     // The generic model's numeric base parameters: a neutral prior scale of matching length.
     cfg.adaptation.prior_scale = vec![0.8; ctl.num_params()];
-    let mut hybrid = HybridController::from_config(&cfg, arm()).unwrap();
+    let mut hybrid = hfpc_config::build::hybrid_controller(&cfg, arm()).unwrap();
     let prior = baseline_params(cfg.controller.kind, ctl.true_params(), &cfg.adaptation).unwrap();
     let mut est = Estimator::new(&prior, &cfg.controller, &cfg.adaptation).unwrap();
     let reference = Reference::from_config(&cfg.task).unwrap();

@@ -5,7 +5,7 @@
 mod common;
 
 use common::*;
-use hfpc::bus::*;
+use hfpc_bus::*;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 

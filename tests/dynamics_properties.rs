@@ -1,13 +1,13 @@
 //! Properties of the generic algorithms, the closed-form cross-check (spec §3), base parameters
 //! and the typed model errors.
 
-use hfpc::dynamics::closed_form::Paper4dof;
-use hfpc::dynamics::{
+use hfpc_dynamics::closed_form::Paper4dof;
+use hfpc_dynamics::{
     aba, compute_coriolis_matrix, compute_frame_jacobian, crba, frame_jacobian_time_variation,
     joint_torque_regressor, kinetic_energy, rnea, standard_parameters, Arm, ArmDynamics,
     BaseParameters, Data, ReductionOptions,
 };
-use hfpc::model::{load_urdf, load_urdf_str, JointLock, Model, ModelError, NamedBaseParamsSpec};
+use hfpc_model::{load_urdf, load_urdf_str, JointLock, Model, ModelError, NamedBaseParamsSpec};
 use nalgebra::{DMatrix, DVector, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -2,13 +2,13 @@
 //! (tests/fixtures/pinocchio_paper4dof.json, made by tests/fixtures/pinocchio_reference.py).
 //! Tolerance: |a − b| ≤ 1e-9 · max(1, |b|).
 
-use hfpc::dynamics::{
+use hfpc_dynamics::{
     aba, compute_coriolis_matrix, compute_frame_jacobian, compute_generalized_gravity, crba,
     forward_kinematics, frame_classical_acceleration, frame_jacobian_time_variation,
     frame_placement, joint_torque_regressor, kinetic_energy, nonlinear_effects, potential_energy,
     rnea, Data,
 };
-use hfpc::model::{load_urdf, JointLock, Model};
+use hfpc_model::{load_urdf, JointLock, Model};
 use nalgebra::{DMatrix, DVector};
 use serde_json::Value;
 

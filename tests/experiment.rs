@@ -3,9 +3,9 @@
 //! Deterministic: ideal sensors, no wall clock. The full 6.2 s runs of the comparison take a
 //! few seconds; the other tests use shorter runs.
 
-use hfpc::config::{Config, ContactModel, ControllerKind};
-use hfpc::experiment::runner::{Comparison, Experiment, RunOutput};
-use hfpc::experiment::{Summary, Telemetry};
+use hfpc_config::{Config, ContactModel, ControllerKind};
+use hfpc_experiment::{Comparison, Experiment, RunOutput};
+use hfpc_nodes::{Summary, Telemetry};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
@@ -188,7 +188,7 @@ fn same_run_twice_is_bit_identical() {
 fn outputs_are_written_and_telemetry_round_trips() {
     let out = run(&["experiment.duration_s=0.7"]);
     let dir = tmp_dir("outputs");
-    hfpc::experiment::runner::prepare_output_dir(&dir).unwrap();
+    hfpc_experiment::prepare_output_dir(&dir).unwrap();
     let files = out.write(&dir).unwrap();
     assert!(files.len() >= 10, "{files:?}");
     let back = Telemetry::read_csv(&dir.join("telemetry.csv")).unwrap();

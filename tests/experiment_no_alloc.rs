@@ -1,8 +1,8 @@
 //! The experiment's per-period loop (plant, controller and estimator node cores + telemetry)
 //! does not allocate (counting allocator), for every controller kind.
 
-use hfpc::config::Config;
-use hfpc::experiment::runner::Experiment;
+use hfpc_config::Config;
+use hfpc_experiment::Experiment;
 use std::path::Path;
 
 #[path = "support/counting_alloc.rs"]

@@ -7,7 +7,7 @@
 mod common;
 
 use common::*;
-use hfpc::bus::*;
+use hfpc_bus::*;
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -49,7 +49,7 @@ fn kill9(c: &mut Child) {
 }
 
 fn monotonic_ns() -> u64 {
-    hfpc::rt::monotonic_ns()
+    hfpc_rt::monotonic_ns()
 }
 
 /// `hfpc estop` / `hfpc enable`; returns the notification instant it reports.
@@ -558,8 +558,8 @@ struct FakePlant {
 
 impl FakePlant {
     fn new(prefix: &str) -> FakePlant {
-        let cfg = hfpc::config::Config::load(std::path::Path::new(CONFIG), &[]).unwrap();
-        let mut core = hfpc::rt::wiring::plant_core(&cfg).unwrap();
+        let cfg = hfpc_config::Config::load(std::path::Path::new(CONFIG), &[]).unwrap();
+        let mut core = hfpc_services::wiring::plant_core(&cfg).unwrap();
         let (mut js, mut fs) = (JointState::zeroed(), ForceSensor::zeroed());
         core.sense(&mut js, &mut fs);
         let node = create_node("hfpc-test-plant", Some(prefix)).unwrap();

@@ -2,12 +2,12 @@
 //! spec's nominal settings (config/paper.toml), on the same plant and reference, in the same
 //! test: a relative, deterministic comparison (ideal sensors, no wall clock).
 
-use hfpc::config::Config;
-use hfpc::experiment::runner::Experiment;
-use hfpc::experiment::Summary;
+use hfpc_config::Config;
+use hfpc_experiment::Experiment;
+use hfpc_nodes::Summary;
 use std::path::Path;
 
-fn load(file: &str, overrides: &[&str]) -> Result<Config, hfpc::config::ConfigError> {
+fn load(file: &str, overrides: &[&str]) -> Result<Config, hfpc_config::ConfigError> {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     Config::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(file), &o)
 }

@@ -1,7 +1,7 @@
 //! Proves that no algorithm allocates after construction: a counting global allocator counts
 //! the allocations made by this thread while the hot-path calls run.
 
-use hfpc::dynamics::{
+use hfpc_dynamics::{
     aba, compute_coriolis_matrix, compute_frame_jacobian, compute_generalized_gravity, crba,
     frame_classical_acceleration, frame_jacobian_time_variation, joint_torque_regressor,
     kinetic_energy, nonlinear_effects, potential_energy, rnea, Arm, ArmDynamics, Data,

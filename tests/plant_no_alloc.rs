@@ -1,10 +1,10 @@
 //! The plant's per-step functions and the reference do not allocate (counting allocator).
 
-use hfpc::config::{Config, ContactModel};
-use hfpc::dynamics::Arm;
-use hfpc::model::JointLock;
-use hfpc::plant::{InitialStateOptions, Plant, SensorReading};
-use hfpc::task::Reference;
+use hfpc_config::{Config, ContactModel};
+use hfpc_dynamics::Arm;
+use hfpc_model::JointLock;
+use hfpc_sim::{Plant, SensorReading};
+use hfpc_task::Reference;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -24,9 +24,9 @@ fn plant(cfg: &Config, contact: ContactModel) -> (Plant, Vec<f64>) {
         None,
     )
     .unwrap();
-    let mut p = Plant::from_config_with_contact(Box::new(arm), cfg, contact).unwrap();
+    let mut p = hfpc_config::build::plant_with_contact(Box::new(arm), cfg, contact).unwrap();
     let s = p
-        .reset_to_start(&cfg.task, &InitialStateOptions::from_config(cfg))
+        .reset_to_start(&cfg.task, &hfpc_config::build::initial_state_options(cfg))
         .unwrap();
     (p, s.voltages_v.as_slice().to_vec())
 }

@@ -1,9 +1,9 @@
 //! Physics of the plant (spec §2, §4, §5, §6) on the paper4dof URDF model.
 
-use hfpc::config::{Config, ContactModel};
-use hfpc::dynamics::Arm;
-use hfpc::model::JointLock;
-use hfpc::plant::{DriveState, InitialStateOptions, Plant, PlantError};
+use hfpc_config::{Config, ContactModel};
+use hfpc_dynamics::Arm;
+use hfpc_model::JointLock;
+use hfpc_sim::{DriveState, InitialStateOptions, Plant, PlantError};
 use std::path::Path;
 
 fn config(overrides: &[&str]) -> Config {
@@ -32,14 +32,14 @@ fn arm(cfg: &Config) -> Arm {
 }
 
 fn plant(cfg: &Config, contact: ContactModel) -> Plant {
-    Plant::from_config_with_contact(Box::new(arm(cfg)), cfg, contact).expect("plant")
+    hfpc_config::build::plant_with_contact(Box::new(arm(cfg)), cfg, contact).expect("plant")
 }
 
 /// Plant at the spec §4 start (vertex A, equilibrium currents, voltages u = R i(0)).
 fn plant_at_start(cfg: &Config, contact: ContactModel) -> (Plant, Vec<f64>) {
     let mut p = plant(cfg, contact);
     let s = p
-        .reset_to_start(&cfg.task, &InitialStateOptions::from_config(cfg))
+        .reset_to_start(&cfg.task, &hfpc_config::build::initial_state_options(cfg))
         .expect("start");
     (p, s.voltages_v.as_slice().to_vec())
 }
@@ -84,7 +84,7 @@ fn initial_state_reproduces_spec_section_4() {
     let mut a = arm(&cfg);
     let limits = InitialStateOptions::default().with_limits_of(a.model());
     let motors = p.motors().to_vec();
-    let s = hfpc::plant::initial_state(&mut a, &motors, p.contact(), &cfg.task, &limits).unwrap();
+    let s = hfpc_sim::initial_state(&mut a, &motors, p.contact(), &cfg.task, &limits).unwrap();
     for (q, e) in s.q.iter().zip(q0) {
         assert!((q - e).abs() < 1e-6, "midpoint seed: {:?}", s.q);
     }

@@ -5,8 +5,8 @@
 mod common;
 
 use common::*;
-use hfpc::bus::Role;
-use hfpc::record::{MessageKind, Recording, META_CONFIG, META_RECORDING, META_SUMMARY};
+use hfpc_bus::Role;
+use hfpc_record::{MessageKind, Recording, META_CONFIG, META_RECORDING, META_SUMMARY};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Stdio};

@@ -4,7 +4,7 @@
 mod common;
 
 use common::*;
-use hfpc::bus::*;
+use hfpc_bus::*;
 use std::process::Command;
 use std::time::Duration;
 

@@ -2,5 +2,5 @@
 //!
 //! `hfpc-estimator --config config/paper.toml [--set key=value]... [--mode lockstep|realtime] [--duration S]`
 fn main() -> std::process::ExitCode {
-    hfpc::rt::daemon::main_for(hfpc::bus::Role::Estimator)
+    hfpc_services::main_for(hfpc_bus::Role::Estimator)
 }

@@ -1,5 +1,5 @@
 //! `hfpc bench`: whole-system benchmarks (issue 8), each figure next to a baseline measured in
-//! the same run, as a ratio (see [`crate::bench`] and docs/performance.md).
+//! the same run, as a ratio (see [`hfpc_bench`] and docs/performance.md).
 //!
 //! ```text
 //! hfpc bench bus      [--round-trips N] [--runs R] [--period-us P]   round trip vs bare iceoryx2
@@ -10,8 +10,8 @@
 //! ```
 //! Exit codes: 0 done (whatever the figures), 1 a run failed, 2 bad arguments or configuration.
 
-use crate::bench::{self, BenchError, Common, Report};
-use crate::bus::Role;
+use hfpc_bench::{self as bench, BenchError, Common, Report};
+use hfpc_bus::Role;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -275,7 +275,7 @@ fn run_bench(cmd: &BenchCommand) -> Result<(Report, CommonArgs, Common, bool), B
 
 fn child(cmd: &BenchCommand) -> Option<Result<(), BenchError>> {
     let load = |config: &PathBuf, set: &[String]| {
-        crate::config::Config::load(config, set).map_err(|e| BenchError::Config(e.to_string()))
+        hfpc_config::Config::load(config, set).map_err(|e| BenchError::Config(e.to_string()))
     };
     match cmd {
         BenchCommand::Peer(a) => Some(load(&a.config, &a.set).and_then(|cfg| {

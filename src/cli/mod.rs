@@ -17,13 +17,13 @@ pub mod stats;
 pub enum CliError {
     /// The robot model or its parameter file is invalid.
     #[error(transparent)]
-    Model(#[from] crate::model::ModelError),
+    Model(#[from] hfpc_model::ModelError),
     /// The deployment config is invalid.
     #[error(transparent)]
-    Config(#[from] crate::config::ConfigError),
+    Config(#[from] hfpc_config::ConfigError),
     /// The plant refused an input or could not run.
     #[error(transparent)]
-    Plant(#[from] crate::plant::PlantError),
+    Plant(#[from] hfpc_sim::PlantError),
     /// A command-line value is invalid.
     #[error("invalid --{option}: {reason}")]
     BadValue {

@@ -7,12 +7,12 @@ use clap::{Args, Subcommand};
 use nalgebra::{DMatrix, DVector};
 
 use super::{parse_list, CliError};
-use crate::dynamics::{
+use hfpc_dynamics::{
     compute_coriolis_matrix, compute_frame_jacobian, compute_generalized_gravity, crba,
     forward_kinematics, frame_classical_acceleration, frame_placement, kinetic_energy,
     potential_energy, rnea, Arm, BaseParameters, Data, ReductionOptions,
 };
-use crate::model::{load_urdf, FrameKind, JointLock, Model, NamedBaseParamsSpec};
+use hfpc_model::{load_urdf, FrameKind, JointLock, Model, NamedBaseParamsSpec};
 
 /// `hfpc model …`
 #[derive(Debug, Args)]

@@ -7,10 +7,9 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand, ValueEnum};
 
 use super::{parse_list, CliError};
-use crate::config::{Config, ContactModel};
-use crate::dynamics::Arm;
-use crate::model::JointLock;
-use crate::plant::{InitialStateOptions, Plant};
+use hfpc_config::{Config, ContactModel};
+use hfpc_dynamics::Arm;
+use hfpc_model::JointLock;
 
 /// `hfpc plant …`
 #[derive(Debug, Args)]
@@ -114,7 +113,7 @@ fn open_loop(args: &OpenLoopArgs, out: &mut String) -> Result<(), CliError> {
     }
     let voltages = parse_list("voltages", &args.voltages)?;
     let arm = arm_from_config(&cfg)?;
-    let options = InitialStateOptions::from_config(&cfg).with_limits_of(arm.model());
+    let options = hfpc_config::build::initial_state_options(&cfg).with_limits_of(arm.model());
     if voltages.len() != cfg.motors.len() {
         return Err(CliError::BadValue {
             option: "voltages",
@@ -131,7 +130,7 @@ fn open_loop(args: &OpenLoopArgs, out: &mut String) -> Result<(), CliError> {
         Some(ContactArg::Rigid) => ContactModel::Rigid,
         Some(ContactArg::Compliant) => ContactModel::Compliant,
     };
-    let mut plant = Plant::from_config_with_contact(Box::new(arm), &cfg, contact)?;
+    let mut plant = hfpc_config::build::plant_with_contact(Box::new(arm), &cfg, contact)?;
     plant.set_gravity(args.gravity == OnOff::On)?;
     plant.reset_to_start(&cfg.task, &options)?;
     plant.advance(&voltages, duration)?;

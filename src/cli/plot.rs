@@ -3,7 +3,7 @@
 //! ```text
 //! hfpc plot run.mcap --out DIR [--config FILE] [--set key=value]...
 //! ```
-//! Rebuilds the run's telemetry table from the recorded messages ([`crate::record::table`]),
+//! Rebuilds the run's telemetry table from the recorded messages ([`crate::recording::table`]),
 //! with the deployment configuration stored in the recording (`hfpc.config`; `--config`
 //! overrides it), and writes into DIR: `telemetry.csv`, `summary.json` (spec §9 metrics of
 //! the recording, plus `recording`: the table's completeness and the recorder's gap counts),
@@ -11,11 +11,11 @@
 //! `params.png`, `force.png`, `currents.png`, `voltages.png`, `overview.png`) and
 //! `timing.png`. Exit codes: 0 done, 1 output failure, 2 bad input.
 
-use crate::config::Config;
-use crate::record::table::{summary_of, telemetry_from_recording};
-use crate::record::timing::{message_latencies, write_timing_plot};
-use crate::record::{Recording, META_SUMMARY};
-use crate::rt::daemon::run_duration_s;
+use crate::recording::table::{summary_of, telemetry_from_recording};
+use crate::recording::timing::{message_latencies, write_timing_plot};
+use hfpc_config::Config;
+use hfpc_record::{Recording, META_SUMMARY};
+use hfpc_services::run_duration_s;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -60,7 +60,7 @@ pub fn recorded_config(
 fn duration_s(rec: &Recording, cfg: &Config) -> Result<f64, String> {
     if let Some(d) = rec
         .metadata
-        .get(crate::record::META_CONFIG)
+        .get(hfpc_record::META_CONFIG)
         .and_then(|m| m.get("run_duration_s"))
         .and_then(|s| s.parse::<f64>().ok())
     {
@@ -115,13 +115,13 @@ fn plot(a: &PlotArgs) -> Result<Vec<PathBuf>, (u8, String)> {
     files.push(path);
     if !tel.is_empty() {
         files.extend(
-            crate::experiment::plots::write_run_plots(&tel, &summary, &a.out)
+            hfpc_plots::write_run_plots(&tel, &summary, &a.out)
                 .map_err(|e| out_err(e.to_string()))?,
         );
     }
     match write_timing_plot(&rec, &a.out) {
         Ok(p) => files.push(p),
-        Err(crate::experiment::plots::PlotError::Empty) => {
+        Err(hfpc_plots::PlotError::Empty) => {
             eprintln!("hfpc plot: no diagnostics or commands recorded: no timing figure");
         }
         Err(e) => return Err(out_err(e.to_string())),

@@ -9,9 +9,9 @@
 //! `hfpc.recording.summary` metadata. Exit codes: 0 done, 1 recording failed, 2 bad
 //! arguments or configuration.
 
-use crate::config::Config;
-use crate::record::{config_metadata, Recorder, RecorderOptions};
-use crate::rt::{monotonic_ns, signals};
+use hfpc_config::Config;
+use hfpc_record::{config_metadata, Recorder, RecorderOptions};
+use hfpc_rt::{monotonic_ns, signals};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -55,7 +55,7 @@ pub fn recorder_options(
 /// Run `hfpc record`.
 pub fn run(a: &RecordArgs) -> ExitCode {
     let _ = signals::install();
-    crate::rt::logging::init(crate::config::LogFormat::Human);
+    hfpc_services::logging::init(hfpc_config::LogFormat::Human);
     let cfg = match Config::load(&a.config, &a.set) {
         Ok(c) => c,
         Err(e) => {

@@ -11,9 +11,9 @@
 //! 2 bad input.
 
 use super::plot::recorded_config;
-use crate::record::replay::{replay, ReplayOptions};
-use crate::record::Recording;
-use crate::rt::signals;
+use hfpc_record::replay::{replay, ReplayOptions};
+use hfpc_record::Recording;
+use hfpc_rt::signals;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -46,7 +46,7 @@ pub struct ReplayArgs {
 /// Run `hfpc replay`.
 pub fn run(a: &ReplayArgs) -> ExitCode {
     let _ = signals::install();
-    crate::rt::logging::init(crate::config::LogFormat::Human);
+    hfpc_services::logging::init(hfpc_config::LogFormat::Human);
     if !(a.speed.is_finite() && a.speed > 0.0 && a.wait.is_finite() && a.wait >= 0.0) {
         eprintln!("hfpc replay: --speed must be > 0 and --wait >= 0 (finite)");
         return ExitCode::from(2);

@@ -15,11 +15,11 @@
 //! Exit codes: 0 done, 1 a service failed or timed out, 2 bad arguments or configuration,
 //! 3 a service of this deployment is already running, 4 a fault was latched during the run.
 
-use crate::bus::*;
-use crate::config::Config;
-use crate::rt::daemon::{run_duration_s, Mode, EXIT_ALREADY_RUNNING};
-use crate::rt::report::{fault_names, ServiceTiming};
-use crate::rt::{monotonic_ns, signals};
+use hfpc_bus::*;
+use hfpc_config::Config;
+use hfpc_rt::report::{fault_names, ServiceTiming};
+use hfpc_rt::{monotonic_ns, signals};
+use hfpc_services::{run_duration_s, Mode, EXIT_ALREADY_RUNNING};
 use iceoryx2::prelude::PortFactory as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -366,7 +366,7 @@ fn wait_external(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
 /// Run `hfpc run`.
 pub fn run(a: &RunArgs) -> ExitCode {
     let _ = signals::install();
-    crate::rt::logging::init(crate::config::LogFormat::Human);
+    hfpc_services::logging::init(hfpc_config::LogFormat::Human);
     match run_inner(a) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
@@ -388,8 +388,7 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         run_duration_s(&cfg, a.duration).map_err(|e| RunError::Config(e.to_string()))?;
     // Nothing starts on a bad configuration or robot file: build every core here first.
     preflight(&cfg, a.plant)?;
-    crate::experiment::runner::prepare_output_dir(&a.out)
-        .map_err(|e| RunError::Output(e.to_string()))?;
+    hfpc_experiment::prepare_output_dir(&a.out).map_err(|e| RunError::Output(e.to_string()))?;
     let config = std::fs::canonicalize(&a.config)
         .map_err(|e| RunError::Config(format!("{}: {e}", a.config.display())))?;
     let out = std::fs::canonicalize(&a.out)
@@ -465,7 +464,7 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     for (role, status) in &exits {
         match status {
             Some(s) if s.success() => {}
-            Some(s) if s.code() == Some(crate::rt::daemon::EXIT_FAULT as i32) => {}
+            Some(s) if s.code() == Some(hfpc_services::EXIT_FAULT as i32) => {}
             other => unclean.push(format!("{} ({other:?})", role.executable())),
         }
     }
@@ -498,7 +497,7 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         );
     }
     Ok(if faulted {
-        crate::rt::daemon::EXIT_FAULT
+        hfpc_services::EXIT_FAULT
     } else {
         0
     })
@@ -508,7 +507,7 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
 /// controller, estimator), as the services will: a bad value or robot file is reported here,
 /// naming the key, before any process starts.
 fn preflight(cfg: &Config, plant: PlantSource) -> Result<(), RunError> {
-    crate::rt::wiring::preflight(cfg, plant == PlantSource::Internal).map_err(|(role, e)| {
+    hfpc_services::wiring::preflight(cfg, plant == PlantSource::Internal).map_err(|(role, e)| {
         RunError::Config(format!("{} would refuse it: {e}", role.executable()))
     })
 }

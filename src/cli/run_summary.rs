@@ -2,15 +2,15 @@
 //! controller recorded, computed by the same code as `hfpc simulate` (so the keys and the
 //! numbers agree), plus `mode` and the per-service `timing` block; and the figures.
 
-use crate::config::Config;
-use crate::dynamics::ArmDynamics;
-use crate::experiment::metrics::{summarize, RunInfo};
-use crate::experiment::nodes::load_arm;
-use crate::experiment::plots::write_run_plots;
-use crate::experiment::runner::{contact_name, controller_name};
-use crate::experiment::telemetry::Telemetry;
-use crate::rt::daemon::{run_duration_s, run_periods, Mode};
-use crate::task::Reference;
+use hfpc_config::Config;
+use hfpc_dynamics::ArmDynamics;
+use hfpc_experiment::{contact_name, controller_name};
+use hfpc_nodes::metrics::{summarize, RunInfo};
+use hfpc_nodes::nodes::load_arm;
+use hfpc_nodes::telemetry::Telemetry;
+use hfpc_plots::write_run_plots;
+use hfpc_services::{run_duration_s, run_periods, Mode};
+use hfpc_task::Reference;
 use std::path::Path;
 
 /// The run description `hfpc simulate` uses, for `cfg` and `duration_s`.

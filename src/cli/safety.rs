@@ -10,9 +10,9 @@
 //! latched faults and resumes). Prints the `CLOCK_MONOTONIC` instant of the notification and
 //! how many services were listening. Exit codes: 0, 1 bus failure, 2 bad configuration.
 
-use crate::bus::ServiceNames;
-use crate::config::Config;
-use crate::rt::safety::{raise, SafetyRequest};
+use hfpc_bus::safety::{raise, SafetyRequest};
+use hfpc_bus::ServiceNames;
+use hfpc_config::Config;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -11,8 +11,8 @@
 //! Exit codes: 0 done (whatever the metrics say), 1 output or run failure, 2 bad arguments or
 //! configuration (the message names the key; nothing is written).
 
-use crate::config::{Config, ContactModel, ControllerKind};
-use crate::experiment::runner::{prepare_output_dir, Comparison, Experiment, ExperimentError};
+use hfpc_config::{Config, ContactModel, ControllerKind};
+use hfpc_experiment::{prepare_output_dir, Comparison, Experiment, ExperimentError};
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -8,10 +8,10 @@
 //! never creates a service. A service that is not running shows as `absent` (JSON: null).
 //! Exit codes: 0, 1 bus failure, 2 bad configuration.
 
-use crate::bus::*;
-use crate::config::Config;
-use crate::rt::report::ServiceRow;
-use crate::rt::{monotonic_ns, signals};
+use hfpc_bus::*;
+use hfpc_config::Config;
+use hfpc_rt::report::ServiceRow;
+use hfpc_rt::{monotonic_ns, signals};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -120,7 +120,7 @@ fn table(root: &str, watches: &[Watch]) -> String {
                         .or(w.first.as_ref())
                         .filter(|e| e.header.seq != d.header.seq),
                 );
-                let p = |x: &crate::rt::report::PercentilesNs| {
+                let p = |x: &hfpc_rt::report::PercentilesNs| {
                     format!("{}/{}/{}/{}", us(x.p50), us(x.p99), us(x.p999), us(x.max))
                 };
                 let mut tags: Vec<String> = r.flags.iter().map(|f| f.to_string()).collect();

@@ -2,7 +2,7 @@
 //! a diagnostics watcher with bounded waits, and clean-up.
 #![allow(dead_code)]
 
-use hfpc::bus::*;
+use hfpc_bus::*;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};

@@ -1,0 +1,16 @@
+//! Typed iceoryx2 ports of the hfpc bus: every party opens a service through one function here,
+//! so QoS settings always agree, and the e-stop / enable events (`docs/bus.md`).
+//!
+//! Re-exports the contract ([`hfpc_msgs`]) so a service needs one import for messages and ports.
+
+pub mod ports;
+pub mod safety;
+
+pub use hfpc_msgs::*;
+pub use ports::{
+    cleanup_dead_nodes, create_listener, create_node, create_notifier, create_publisher,
+    create_subscriber, create_subscriber_with_buffer, drain, drain_ids, iceoryx_config, notify,
+    notify_id, open_event, open_latest, open_latest_existing, open_queue, open_safety_event,
+    publish, take_latest, take_next, update_connections, wait_event, BusError, Event, IoxNode,
+    Listener, Notifier, Pub, PubSub, Sub,
+};

@@ -1,0 +1,344 @@
+//! Service names, quality of service and port creation of the hfpc bus (docs/bus.md).
+//!
+//! Every party opens a service through the one function here, so QoS settings always agree
+//! (iceoryx2 refuses an open with a different QoS or type with a typed error).
+
+use core::fmt::Debug;
+use hfpc_msgs::names::*;
+use iceoryx2::port::listener::ListenerWaitError;
+use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+/// Publish-subscribe service of payload `T`.
+pub type PubSub<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
+/// Event service.
+pub type Event = event::PortFactory<ipc::Service>;
+/// Publisher of `T`.
+pub type Pub<T> = iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>;
+/// Subscriber of `T`.
+pub type Sub<T> = iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>;
+/// Event notifier.
+pub type Notifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
+/// Event listener.
+pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
+/// iceoryx2 node.
+pub type IoxNode = iceoryx2::node::Node<ipc::Service>;
+
+/// Errors of the bus layer; every one names the service.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    /// A second instance of a role: the role's output service already has its one publisher.
+    #[error(
+        "another {role} is already running on `{service}` (the service allows one publisher); \
+         stop it first or use another runtime.service_root / runtime.iceoryx2_prefix"
+    )]
+    AlreadyRunning {
+        /// Role name.
+        role: &'static str,
+        /// Service name.
+        service: String,
+    },
+    /// Any other iceoryx2 failure.
+    #[error("iceoryx2 {op} `{service}` failed: {message}")]
+    Iceoryx {
+        /// What was attempted.
+        op: &'static str,
+        /// Service (or node) name.
+        service: String,
+        /// iceoryx2's error.
+        message: String,
+    },
+}
+
+impl BusError {
+    fn iox(op: &'static str, service: &str, e: impl Debug) -> Self {
+        BusError::Iceoryx {
+            op,
+            service: service.to_string(),
+            message: format!("{e:?}"),
+        }
+    }
+}
+
+/// iceoryx2 configuration with an optional `global.prefix` (isolates runs from each other).
+///
+/// Built from iceoryx2's defaults, not from a config file, so every hfpc process (and the
+/// Python check) agrees on it without a file lookup.
+pub fn iceoryx_config(prefix: Option<&str>) -> Result<iceoryx2::config::Config, BusError> {
+    let mut c = iceoryx2::config::Config::default();
+    if let Some(p) = prefix {
+        c.global.prefix =
+            FileName::new(p.as_bytes()).map_err(|e| BusError::iox("set global.prefix", p, e))?;
+    }
+    Ok(c)
+}
+
+/// Create a node named `name` in the prefix. iceoryx2's own SIGINT/SIGTERM handling is
+/// disabled: hfpc processes handle termination themselves ([`hfpc_rt::signals`]).
+pub fn create_node(name: &str, prefix: Option<&str>) -> Result<IoxNode, BusError> {
+    let cfg = iceoryx_config(prefix)?;
+    let node_name = NodeName::new(name).map_err(|e| BusError::iox("name node", name, e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| BusError::iox("create node", name, e))
+}
+
+fn service_name(name: &str) -> Result<ServiceName, BusError> {
+    ServiceName::new(name).map_err(|e| BusError::iox("name service", name, e))
+}
+
+/// "Latest value" state service: subscribers of buffer 1 ([`create_subscriber`]), safe
+/// overflow, history 1 for late joiners, one publisher; a recorder may ask for up to
+/// [`RECORDER_BUFFER_DEPTH`].
+pub fn open_latest<T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &IoxNode,
+    name: &str,
+) -> Result<PubSub<T>, BusError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .subscriber_max_buffer_size(RECORDER_BUFFER_DEPTH)
+        .history_size(1)
+        .enable_safe_overflow(true)
+        .max_publishers(1)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| BusError::iox("open_or_create", name, e))
+}
+
+/// Open an existing "latest value" service (same QoS as [`open_latest`]); `None` when it does
+/// not exist (observers such as `hfpc stats` must not create services).
+pub fn open_latest_existing<T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &IoxNode,
+    name: &str,
+) -> Result<Option<PubSub<T>>, BusError> {
+    match node
+        .service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .subscriber_max_buffer_size(RECORDER_BUFFER_DEPTH)
+        .history_size(1)
+        .enable_safe_overflow(true)
+        .max_publishers(1)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open()
+    {
+        Ok(s) => Ok(Some(s)),
+        Err(PublishSubscribeOpenError::DoesNotExist) => Ok(None),
+        Err(e) => Err(BusError::iox("open", name, e)),
+    }
+}
+
+/// Queue service: subscribers of buffer `depth` ([`create_subscriber_with_buffer`]), safe
+/// overflow (the oldest is dropped), no history, one publisher; a recorder may ask for up to
+/// [`RECORDER_BUFFER_DEPTH`].
+pub fn open_queue<T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &IoxNode,
+    name: &str,
+    depth: usize,
+) -> Result<PubSub<T>, BusError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .subscriber_max_buffer_size(depth.max(RECORDER_BUFFER_DEPTH))
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .max_publishers(1)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| BusError::iox("open_or_create", name, e))
+}
+
+/// Wake-up event service of the same name as a data service.
+pub fn open_event(node: &IoxNode, name: &str) -> Result<Event, BusError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(4)
+        .max_listeners(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| BusError::iox("open_or_create event", name, e))
+}
+
+/// The `<root>/safety` event service (e-stop / re-enable; any process may notify).
+pub fn open_safety_event(node: &IoxNode, name: &str) -> Result<Event, BusError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(SAFETY_MAX_NOTIFIERS)
+        .max_listeners(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| BusError::iox("open_or_create event", name, e))
+}
+
+/// Notify `id` on an event service.
+pub fn notify_id(notifier: &Notifier, id: usize) -> Result<(), BusError> {
+    notifier
+        .notify_with_custom_event_id(EventId::new(id))
+        .map(|_| ())
+        .map_err(|e| BusError::iox("notify", "notifier", e))
+}
+
+/// Drain a listener's pending events, calling `f` with each event id.
+pub fn drain_ids(listener: &Listener, mut f: impl FnMut(usize)) -> Result<u64, BusError> {
+    listener
+        .try_wait(|a| f(a.id.as_value()))
+        .map_err(|e| BusError::iox("try_wait", "listener", e))
+}
+
+/// Remove the resources of dead nodes (a process killed with SIGKILL leaves its ports and
+/// shared memory behind until someone cleans up). Returns how many dead nodes were removed.
+pub fn cleanup_dead_nodes(prefix: Option<&str>) -> Result<usize, BusError> {
+    let cfg = iceoryx_config(prefix)?;
+    let mut dead = Vec::new();
+    Node::<ipc::Service>::list(&cfg, |state| {
+        if let NodeState::Dead(d) = state {
+            dead.push(d);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| BusError::iox("list nodes", "node", e))?;
+    let mut removed = 0;
+    for d in dead {
+        if d.try_remove_stale_resources().is_ok() {
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
+/// Create the one publisher of a service owned by `role`; a second instance of the role gets
+/// [`BusError::AlreadyRunning`].
+pub fn create_publisher<T: Debug + ZeroCopySend + Copy + 'static>(
+    service: &PubSub<T>,
+    role: Role,
+) -> Result<Pub<T>, BusError> {
+    let name = service.name().to_string();
+    service.publisher_builder().create().map_err(|e| match e {
+        PublisherCreateError::ExceedsMaxSupportedPublishers => BusError::AlreadyRunning {
+            role: role.executable(),
+            service: name.clone(),
+        },
+        other => BusError::iox("create publisher", &name, other),
+    })
+}
+
+/// Create a "latest value" subscriber (buffer 1: a new sample replaces an unread one).
+pub fn create_subscriber<T: Debug + ZeroCopySend + Copy + 'static>(
+    service: &PubSub<T>,
+) -> Result<Sub<T>, BusError> {
+    create_subscriber_with_buffer(service, 1)
+}
+
+/// Create a subscriber with a queue of `depth` samples (at most the service's
+/// `subscriber_max_buffer_size`, [`RECORDER_BUFFER_DEPTH`] for hfpc services).
+pub fn create_subscriber_with_buffer<T: Debug + ZeroCopySend + Copy + 'static>(
+    service: &PubSub<T>,
+    depth: usize,
+) -> Result<Sub<T>, BusError> {
+    let name = service.name().to_string();
+    service
+        .subscriber_builder()
+        .buffer_size(depth)
+        .create()
+        .map_err(|e| BusError::iox("create subscriber", &name, e))
+}
+
+/// Create a notifier.
+pub fn create_notifier(service: &Event) -> Result<Notifier, BusError> {
+    let name = service.name().to_string();
+    service
+        .notifier_builder()
+        .create()
+        .map_err(|e| BusError::iox("create notifier", &name, e))
+}
+
+/// Create a listener.
+pub fn create_listener(service: &Event) -> Result<Listener, BusError> {
+    let name = service.name().to_string();
+    service
+        .listener_builder()
+        .create()
+        .map_err(|e| BusError::iox("create listener", &name, e))
+}
+
+/// Drain a subscriber; the newest sample (if any) is copied into `out`. Returns how many
+/// samples were taken.
+pub fn take_latest<T: Debug + ZeroCopySend + Copy + 'static>(
+    sub: &Sub<T>,
+    out: &mut Option<T>,
+) -> Result<u32, BusError> {
+    let mut n = 0;
+    loop {
+        match sub.receive() {
+            Ok(Some(s)) => {
+                *out = Some(*s.payload());
+                n += 1;
+            }
+            Ok(None) => return Ok(n),
+            Err(e) => return Err(BusError::iox("receive", "subscriber", e)),
+        }
+    }
+}
+
+/// Receive the oldest pending sample.
+pub fn take_next<T: Debug + ZeroCopySend + Copy + 'static>(
+    sub: &Sub<T>,
+) -> Result<Option<T>, BusError> {
+    match sub.receive() {
+        Ok(Some(s)) => Ok(Some(*s.payload())),
+        Ok(None) => Ok(None),
+        Err(e) => Err(BusError::iox("receive", "subscriber", e)),
+    }
+}
+
+/// Publish a copy of `value`.
+pub fn publish<T: Debug + ZeroCopySend + Copy + 'static>(
+    publisher: &Pub<T>,
+    value: T,
+) -> Result<(), BusError> {
+    publisher
+        .send_copy(value)
+        .map(|_| ())
+        .map_err(|e| BusError::iox("send", "publisher", e))
+}
+
+/// Drain a listener's pending events; returns how many there were.
+pub fn drain(listener: &Listener) -> Result<u64, BusError> {
+    listener
+        .try_wait(|_| {})
+        .map_err(|e| BusError::iox("try_wait", "listener", e))
+}
+
+/// Wait up to `timeout` for an event and drain the pending ones. A signal interrupting the
+/// wait is not an error (the caller polls its termination flag).
+pub fn wait_event(listener: &Listener, timeout: core::time::Duration) -> Result<(), BusError> {
+    match listener.timed_wait(|_| {}, timeout) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(e) => Err(BusError::iox("timed_wait", "listener", e)),
+    }
+}
+
+/// Deliver the history to subscribers that connected since the last send (iceoryx2 does it
+/// only on send otherwise).
+pub fn update_connections<T: Debug + ZeroCopySend + Copy + 'static>(
+    publisher: &Pub<T>,
+) -> Result<(), BusError> {
+    use iceoryx2::port::update_connections::UpdateConnections;
+    publisher
+        .update_connections()
+        .map_err(|e| BusError::iox("update_connections", "publisher", e))
+}
+
+/// Notify the listeners of an event service.
+pub fn notify(notifier: &Notifier) -> Result<(), BusError> {
+    notifier
+        .notify()
+        .map(|_| ())
+        .map_err(|e| BusError::iox("notify", "notifier", e))
+}

@@ -1,0 +1,317 @@
+//! The estimated arm model in the compliance frame (spec §7.1, paper eq. 14).
+//!
+//! For a flat plane T(r) = I and L = R_cᵀ are constant, so with J_c = R_c J_v the paper's
+//! compliance-frame model (14a) reads
+//! Ĥ_c ẍ_c + n̂_c = F_ce + F_cint, with
+//! Ĥ_c = J_c⁻ᵀ D̂ J_c⁻¹ and n̂_c = J_c⁻ᵀ(ĥ − D̂ J_c⁻¹ J̇_c q̇) (= Ĉ_c ẋ_c + Ĝ_c).
+//!
+//! The estimated joint-space terms come from the base regressor with the estimates π̂ only, so
+//! any model implementing [`ArmDynamics`] works (spec §7.1, §7.5):
+//! ĝ = Y_b(q, 0, 0)π̂, column j of D̂ = Y_b(q, 0, e_j)π̂ − ĝ, ĥ = Y_b(q, q̇, 0)π̂.
+
+use super::{ControlError, CONTROLLED_JOINTS};
+use hfpc_dynamics::ArmDynamics;
+use hfpc_task::ComplianceFrame;
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+/// Smallest accepted |det J_c| relative to the product of its column norms (a cheap,
+/// scale-free singularity test: 1 for orthogonal columns, 0 at a singularity).
+const MIN_RELATIVE_DET: f64 = 1e-9;
+
+/// The estimated model evaluated at one (q, q̇) (spec §7.1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComplianceState {
+    /// x_c = R_c(p(q) − C0): in-plane coordinates x_p = x_c\[0:2\] and the normal distance x_c\[2\].
+    pub x_c: Vector3<f64>,
+    /// ẋ_c = J_c q̇.
+    pub xd_c: Vector3<f64>,
+    /// J_c = R_c J_v.
+    pub jc: Matrix3<f64>,
+    /// J_c⁻¹.
+    pub jc_inv: Matrix3<f64>,
+    /// J̇_c q̇ = R_c J̇_v q̇ (acceleration of the tool point at q̈ = 0, compliance axes).
+    pub jc_dot_qd: Vector3<f64>,
+    /// D̂(q) from the regressor with π̂.
+    pub d_hat: Matrix3<f64>,
+    /// ĥ(q, q̇) = Ĉq̇ + ĝ from the regressor with π̂.
+    pub h_hat: Vector3<f64>,
+    /// Ĥ_c = J_c⁻ᵀ D̂ J_c⁻¹ (eq. 14).
+    pub hc: Matrix3<f64>,
+    /// n̂_c = J_c⁻ᵀ(ĥ − D̂ J_c⁻¹ J̇_c q̇) (eq. 14).
+    pub nc: Vector3<f64>,
+}
+
+impl Default for ComplianceState {
+    fn default() -> Self {
+        ComplianceState {
+            x_c: Vector3::zeros(),
+            xd_c: Vector3::zeros(),
+            jc: Matrix3::zeros(),
+            jc_inv: Matrix3::zeros(),
+            jc_dot_qd: Vector3::zeros(),
+            d_hat: Matrix3::zeros(),
+            h_hat: Vector3::zeros(),
+            hc: Matrix3::zeros(),
+            nc: Vector3::zeros(),
+        }
+    }
+}
+
+/// Evaluates the estimated compliance-frame model of a 3-joint arm without allocating.
+pub struct ComplianceModel {
+    model: Box<dyn ArmDynamics + Send>,
+    frame: ComplianceFrame,
+    num_params: usize,
+    // Scratch buffers (allocated once here, reused by every call).
+    q: DVector<f64>,
+    qd: DVector<f64>,
+    qdd: DVector<f64>,
+    zeros: DVector<f64>,
+    y: DMatrix<f64>,
+    p: Vector3<f64>,
+    jv: DMatrix<f64>,
+    jv_dot: DMatrix<f64>,
+    jv_dot_qd: Vector3<f64>,
+}
+
+impl std::fmt::Debug for ComplianceModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ComplianceModel")
+            .field("dof", &self.model.dof())
+            .field("num_params", &self.num_params)
+            .field("frame", &self.frame)
+            .finish()
+    }
+}
+
+impl ComplianceModel {
+    /// Wrap a model; refuses any model without exactly three active joints (J_c must be square).
+    pub fn new(
+        model: Box<dyn ArmDynamics + Send>,
+        frame: ComplianceFrame,
+    ) -> Result<ComplianceModel, ControlError> {
+        let n = model.dof();
+        if n != CONTROLLED_JOINTS {
+            return Err(ControlError::UnsupportedDof { dof: n });
+        }
+        let num_params = model.num_base_params();
+        if num_params == 0 {
+            return Err(ControlError::config(
+                "robot.base_params",
+                "the model has no base parameters",
+            ));
+        }
+        if num_params > super::MAX_BASE_PARAMS {
+            return Err(ControlError::TooManyParams { got: num_params });
+        }
+        Ok(ComplianceModel {
+            model,
+            frame,
+            num_params,
+            q: DVector::zeros(n),
+            qd: DVector::zeros(n),
+            qdd: DVector::zeros(n),
+            zeros: DVector::zeros(n),
+            y: DMatrix::zeros(n, num_params),
+            p: Vector3::zeros(),
+            jv: DMatrix::zeros(3, n),
+            jv_dot: DMatrix::zeros(3, n),
+            jv_dot_qd: Vector3::zeros(),
+        })
+    }
+
+    /// Number of base parameters p.
+    pub fn num_params(&self) -> usize {
+        self.num_params
+    }
+
+    /// The compliance frame (R_c, C0).
+    pub fn frame(&self) -> &ComplianceFrame {
+        &self.frame
+    }
+
+    /// The true base parameters of the wrapped model (for the known-parameter baseline and the
+    /// prior π ∘ scale).
+    pub fn true_params(&self) -> &[f64] {
+        self.model.base_params()
+    }
+
+    fn load(&mut self, q: &Vector3<f64>, qd: &Vector3<f64>) {
+        for k in 0..3 {
+            self.q[k] = q[k];
+            self.qd[k] = qd[k];
+        }
+    }
+
+    /// Y_b(q, ·, ·) π̂ for the regressor currently in `self.y`.
+    fn y_times(&self, params: &[f64]) -> Vector3<f64> {
+        let mut out = Vector3::zeros();
+        for r in 0..3 {
+            let mut s = 0.0;
+            for (c, pc) in params.iter().enumerate() {
+                s += self.y[(r, c)] * pc;
+            }
+            out[r] = s;
+        }
+        out
+    }
+
+    /// Tool kinematics at the loaded (q, q̇): J_c, J_c⁻¹, J̇_c q̇, x_c, ẋ_c.
+    fn kinematics(&mut self, out: &mut ComplianceState) -> Result<(), ControlError> {
+        self.model.tool_point(
+            &self.q,
+            &self.qd,
+            &mut self.p,
+            &mut self.jv,
+            &mut self.jv_dot_qd,
+        );
+        let rc = &self.frame.rotation;
+        let mut jv = Matrix3::zeros();
+        for r in 0..3 {
+            for c in 0..3 {
+                jv[(r, c)] = self.jv[(r, c)];
+            }
+        }
+        out.jc = rc * jv;
+        out.jc_dot_qd = rc * self.jv_dot_qd;
+        out.x_c = rc * (self.p - self.frame.origin);
+        let qd = Vector3::new(self.qd[0], self.qd[1], self.qd[2]);
+        out.xd_c = out.jc * qd;
+        let scale = out.jc.column(0).norm() * out.jc.column(1).norm() * out.jc.column(2).norm();
+        let det = out.jc.determinant();
+        if !(det.is_finite() && scale.is_finite() && det.abs() > MIN_RELATIVE_DET * scale) {
+            return Err(ControlError::Singular {
+                what: "J_c = R_c J_v",
+            });
+        }
+        out.jc_inv = out.jc.try_inverse().ok_or(ControlError::Singular {
+            what: "J_c = R_c J_v",
+        })?;
+        Ok(())
+    }
+
+    /// Evaluate Ĥ_c, n̂_c and the kinematics at (q, q̇) with the estimates π̂ (spec §7.1).
+    pub fn evaluate(
+        &mut self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        params: &[f64],
+        out: &mut ComplianceState,
+    ) -> Result<(), ControlError> {
+        debug_assert_eq!(params.len(), self.num_params);
+        self.load(q, qd);
+        self.kinematics(out)?;
+
+        // ĝ = Y_b(q, 0, 0)π̂; D̂ e_j = Y_b(q, 0, e_j)π̂ − ĝ; ĥ = Y_b(q, q̇, 0)π̂ (spec §7.1).
+        self.qdd.fill(0.0);
+        self.model
+            .base_regressor(&self.q, &self.zeros, &self.qdd, &mut self.y);
+        let g_hat = self.y_times(params);
+        for j in 0..3 {
+            self.qdd.fill(0.0);
+            self.qdd[j] = 1.0;
+            self.model
+                .base_regressor(&self.q, &self.zeros, &self.qdd, &mut self.y);
+            let col = self.y_times(params) - g_hat;
+            out.d_hat.set_column(j, &col);
+        }
+        self.qdd.fill(0.0);
+        self.model
+            .base_regressor(&self.q, &self.qd, &self.qdd, &mut self.y);
+        out.h_hat = self.y_times(params);
+        // Remove the rounding asymmetry of the column-wise construction (D is symmetric).
+        out.d_hat = (out.d_hat + out.d_hat.transpose()) * 0.5;
+
+        let jc_inv_t = out.jc_inv.transpose();
+        let hc = jc_inv_t * out.d_hat * out.jc_inv;
+        out.hc = (hc + hc.transpose()) * 0.5;
+        out.nc = jc_inv_t * (out.h_hat - out.d_hat * (out.jc_inv * out.jc_dot_qd));
+        Ok(())
+    }
+
+    /// n̂_c at the same q as `base` but another joint velocity q̇' (D̂ and J_c do not depend on
+    /// q̇, so they are reused): n̂_c = J_c⁻ᵀ(ĥ(q, q̇') − D̂ J_c⁻¹ J̇_c(q, q̇') q̇').
+    pub fn nc_at_velocity(
+        &mut self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        base: &ComplianceState,
+        params: &[f64],
+    ) -> Vector3<f64> {
+        self.load(q, qd);
+        self.model.tool_point(
+            &self.q,
+            &self.qd,
+            &mut self.p,
+            &mut self.jv,
+            &mut self.jv_dot_qd,
+        );
+        let jc_dot_qd = self.frame.rotation * self.jv_dot_qd;
+        self.qdd.fill(0.0);
+        self.model
+            .base_regressor(&self.q, &self.qd, &self.qdd, &mut self.y);
+        let h_hat = self.y_times(params);
+        base.jc_inv.transpose() * (h_hat - base.d_hat * (base.jc_inv * jc_dot_qd))
+    }
+
+    /// J̇_c = R_c J̇_v(q, q̇) (spec §7.4).
+    pub fn jc_dot(&mut self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Matrix3<f64> {
+        self.load(q, qd);
+        self.model
+            .tool_jacobian_derivative(&self.q, &self.qd, &mut self.jv_dot);
+        let mut jv_dot = Matrix3::zeros();
+        for r in 0..3 {
+            for c in 0..3 {
+                jv_dot[(r, c)] = self.jv_dot[(r, c)];
+            }
+        }
+        self.frame.rotation * jv_dot
+    }
+
+    /// Compliance-frame regressor Y_c = J_c⁻ᵀ Y_b(q, q̇, q̈) (3×p) into `out` (spec §7.5), so that
+    /// Y_c π = H_c ẍ_c + n_c for the q̈ belonging to ẍ_c.
+    pub fn compliance_regressor(
+        &mut self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        qdd: &Vector3<f64>,
+        jc_inv: &Matrix3<f64>,
+        out: &mut DMatrix<f64>,
+    ) {
+        self.load(q, qd);
+        for k in 0..3 {
+            self.qdd[k] = qdd[k];
+        }
+        self.model
+            .base_regressor(&self.q, &self.qd, &self.qdd, &mut self.y);
+        let jt = jc_inv.transpose();
+        for c in 0..self.num_params {
+            for r in 0..3 {
+                out[(r, c)] = jt[(r, 0)] * self.y[(0, c)]
+                    + jt[(r, 1)] * self.y[(1, c)]
+                    + jt[(r, 2)] * self.y[(2, c)];
+            }
+        }
+    }
+
+    /// ĝ(q) = Y_b(q, 0, 0)π̂ (used by the classic hybrid baseline, spec §8c).
+    pub fn gravity_hat(&mut self, q: &Vector3<f64>, params: &[f64]) -> Vector3<f64> {
+        self.load(q, &Vector3::zeros());
+        self.qdd.fill(0.0);
+        self.model
+            .base_regressor(&self.q, &self.zeros, &self.qdd, &mut self.y);
+        self.y_times(params)
+    }
+
+    /// Tool kinematics only (x_c, ẋ_c, J_c, J_c⁻¹, J̇_c q̇) into `out`; the model terms are left
+    /// untouched (used by the classic hybrid baseline).
+    pub fn kinematics_at(
+        &mut self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        out: &mut ComplianceState,
+    ) -> Result<(), ControlError> {
+        self.load(q, qd);
+        self.kinematics(out)
+    }
+}

@@ -1,0 +1,130 @@
+//! The controller's own parameters: law selection, gains (spec §7.6), adaptation (spec §7.5)
+//! and the hybrid baseline (spec §8c).
+
+use serde::{Deserialize, Serialize};
+
+/// Which control law runs.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerKind {
+    /// The paper's adaptive hybrid force-position law (spec §7).
+    Adaptive,
+    /// Same law with the true parameters, no adaptation (spec §8a).
+    Known,
+    /// Same law with the prior, no adaptation (spec §8b).
+    Fixed,
+    /// Classic Raibert–Craig hybrid force/position with a PI current loop (spec §8c).
+    Hybrid,
+}
+
+/// Controller settings (spec §7.6).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Control law.
+    pub kind: ControllerKind,
+    /// Control period T (s).
+    pub period_s: f64,
+    /// Backstepping gain K1 (1/s).
+    pub k1_per_s: f64,
+    /// Backstepping gain K2 (1/s).
+    pub k2_per_s: f64,
+    /// Backstepping gain K3 (1/s).
+    pub k3_per_s: f64,
+    /// Force gain k_F (the paper's K_p, eq. 28), dimensionless, > 0 (condition 30).
+    pub force_gain: f64,
+    /// Step of the central differences along the estimated flow (s).
+    #[serde(default = "default_derivative_step")]
+    pub derivative_step_s: f64,
+}
+
+fn default_derivative_step() -> f64 {
+    1e-4
+}
+
+/// Parameter adaptation (spec §7.5).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptationConfig {
+    /// Scalar adaptation gain γ: Γ = γ·diag(π̂(0)²).
+    pub gamma: f64,
+    /// Weight γ_f of the force row of the gradient law (eq. 43).
+    pub gamma_force: f64,
+    /// Prior π̂(0) = π ∘ prior_scale (one factor per base parameter).
+    pub prior_scale: Vec<f64>,
+    /// Projection radius r_j = fraction·|π̂_j(0)| (eq. 45).
+    pub projection_radius_fraction: f64,
+    /// Projection boundary layer ε_j = fraction·|π̂_j(0)| (eq. 45).
+    pub projection_epsilon_fraction: f64,
+    /// Use the augmented-error filter ε̂ (eq. 39). Off only for ablation studies.
+    #[serde(default = "yes")]
+    pub error_filter: bool,
+    /// Use the W3 row of the regressor (eq. 37). Off only for ablation studies.
+    #[serde(default = "yes")]
+    pub w3_row: bool,
+    /// Improvement (opt-in, docs/improvements.md §2; 0 = off = the spec's plain gradient):
+    /// margin β ∈ (0, 1] of the normalised gradient of the ξ rows. The Euler step
+    /// π̂_{k+1} = π̂_k + T·dπ̂/dt adds ½T²γ‖W̃ᵀy‖² to the Lyapunov function V = ½yᵀy +
+    /// ½Δρᵀ Δρ/γ per period, against the continuous decrease T·K_min‖y‖²; dividing the ξ-row
+    /// rate by m² = 1 + γT‖W̃‖²/(2βK_min) (W̃ = W·diag(π̂(0)), K_min = min(K1, K2, K3)) keeps
+    /// that term below β times the decrease for any γ and any regressor size.
+    #[serde(default)]
+    pub normalization_margin: f64,
+    /// Improvement (opt-in, docs/improvements.md §3; 0 = off = the spec's force row): bandwidth
+    /// ω_f (1/s) of the normalised force row. With λ − f_d ≈ W4Δπ/(1 + k_F) the force row is an
+    /// integral loop of gain g = γγ_f‖W̃4‖²/(1 + k_F)² (1/s); dividing the force-row rate by
+    /// m_f² = 1 + g/ω_f bounds it by ω_f whatever ‖W̃4‖² is along the path.
+    #[serde(default)]
+    pub force_row_bandwidth_per_s: f64,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for AdaptationConfig {
+    fn default() -> Self {
+        AdaptationConfig {
+            gamma: 0.05,
+            gamma_force: 0.1,
+            prior_scale: vec![0.7, 1.3, 0.7, 1.3, 0.7],
+            projection_radius_fraction: 0.6,
+            projection_epsilon_fraction: 0.1,
+            error_filter: true,
+            w3_row: true,
+            normalization_margin: 0.0,
+            force_row_bandwidth_per_s: 0.0,
+        }
+    }
+}
+
+/// Gains of the classic hybrid baseline (spec §8c).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HybridConfig {
+    /// In-plane stiffness K_P (N/m).
+    pub kp_n_per_m: f64,
+    /// In-plane damping K_D (N·s/m).
+    pub kd_n_s_per_m: f64,
+    /// Force proportional gain k_pf (dimensionless).
+    pub kpf: f64,
+    /// Force integral gain k_if (1/s).
+    pub kif_per_s: f64,
+    /// Current-loop proportional gain as a fraction of R (k_pc = fraction·R).
+    pub kpc_fraction_of_r: f64,
+    /// Current-loop integral gain k_ic (V/(A·s)).
+    pub kic_v_per_a_s: f64,
+}
+
+impl Default for HybridConfig {
+    fn default() -> Self {
+        HybridConfig {
+            kp_n_per_m: 2e4,
+            kd_n_s_per_m: 600.0,
+            kpf: 0.3,
+            kif_per_s: 20.0,
+            kpc_fraction_of_r: 0.2,
+            kic_v_per_a_s: 500.0,
+        }
+    }
+}

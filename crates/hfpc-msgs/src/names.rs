@@ -1,0 +1,117 @@
+//! Service names under a deployment root, the roles, and the quality-of-service constants
+//! every party must agree on (iceoryx2 refuses an open whose QoS differs from the creator's).
+
+/// Maximum subscribers per service (controller, estimator, launcher, `hfpc stats`, tools).
+pub const MAX_SUBSCRIBERS: usize = 16;
+/// Maximum nodes per service.
+pub const MAX_NODES: usize = 32;
+/// Queue depth of the adaptation-signal service (the estimator consumes every message).
+pub const SIGNALS_QUEUE_DEPTH: usize = 8;
+/// `subscriber_max_buffer_size` of every service: the deepest subscriber queue a party may
+/// ask for. The live parties ask for 1 ("latest value", [`create_subscriber`]) or
+/// [`SIGNALS_QUEUE_DEPTH`] (the estimator); a recorder (`hfpc record`, issue 7) asks for this
+/// depth so that it loses no message while it writes (iceoryx2 fixes the maximum when the
+/// service is created, so every party must agree on it).
+pub const RECORDER_BUFFER_DEPTH: usize = 1024;
+
+/// The three services of a deployment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+#[repr(u32)]
+pub enum Role {
+    /// Plant simulator (clock master in real-time mode).
+    Plant = 1,
+    /// Hybrid force-position controller.
+    Controller = 2,
+    /// Parameter estimator.
+    Estimator = 3,
+}
+
+impl Role {
+    /// All roles, in start-up dependency order (estimator, controller, plant).
+    pub const ALL: [Role; 3] = [Role::Plant, Role::Controller, Role::Estimator];
+
+    /// Lower-case name (`plant`, `controller`, `estimator`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Controller => "controller",
+            Role::Estimator => "estimator",
+        }
+    }
+    /// Executable name of the role's daemon.
+    pub fn executable(self) -> &'static str {
+        match self {
+            Role::Plant => "hfpc-plant",
+            Role::Controller => "hfpc-controller",
+            Role::Estimator => "hfpc-estimator",
+        }
+    }
+    /// Decode.
+    pub fn from_u32(v: u32) -> Option<Role> {
+        match v {
+            1 => Some(Role::Plant),
+            2 => Some(Role::Controller),
+            3 => Some(Role::Estimator),
+            _ => None,
+        }
+    }
+}
+
+/// Service names under a root (`runtime.service_root`, e.g. `hfpc/paper4dof`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceNames {
+    root: String,
+}
+
+impl ServiceNames {
+    /// Names under `root` (no leading or trailing `/`).
+    pub fn new(root: &str) -> Self {
+        ServiceNames {
+            root: root.trim_matches('/').to_string(),
+        }
+    }
+    /// The root.
+    pub fn root(&self) -> &str {
+        &self.root
+    }
+    /// `<root>/joint_state` ([`JointState`](crate::JointState), plant; also the sample-ready event).
+    pub fn joint_state(&self) -> String {
+        format!("{}/joint_state", self.root)
+    }
+    /// `<root>/force_sensor` ([`ForceSensor`](crate::ForceSensor), plant).
+    pub fn force_sensor(&self) -> String {
+        format!("{}/force_sensor", self.root)
+    }
+    /// `<root>/motor_command` ([`MotorCommand`](crate::MotorCommand), controller; also its event).
+    pub fn motor_command(&self) -> String {
+        format!("{}/motor_command", self.root)
+    }
+    /// `<root>/adaptation_signals` ([`AdaptationSignals`](crate::AdaptationSignals), controller; also its event).
+    pub fn adaptation_signals(&self) -> String {
+        format!("{}/adaptation_signals", self.root)
+    }
+    /// `<root>/parameter_estimate` ([`ParameterEstimate`](crate::ParameterEstimate), estimator; also its event).
+    pub fn parameter_estimate(&self) -> String {
+        format!("{}/parameter_estimate", self.root)
+    }
+    /// `<root>/diagnostics/<role>` ([`NodeDiagnostics`](crate::NodeDiagnostics)).
+    pub fn diagnostics(&self, role: Role) -> String {
+        format!("{}/diagnostics/{}", self.root, role.name())
+    }
+    /// `<root>/safety`: event service of the e-stop and re-enable requests
+    /// ([`SAFETY_EVENT_ESTOP`](crate::SAFETY_EVENT_ESTOP),
+    /// [`SAFETY_EVENT_ENABLE`](crate::SAFETY_EVENT_ENABLE)); any process may notify.
+    pub fn safety(&self) -> String {
+        format!("{}/safety", self.root)
+    }
+    /// `<root>/applied_voltage` ([`MotorCommand`](crate::MotorCommand), plant): the
+    /// voltages the drives hold at each sample (after saturation, zero when stopped).
+    pub fn applied_voltage(&self) -> String {
+        format!("{}/applied_voltage", self.root)
+    }
+}
+
+/// Maximum notifiers of the `<root>/safety` event (the services, `hfpc estop`, `hfpc enable`,
+/// tools).
+pub const SAFETY_MAX_NOTIFIERS: usize = 16;

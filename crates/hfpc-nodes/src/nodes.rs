@@ -1,0 +1,460 @@
+//! The per-period node cores of the experiment, free of I/O and of allocation per period.
+//!
+//! `hfpc simulate` (one process, [`super::runner`]) and the multi-process services (plant,
+//! controller and estimator processes on the iceoryx2 bus) call exactly these, so both give
+//! the same numbers. Order within a control period k (spec §7.5, with the estimator one period
+//! behind as it is across processes):
+//!
+//! 1. [`PlantNode::sample`] — measurement at t_k;
+//! 2. [`ControllerNode::step`] with the estimate π̂_k → voltages for [t_k, t_{k+1}) and, for the
+//!    adaptive law, the [`AdaptationSignals`] of period k;
+//! 3. [`PlantNode::apply`] the command (zero-order hold, saturated at the supply), then
+//!    [`PlantNode::advance_period`] integrates the plant over the period: with an actuation
+//!    delay d (`plant.actuation_delay_s`) the previous command is held over [t_k, t_k + d) and
+//!    the new one latched at t_k + d (the timing contract of docs/bus.md in simulated time);
+//! 4. [`EstimatorNode::update`] consumes signals_k → π̂_{k+1}, used at period k + 1.
+
+use hfpc_config::{Config, ControllerKind};
+use hfpc_control::{
+    baseline_params, AdaptationSignals, AdaptiveController, ControlError, Estimator,
+    HybridController, Measurement,
+};
+use hfpc_dynamics::{Arm, ArmDynamics};
+use hfpc_model::JointLock;
+use hfpc_sim::{Plant, PlantError, SensorReading};
+use hfpc_task::{ComplianceFrame, Plane, Reference, ReferenceSample};
+use nalgebra::Vector3;
+
+/// A node could not be built from the configuration; names the config key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("config key `{key}`: {message}")]
+pub struct NodeError {
+    /// Dotted config key.
+    pub key: String,
+    /// Why.
+    pub message: String,
+}
+
+impl NodeError {
+    fn new(key: impl Into<String>, message: impl std::fmt::Display) -> NodeError {
+        NodeError {
+            key: key.into(),
+            message: message.to_string(),
+        }
+    }
+}
+
+fn control_err(e: ControlError) -> NodeError {
+    match e {
+        ControlError::Config { key, message } => NodeError { key, message },
+        other => NodeError::new("controller", other),
+    }
+}
+
+/// The robot model of the config's `robot` section: URDF + locked joints + tool frame + named
+/// base parameters (the dynamics branch's generic [`Arm`]).
+pub fn load_arm(cfg: &Config) -> Result<Arm, NodeError> {
+    let r = &cfg.robot;
+    let locks: Vec<JointLock> = r
+        .locked_joints
+        .iter()
+        .map(|(joint, value)| JointLock {
+            joint: joint.clone(),
+            value: *value,
+        })
+        .collect();
+    let urdf = cfg.resolve(&r.urdf);
+    let base = r.base_params.as_ref().map(|p| cfg.resolve(p));
+    Arm::from_files(&urdf, &locks, Some(&r.tool_frame), base.as_deref()).map_err(|e| {
+        let text = e.to_string();
+        // Name the file (and key) the error is about.
+        match (&base, &r.base_params) {
+            (Some(b), Some(key)) if text.contains(&*b.to_string_lossy()) => {
+                NodeError::new("robot.base_params", format!("{}: {text}", key.display()))
+            }
+            _ => NodeError::new("robot.urdf", format!("{}: {text}", urdf.display())),
+        }
+    })
+}
+
+/// The compliance frame of the task section (spec §4).
+pub fn frame_from_config(cfg: &Config) -> Result<(Plane, ComplianceFrame), NodeError> {
+    let t = &cfg.task;
+    let plane = Plane::new(t.plane_normal, t.plane_offset)
+        .ok_or_else(|| NodeError::new("task.plane_normal", "must be finite and nonzero"))?;
+    Ok((
+        plane,
+        ComplianceFrame::new(&plane, Vector3::from(t.triangle_centroid_m)),
+    ))
+}
+
+/// The parameter vector a non-adaptive controller uses, and the initial estimate of the
+/// adaptive one: π for `known`, the prior π ∘ prior_scale otherwise (spec §7.6, §8).
+pub fn initial_estimate(cfg: &Config, true_params: &[f64]) -> Result<Vec<f64>, NodeError> {
+    baseline_params(cfg.controller.kind, true_params, &cfg.adaptation).map_err(control_err)
+}
+
+/// The simulated arm (owns the [`Plant`]): latches each command at t_k + d and holds it until
+/// the next latch (d = `plant.actuation_delay_s`; d = 0: the command acts over [t_k, t_{k+1})).
+/// Before the first latch it holds the start state's [`holding_voltages`].
+pub struct PlantNode {
+    plant: Plant,
+    period_s: f64,
+    delay_s: f64,
+    reading: SensorReading,
+    command_v: Vec<f64>,
+    /// The new command u_k (saturated), latched at t_k + d.
+    applied_v: Vec<f64>,
+    /// The command the drive holds now (saturated): u_{k−1} until the latch.
+    latched_v: Vec<f64>,
+    supply_v: Vec<f64>,
+    saturated: bool,
+    plane: Plane,
+}
+
+/// Ground truth of the plant at a sample time (for telemetry and metrics; the controller
+/// only sees the [`SensorReading`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantTruth {
+    /// Tool point in the world (m), from the true state.
+    pub tool_position_m: Vector3<f64>,
+    /// Signed distance of the tool point to the plane φ (m).
+    pub phi_m: f64,
+    /// True normal force λ (N).
+    pub normal_force_n: f64,
+}
+
+impl PlantNode {
+    /// The plant of `cfg` (robot of the `robot` section, motors, contact, step, sensors),
+    /// moved to the spec §4 start (vertex A, q̇ = 0, equilibrium currents of the true robot),
+    /// holding the voltages of that equilibrium until the first latch.
+    pub fn from_config(cfg: &Config) -> Result<PlantNode, NodeError> {
+        let arm = load_arm(cfg)?;
+        let limits = hfpc_config::build::initial_state_options(cfg).with_limits_of(arm.model());
+        let mut plant =
+            hfpc_config::build::plant(Box::new(arm), cfg).map_err(|e| plant_err("plant", e))?;
+        plant
+            .reset_to_start(&cfg.task, &limits)
+            .map_err(|e| plant_err("task", e))?;
+        let (plane, _) = frame_from_config(cfg)?;
+        let n = plant.dof();
+        let supply_v: Vec<f64> = cfg.motors.iter().map(|m| m.supply_voltage_v).collect();
+        let mut reading = SensorReading::zeros(n);
+        plant.read_sensors(&mut reading);
+        let latched_v = holding_voltages(cfg, plant.current_a(), plant.qd(), &supply_v);
+        Ok(PlantNode {
+            plant,
+            period_s: cfg.controller.period_s,
+            delay_s: cfg.plant.actuation_delay_s,
+            reading,
+            command_v: vec![0.0; n],
+            applied_v: vec![0.0; n],
+            latched_v,
+            supply_v,
+            saturated: false,
+            plane,
+        })
+    }
+
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.command_v.len()
+    }
+
+    /// The measurement at the current time t_k (with the configured sensor models). No
+    /// allocation.
+    pub fn sample(&mut self) -> &SensorReading {
+        self.plant.read_sensors(&mut self.reading);
+        &self.reading
+    }
+
+    /// The measurement at t_k into a caller's buffer (no allocation once `out` has n joints).
+    pub fn sample_into(&mut self, out: &mut SensorReading) {
+        self.plant.read_sensors(out);
+    }
+
+    /// Simulated time (s).
+    pub fn time_s(&self) -> f64 {
+        self.plant.t_s()
+    }
+
+    /// The command for this period: `command_v` (V), saturated at ±supply (spec §2), latched
+    /// at t_k + d by [`PlantNode::advance_period`] (from now on when d = 0). A command of the
+    /// wrong length or with a NaN/inf entry is replaced by zero voltage (returns false).
+    pub fn apply(&mut self, command_v: &[f64]) -> bool {
+        let ok = command_v.len() == self.command_v.len() && command_v.iter().all(|u| u.is_finite());
+        self.saturated = false;
+        for (j, (held, applied)) in self
+            .command_v
+            .iter_mut()
+            .zip(self.applied_v.iter_mut())
+            .enumerate()
+        {
+            let u = if ok { command_v[j] } else { 0.0 };
+            *held = u;
+            let s = self.supply_v[j];
+            *applied = u.clamp(-s, s);
+            self.saturated |= *applied != u;
+        }
+        ok
+    }
+
+    /// The voltages of this period's command (after saturation), held from its latch t_k + d.
+    pub fn applied_v(&self) -> &[f64] {
+        &self.applied_v
+    }
+
+    /// The actuation delay d (s).
+    pub fn actuation_delay_s(&self) -> f64 {
+        self.delay_s
+    }
+
+    /// The voltages the drive holds now (saturated): before the first latch the holding
+    /// voltages of the start state ([`holding_voltages`]), then the last latched command.
+    pub fn latched_v(&self) -> &[f64] {
+        &self.latched_v
+    }
+
+    /// True when the last command was saturated.
+    pub fn saturated(&self) -> bool {
+        self.saturated
+    }
+
+    /// Integrate over one control period [t_k, t_{k+1}) (RK4 at `plant.step_s`, ZOH): the
+    /// previously latched voltages over [t_k, t_k + d), then this period's command, latched at
+    /// t_k + d (d = 0: the command over the whole period, as spec §6).
+    pub fn advance_period(&mut self) -> Result<(), PlantError> {
+        if self.delay_s == 0.0 {
+            self.latched_v.copy_from_slice(&self.applied_v);
+            return self.plant.advance(&self.applied_v, self.period_s);
+        }
+        self.plant.advance(&self.latched_v, self.delay_s)?;
+        self.latched_v.copy_from_slice(&self.applied_v);
+        let rest_s = self.period_s - self.delay_s;
+        if rest_s > 0.0 {
+            self.plant.advance(&self.latched_v, rest_s)?;
+        }
+        Ok(())
+    }
+
+    /// Ground truth at the current time: tool point, φ and λ from the true state.
+    pub fn truth(&mut self) -> PlantTruth {
+        let p = self.plant.tool_point_m();
+        PlantTruth {
+            tool_position_m: p,
+            phi_m: self.plane.signed_distance(&p),
+            normal_force_n: self.plant.contact_state().force_n,
+        }
+    }
+
+    /// The underlying plant.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The underlying plant, mutable (fault injection in tests and services).
+    pub fn plant_mut(&mut self) -> &mut Plant {
+        &mut self.plant
+    }
+}
+
+/// The voltages that hold the start state before the first latch (t < d): per joint the
+/// steady armature voltage u = R i + K_e N q̇ of the start currents and velocities (spec §4:
+/// the start is an equilibrium with these currents), saturated at ±supply. The controller's
+/// delay compensation assumes the same of its first measurement
+/// ([`hfpc_control::DelayCompensation`]).
+pub fn holding_voltages(cfg: &Config, current_a: &[f64], qd: &[f64], supply_v: &[f64]) -> Vec<f64> {
+    cfg.motors
+        .iter()
+        .zip(current_a.iter().zip(qd))
+        .zip(supply_v)
+        .map(|((m, (i, w)), s)| {
+            (m.resistance_ohm * i + m.back_emf_v_per_rad_s * m.gear_ratio * w).clamp(-s, *s)
+        })
+        .collect()
+}
+
+fn plant_err(key: &str, e: PlantError) -> NodeError {
+    match e {
+        PlantError::Config { key, message } => NodeError { key, message },
+        e @ (PlantError::IkFailed { .. } | PlantError::IkOutOfLimits { .. }) => NodeError::new(
+            "task.triangle_centroid_m / task.triangle_side_m / task.first_vertex_angle_deg",
+            format!(
+                "the start vertex A of the triangle is not reachable by the arm ({e}); move or \
+                 shrink the triangle, or choose another plant.ik_seed"
+            ),
+        ),
+        other => NodeError::new(key, other),
+    }
+}
+
+enum Law {
+    /// The paper's law; `fixed` holds the parameters of the known/fixed baselines.
+    Paper {
+        controller: Box<AdaptiveController>,
+        fixed: Option<Vec<f64>>,
+    },
+    Hybrid(Box<HybridController>),
+}
+
+/// What [`ControllerNode::step`] produced for one period.
+#[derive(Debug, Clone)]
+pub struct ControllerStep<'a> {
+    /// Demanded voltages for [t_k, t_{k+1}) (V, before saturation); zero after a fault.
+    pub voltages_v: &'a [f64],
+    /// Adaptation signals of period k (adaptive law only, none after a fault).
+    pub signals: Option<&'a AdaptationSignals>,
+    /// The controller refused the measurement (NaN, singular J_c, ...): zero voltage.
+    pub fault: Option<ControlError>,
+    /// The reference sample used, x_pd(t_k).
+    pub reference: ReferenceSample,
+}
+
+/// The controller for the configured kind, the reference and the frames.
+pub struct ControllerNode {
+    kind: ControllerKind,
+    law: Law,
+    reference: Reference,
+    voltages_v: Vec<f64>,
+    signals: AdaptationSignals,
+}
+
+impl ControllerNode {
+    /// The controller of `cfg.controller.kind` on the model of the `robot` section.
+    pub fn from_config(cfg: &Config) -> Result<ControllerNode, NodeError> {
+        let arm = load_arm(cfg)?;
+        let n = arm.dof();
+        let true_params = arm.base_params().to_vec();
+        let reference = Reference::from_config(&cfg.task).map_err(|e| NodeError::new("task", e))?;
+        let kind = cfg.controller.kind;
+        let params = initial_estimate(cfg, &true_params)?;
+        let law = match kind {
+            ControllerKind::Hybrid => Law::Hybrid(Box::new(
+                hfpc_config::build::hybrid_controller(cfg, Box::new(arm)).map_err(control_err)?,
+            )),
+            _ => Law::Paper {
+                controller: Box::new(
+                    hfpc_config::build::adaptive_controller(cfg, Box::new(arm))
+                        .map_err(control_err)?,
+                ),
+                fixed: (kind != ControllerKind::Adaptive).then_some(params),
+            },
+        };
+        Ok(ControllerNode {
+            kind,
+            law,
+            reference,
+            voltages_v: vec![0.0; n],
+            signals: AdaptationSignals::default(),
+        })
+    }
+
+    /// The controller kind.
+    pub fn kind(&self) -> ControllerKind {
+        self.kind
+    }
+
+    /// The reference trajectory.
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// One control period at the measurement `sample` (time `sample.t_s`) with the estimate
+    /// π̂_k = `estimate`. The known/fixed baselines and the hybrid law ignore `estimate` and use
+    /// their constant parameters. Never allocates; a refused measurement gives zero voltage and
+    /// a fault.
+    pub fn step(&mut self, sample: &SensorReading, estimate: &[f64]) -> ControllerStep<'_> {
+        let r = self.reference.sample(sample.t_s);
+        let m = Measurement::new(
+            sample.q.as_slice(),
+            sample.qd.as_slice(),
+            sample.current_a.as_slice(),
+            sample.normal_force_n,
+        );
+        let result = m.and_then(|m| match &mut self.law {
+            Law::Paper { controller, fixed } => {
+                let params = fixed.as_deref().unwrap_or(estimate);
+                controller.step(&m, &r, params).map(|out| {
+                    let n = self.voltages_v.len();
+                    self.voltages_v.copy_from_slice(&out.voltages_v[..n]);
+                    self.signals = out.signals;
+                    fixed.is_none()
+                })
+            }
+            Law::Hybrid(h) => h.step(&m, &r).map(|out| {
+                let n = self.voltages_v.len();
+                self.voltages_v.copy_from_slice(&out.voltages_v[..n]);
+                false
+            }),
+        });
+        match result {
+            Ok(has_signals) => ControllerStep {
+                voltages_v: &self.voltages_v,
+                signals: has_signals.then_some(&self.signals),
+                fault: None,
+                reference: r,
+            },
+            Err(e) => {
+                self.voltages_v.iter_mut().for_each(|u| *u = 0.0);
+                ControllerStep {
+                    voltages_v: &self.voltages_v,
+                    signals: None,
+                    fault: Some(e),
+                    reference: r,
+                }
+            }
+        }
+    }
+}
+
+/// The parameter estimator (adaptive law), or the constant parameters of the other kinds.
+pub struct EstimatorNode {
+    estimator: Option<Estimator>,
+    constant: Vec<f64>,
+    rejected: u64,
+}
+
+impl EstimatorNode {
+    /// The estimator of `cfg` starting at π̂(0) (spec §7.6); `true_params` = π of the model.
+    pub fn from_config(cfg: &Config, true_params: &[f64]) -> Result<EstimatorNode, NodeError> {
+        let initial = initial_estimate(cfg, true_params)?;
+        let estimator = match cfg.controller.kind {
+            ControllerKind::Adaptive => Some(
+                Estimator::new(&initial, &cfg.controller, &cfg.adaptation).map_err(control_err)?,
+            ),
+            _ => None,
+        };
+        Ok(EstimatorNode {
+            estimator,
+            constant: initial,
+            rejected: 0,
+        })
+    }
+
+    /// The current estimate π̂_k.
+    pub fn estimate(&self) -> &[f64] {
+        match &self.estimator {
+            Some(e) => e.params(),
+            None => &self.constant,
+        }
+    }
+
+    /// Consume the signals of period k → π̂_{k+1} (spec §7.5). Signals the estimator refuses
+    /// (NaN, wrong size) leave π̂ unchanged and are counted.
+    pub fn update(&mut self, signals: &AdaptationSignals) -> &[f64] {
+        match &mut self.estimator {
+            Some(e) => {
+                if e.try_update(signals).is_err() {
+                    self.rejected += 1;
+                }
+                e.params()
+            }
+            None => &self.constant,
+        }
+    }
+
+    /// Number of refused updates.
+    pub fn rejected_updates(&self) -> u64 {
+        self.rejected
+    }
+}

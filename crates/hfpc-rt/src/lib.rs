@@ -1,0 +1,20 @@
+//! The real-time runtime of the hfpc services (issue 5).
+//!
+//! - [`clock`]: `CLOCK_MONOTONIC`, absolute sleeps.
+//! - [`timer`]: absolute-deadline periodic timer (clock_nanosleep) and a WaitSet-attachable
+//!   timerfd.
+//! - [`stats`]: deadline monitoring with HDR histograms.
+//! - [`sched`]: SCHED_FIFO / CPU affinity / mlockall from config, warned when refused.
+//! - [`signals`]: SIGINT/SIGTERM → a polled flag (exit 0 within 1 s).
+//! - [`report`]: per-service timing and fault names for summaries and `hfpc stats`.
+
+pub mod clock;
+pub mod sched;
+pub mod signals;
+pub mod stats;
+pub mod timer;
+
+pub use clock::{monotonic_ns, s_to_ns, sleep_until_ns, NS_PER_S};
+pub use stats::{DeadlineMonitor, LatencyHistogram};
+pub use timer::{PeriodicTimer, Tick, TimerFd};
+pub mod report;

@@ -1,0 +1,536 @@
+//! `hfpc-controller`: one control cycle per sample (docs/bus.md).
+//!
+//! Wakes on the plant's sample event (WaitSet), computes the command with the newest parameter
+//! estimate, publishes it (and the adaptation signals for the estimator). A timerfd in the same
+//! WaitSet is the controller's own deadline timer: a sample that is not there T/2 after its
+//! nominal instant counts as a miss; so does a command published after its latch instant
+//! t_k + d (`runtime.realtime_actuation_delay_s`). A late controller always answers the newest
+//! sample; the samples it skipped are counted as stale inputs. When the estimator is absent
+//! or stale for `runtime.estimator_timeout_s`, the controller keeps its last estimate, flags
+//! "adaptation frozen" and goes on (real time).
+//! In lockstep mode the adaptive controller waits for the estimate of the previous period.
+//! The controller records the run's telemetry (one row per sample) and writes it to
+//! `--telemetry FILE` at the end of the run, or on SIGTERM.
+
+use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
+use crate::cores::ControllerCore;
+use core::time::Duration;
+use hfpc_bus::safety::{SafetyEvents, SafetyRequest};
+use hfpc_bus::*;
+use hfpc_rt::{monotonic_ns, signals, DeadlineMonitor, TimerFd};
+use iceoryx2::prelude::{ipc, CallbackProgression, SignalHandlingMode, WaitSetBuilder};
+
+const POLL: Duration = Duration::from_millis(50);
+
+fn iox(op: &'static str, service: String, e: impl core::fmt::Debug) -> BusError {
+    BusError::Iceoryx {
+        op,
+        service,
+        message: format!("{e:?}"),
+    }
+}
+
+fn setup(e: impl core::fmt::Display) -> ServiceError {
+    ServiceError::Setup(e.to_string())
+}
+
+/// Run the controller service; returns the exit code.
+pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
+    let cfg = Context::load(&args)?;
+    let duration = super::run_duration_s(&cfg, args.duration)?;
+    let rows = super::run_periods(duration, cfg.controller.period_s) as usize + 1;
+    let mut core =
+        crate::wiring::controller_core(&cfg, rows).map_err(core_err(Role::Controller))?;
+    let mut cx = Context::new(Role::Controller, args, cfg)?;
+    let limits = cx.cfg.bus_limits();
+    let n = core.n_joints();
+    let p = core.n_params();
+    if n as u32 != limits.n_joints || n > MAX_JOINTS || p > MAX_BASE_PARAMS {
+        return Err(ServiceError::Setup(format!(
+            "controller has {n} joints and {p} parameters; the bus carries {MAX_JOINTS} / \
+             {MAX_BASE_PARAMS}, the config {} joints",
+            limits.n_joints
+        )));
+    }
+    let adaptive = core.adaptive();
+    let mut pi_hat = [0.0; MAX_BASE_PARAMS];
+    core.initial_estimate(&mut pi_hat[..p]);
+
+    // Inputs first (the plant waits for our command publisher and then finds them connected).
+    let js_service = open_latest::<JointState>(&cx.node, &cx.names.joint_state())?;
+    let fs_service = open_latest::<ForceSensor>(&cx.node, &cx.names.force_sensor())?;
+    let js_event = open_event(&cx.node, &cx.names.joint_state())?;
+    let est_service = open_latest::<ParameterEstimate>(&cx.node, &cx.names.parameter_estimate())?;
+    let est_event = open_event(&cx.node, &cx.names.parameter_estimate())?;
+    let js_sub = create_subscriber(&js_service)?;
+    let fs_sub = create_subscriber(&fs_service)?;
+    let sample_listener = create_listener(&js_event)?;
+    let est_sub = create_subscriber(&est_service)?;
+    let est_listener = create_listener(&est_event)?;
+    let sig_service = open_queue::<AdaptationSignals>(
+        &cx.node,
+        &cx.names.adaptation_signals(),
+        SIGNALS_QUEUE_DEPTH,
+    )?;
+    let sig_event = open_event(&cx.node, &cx.names.adaptation_signals())?;
+    let sig_pub = create_publisher(&sig_service, Role::Controller)?;
+    let sig_notifier = create_notifier(&sig_event)?;
+    let cmd_service = open_latest::<MotorCommand>(&cx.node, &cx.names.motor_command())?;
+    let cmd_event = open_event(&cx.node, &cx.names.motor_command())?;
+    let cmd_pub = create_publisher(&cmd_service, Role::Controller)?;
+    let cmd_notifier = create_notifier(&cmd_event)?;
+    let safety = SafetyEvents::open(&cx.node, &cx.names)?;
+    let limits_cfg = cx.cfg.safety.clone();
+    let plant_timeout_ns = (limits_cfg.plant_timeout_s.min(1e6) * 1e9) as u64;
+    let max_age_ns = (limits_cfg.max_input_age_s.min(1e6) * 1e9) as u64;
+
+    let deadline_timer = TimerFd::new().map_err(setup)?;
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| setup(format!("WaitSet: {e:?}")))?;
+    let sample_guard = waitset
+        .attach_notification(&sample_listener)
+        .map_err(|e| setup(format!("WaitSet attach: {e:?}")))?;
+    let timer_guard = waitset
+        .attach_notification(&deadline_timer)
+        .map_err(|e| setup(format!("WaitSet attach: {e:?}")))?;
+
+    cx.apply_sched();
+    let lockstep = cx.args.mode == Mode::Lockstep;
+    let timeout_periods =
+        ((cx.cfg.runtime.estimator_timeout_s / cx.cfg.controller.period_s).round() as u64).max(1);
+    let last_seq_of_run = cx.periods + 1;
+    let mut mon = DeadlineMonitor::new(cx.period_ns);
+    // Real time: the plant latches the command at t_k + d; a command sent later is a miss.
+    let latch_ns = hfpc_rt::s_to_ns(cx.cfg.plant.actuation_delay_s);
+    let mut js = JointState::zeroed();
+    let mut cmd = MotorCommand::zeroed();
+    let mut sig = AdaptationSignals::zeroed();
+    let mut est = ParameterEstimate::zeroed();
+    let mut have_est = false;
+    let mut cmd_seq = 0_u64;
+    let mut last_seq = 0_u64;
+    // Sample seq of the last adaptation signals sent (lockstep waits for their estimate).
+    let mut last_signals_seq = 0_u64;
+    let mut sim_s = 0.0;
+    let mut timer_armed_for = 0_u64;
+    let mut timer_missed_upto = 0_u64;
+    let mut latest_js: Option<JointState> = None;
+    let mut latest_fs: Option<ForceSensor> = None;
+    let mut latest_est: Option<ParameterEstimate> = None;
+    // Safety state: monotonic time of the last new sample; sim time the contact was lost at.
+    let mut last_sample_ns = monotonic_ns();
+    let mut contact_lost_since: Option<f64> = None;
+    if adaptive {
+        cx.diag.msg.flags |= FLAG_ADAPTATION_FROZEN;
+    }
+    tracing::info!(
+        mode = cx.args.mode.name(),
+        adaptive,
+        periods = cx.periods,
+        "controller ready"
+    );
+    cx.diag.set_state(ServiceState::Ready, &mon, 0.0)?;
+
+    let mut finished = false;
+    let mut telemetry_written = false;
+    let mut last_wait_log = monotonic_ns();
+    while !signals::termination_requested() {
+        let mut sample_event = false;
+        let mut timer_event = false;
+        waitset
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_event_from(&sample_guard) {
+                        sample_event = true;
+                    }
+                    if id.has_event_from(&timer_guard) {
+                        timer_event = true;
+                    }
+                    CallbackProgression::Continue
+                },
+                POLL,
+            )
+            .map_err(|e| iox("WaitSet wait", cx.names.joint_state(), e))?;
+        if timer_event {
+            deadline_timer.drain();
+            if !finished && timer_armed_for > last_seq {
+                // Sample `timer_armed_for` did not come within its deadline.
+                mon.missed();
+                timer_missed_upto = timer_armed_for;
+                timer_armed_for += 1;
+                let at = js.header.stamp_ns
+                    + (timer_armed_for - last_seq) * cx.period_ns
+                    + cx.period_ns / 2;
+                deadline_timer.arm_at(at).map_err(setup)?;
+            }
+        }
+        if sample_event {
+            drain(&sample_listener)?;
+        }
+        match safety.poll()? {
+            Some(SafetyRequest::Estop) => {
+                cx.diag.latch(
+                    FAULT_ESTOP,
+                    "e-stop raised on the safety service: commanding 0 V",
+                );
+            }
+            Some(SafetyRequest::Enable) => {
+                cx.diag.enable();
+                contact_lost_since = None;
+            }
+            None => {}
+        }
+        cx.diag.tick(&mon, sim_s)?;
+        if finished {
+            continue;
+        }
+        let absent = monotonic_ns().saturating_sub(last_sample_ns) > plant_timeout_ns;
+        if absent != (cx.diag.msg.flags & FLAG_PLANT_ABSENT != 0) && last_seq > 0 {
+            if absent {
+                tracing::error!(
+                    last_seq,
+                    "plant absent: no sample for {} s; not commanding until samples return",
+                    limits_cfg.plant_timeout_s
+                );
+                cx.diag.msg.flags |= FLAG_PLANT_ABSENT;
+                // Not the controller's misses: stop the deadline timer while the plant is away.
+                deadline_timer.disarm().map_err(setup)?;
+                timer_armed_for = 0;
+            } else {
+                cx.diag.msg.flags &= !FLAG_PLANT_ABSENT;
+            }
+            cx.diag.publish(&mon, sim_s)?;
+        }
+        // The newest sample with the force sample of the same sequence number (the plant
+        // publishes force, then joints, then notifies).
+        take_latest(&js_sub, &mut latest_js)?;
+        let Some(j) = latest_js else { continue };
+        if j.header.seq < last_seq && j.header.seq > 0 {
+            // Sequence numbers restarted: a new plant instance (the old one died).
+            tracing::warn!(
+                seq = j.header.seq,
+                last_seq,
+                "a new plant instance: following its samples"
+            );
+            last_seq = 0;
+            last_signals_seq = 0;
+            timer_armed_for = 0;
+            timer_missed_upto = 0;
+            latest_fs = None;
+            est.answers_seq = 0;
+        }
+        if j.header.seq <= last_seq {
+            continue;
+        }
+        let woke = monotonic_ns();
+        last_sample_ns = woke;
+        if cx.diag.msg.flags & FLAG_PLANT_ABSENT != 0 {
+            cx.diag.msg.flags &= !FLAG_PLANT_ABSENT;
+            tracing::info!(seq = j.header.seq, "plant back: samples flowing");
+        }
+        let (j, matched) = newest_pair(&js_sub, &fs_sub, j, &mut latest_js, &mut latest_fs)?;
+        let (Some(fs), true) = (latest_fs, matched) else {
+            mon.stale();
+            last_seq = j.header.seq;
+            continue;
+        };
+        if let Err(r) = j.validate(&limits).and_then(|_| fs.validate(&limits)) {
+            mon.refused(r.code());
+            tracing::warn!(seq = j.header.seq, reason = %r, "refused sample");
+            cx.diag.latch(
+                FAULT_BAD_INPUT,
+                &format!("sample {} refused: {r}", j.header.seq),
+            );
+            last_seq = j.header.seq;
+            if j.n_joints as usize == n {
+                // Answer it with 0 V so the drive sees a live, stopped controller.
+                cmd_seq += 1;
+                send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
+            }
+            continue;
+        }
+        if !lockstep {
+            let age_ns = woke.saturating_sub(j.header.stamp_ns);
+            if age_ns > max_age_ns {
+                cx.diag.latch(
+                    FAULT_STALE_INPUT,
+                    &format!(
+                        "sample {} is {:.1} ms old (safety.max_input_age_s = {} s)",
+                        j.header.seq,
+                        age_ns as f64 * 1e-6,
+                        limits_cfg.max_input_age_s
+                    ),
+                );
+            }
+        }
+        if last_seq > 0 && j.header.seq > last_seq + 1 {
+            mon.stale_inputs += j.header.seq - last_seq - 1;
+        }
+        js = j;
+        last_seq = js.header.seq;
+        sim_s = js.header.sim_time_s;
+        mon.wakeup(woke.saturating_sub(js.header.sent_ns));
+
+        // The estimate: lockstep waits for the one answering the previous period's signals.
+        if adaptive {
+            let want = last_signals_seq;
+            loop {
+                take_latest(&est_sub, &mut latest_est)?;
+                if let Some(e) = latest_est.take() {
+                    match e.validate(&limits) {
+                        Ok(()) => {
+                            // Latest-value QoS delivers only newer publications; a smaller
+                            // sequence number is a restarted estimator (it starts at its prior).
+                            if have_est && e.header.seq < est.header.seq {
+                                tracing::warn!(
+                                    "a new estimator instance: adaptation resumes from its estimate"
+                                );
+                            }
+                            est = e;
+                            have_est = true;
+                            pi_hat[..p].copy_from_slice(&e.pi_hat[..p]);
+                        }
+                        Err(r) => {
+                            mon.refused(r.code());
+                            tracing::warn!(reason = %r, "refused parameter estimate");
+                        }
+                    }
+                }
+                if !lockstep || (have_est && est.answers_seq >= want) {
+                    break;
+                }
+                if signals::termination_requested() {
+                    break;
+                }
+                wait_event(&est_listener, POLL)?;
+                cx.diag.tick(&mon, sim_s)?;
+                let now = monotonic_ns();
+                if now - last_wait_log > 5_000_000_000 {
+                    tracing::warn!(want, "lockstep: still waiting for the parameter estimate");
+                    last_wait_log = now;
+                }
+            }
+            let behind = js.header.seq.saturating_sub(1);
+            let frozen = !have_est || behind > est.answers_seq + timeout_periods;
+            if have_est && est.answers_seq + 1 < js.header.seq && !lockstep {
+                mon.stale();
+            }
+            let flagged = cx.diag.msg.flags & FLAG_ADAPTATION_FROZEN != 0;
+            if frozen != flagged {
+                if frozen {
+                    tracing::warn!(
+                        seq = js.header.seq,
+                        "estimator absent or stale: adaptation frozen, keeping the last estimate"
+                    );
+                    cx.diag.msg.flags |= FLAG_ADAPTATION_FROZEN;
+                } else {
+                    tracing::info!(seq = js.header.seq, "estimates flowing: adaptation active");
+                    cx.diag.msg.flags &= !FLAG_ADAPTATION_FROZEN;
+                }
+            }
+        }
+        if signals::termination_requested() {
+            break;
+        }
+
+        let has_signals = if cx.diag.stopped() {
+            // Safe stop: 0 V, drives disabled, no adaptation, until `hfpc enable`.
+            cmd.n_joints = n as u32;
+            false
+        } else {
+            let r = match core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, &mut sig) {
+                Ok(s) => s,
+                Err(e) => {
+                    // Zero volts this period (as in `hfpc simulate`); the run goes on.
+                    if cx.diag.msg.fault_bits & FAULT_COMPUTATION == 0 {
+                        tracing::error!(seq = js.header.seq, "control cycle refused: {e}");
+                    }
+                    cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
+                    false
+                }
+            };
+            check_limits(
+                &mut cx,
+                &limits_cfg,
+                &js,
+                &fs,
+                core.tracking_error_m(),
+                &mut contact_lost_since,
+            );
+            r && !cx.diag.stopped()
+        };
+        if cx.diag.stopped() {
+            cmd.enable = 0;
+            cmd.voltage_v = [0.0; MAX_JOINTS];
+        }
+        cmd_seq += 1;
+        let now = monotonic_ns();
+        cmd.header = Header {
+            seq: cmd_seq,
+            stamp_ns: js.header.stamp_ns,
+            sim_time_s: sim_s,
+            sent_ns: now,
+        };
+        cmd.answers_seq = js.header.seq;
+        publish(&cmd_pub, cmd)?;
+        notify(&cmd_notifier)?;
+        if adaptive && has_signals {
+            sig.header = cmd.header;
+            sig.answers_seq = js.header.seq;
+            publish(&sig_pub, sig)?;
+            notify(&sig_notifier)?;
+            last_signals_seq = js.header.seq;
+        }
+        let origin = if lockstep {
+            js.header.sent_ns
+        } else {
+            js.header.stamp_ns
+        };
+        mon.sample_to_command(now.saturating_sub(origin));
+        if !lockstep && now > js.header.stamp_ns + latch_ns {
+            // Late command (not counted twice when the deadline timer already counted it).
+            if js.header.seq > timer_missed_upto {
+                mon.missed();
+            }
+        } else {
+            mon.met();
+        }
+        mon.exec(monotonic_ns() - woke);
+
+        if js.header.seq >= last_seq_of_run {
+            finished = true;
+            deadline_timer.disarm().map_err(setup)?;
+            telemetry_written = write_telemetry(&cx, core.as_ref());
+            cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
+            tracing::info!(
+                cycles = mon.cycles,
+                misses = mon.deadline_misses,
+                "controller run over; waiting for SIGTERM"
+            );
+        } else {
+            if mon.cycles == 1 {
+                cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
+            }
+            if !lockstep {
+                timer_armed_for = js.header.seq + 1;
+                deadline_timer
+                    .arm_at(js.header.stamp_ns + cx.period_ns + cx.period_ns / 2)
+                    .map_err(setup)?;
+            }
+        }
+    }
+    if !telemetry_written {
+        write_telemetry(&cx, core.as_ref());
+    }
+    cx.diag.set_state(ServiceState::Stopping, &mon, sim_s)?;
+    tracing::info!("controller stopping");
+    Ok(0)
+}
+
+/// Answer sample `j` with a stopped command (0 V, `enable = 0`).
+fn send_stop(
+    cmd_pub: &Pub<MotorCommand>,
+    notifier: &Notifier,
+    j: &JointState,
+    cmd_seq: u64,
+    n: usize,
+) -> Result<(), ServiceError> {
+    let mut c = MotorCommand::zeroed();
+    c.header = Header {
+        seq: cmd_seq,
+        stamp_ns: j.header.stamp_ns,
+        sim_time_s: j.header.sim_time_s,
+        sent_ns: monotonic_ns(),
+    };
+    c.answers_seq = j.header.seq;
+    c.n_joints = n as u32;
+    publish(cmd_pub, c)?;
+    notify(notifier)?;
+    Ok(())
+}
+
+/// The controller's safe-stop limits after a cycle (docs/safety.md): contact lost longer than
+/// `safety.max_contact_loss_s` (in sample time), in-plane tracking error beyond
+/// `safety.max_tracking_error_m`. A tripped limit latches its fault (the caller sends 0 V).
+fn check_limits(
+    cx: &mut Context,
+    limits: &hfpc_config::SafetyConfig,
+    js: &JointState,
+    fs: &ForceSensor,
+    tracking_error_m: f64,
+    contact_lost_since: &mut Option<f64>,
+) {
+    let t = js.header.sim_time_s;
+    let in_contact = fs.in_contact == 1 && fs.normal_force_n > 0.0;
+    if in_contact {
+        *contact_lost_since = None;
+    } else {
+        let since = *contact_lost_since.get_or_insert(t);
+        if t - since > limits.max_contact_loss_s {
+            cx.diag.latch(
+                FAULT_CONTACT_LOSS,
+                &format!(
+                    "contact lost since t = {since:.4} s (> safety.max_contact_loss_s = {} s)",
+                    limits.max_contact_loss_s
+                ),
+            );
+        }
+    }
+    if tracking_error_m > limits.max_tracking_error_m {
+        cx.diag.latch(
+            FAULT_TRACKING_ERROR,
+            &format!(
+                "tracking error {:.3} mm at t = {t:.4} s (> safety.max_tracking_error_m = {} m)",
+                tracking_error_m * 1e3,
+                limits.max_tracking_error_m
+            ),
+        );
+    }
+}
+
+/// The newest joint state `j` with the force sample of the same `seq`. When a newer sample
+/// overtakes the pair being read (force k+1 is published before joints k+1), the newest joint
+/// state is read again, so the controller always answers the newest sample (the skipped ones
+/// are counted by the caller as stale inputs). Returns the sample and whether the pair matched.
+fn newest_pair(
+    js_sub: &Sub<JointState>,
+    fs_sub: &Sub<ForceSensor>,
+    mut j: JointState,
+    latest_js: &mut Option<JointState>,
+    latest_fs: &mut Option<ForceSensor>,
+) -> Result<(JointState, bool), BusError> {
+    for _ in 0..100 {
+        take_latest(fs_sub, latest_fs)?;
+        match latest_fs.map(|f| f.header.seq) {
+            Some(s) if s == j.header.seq => return Ok((j, true)),
+            Some(s) if s > j.header.seq => {
+                // The joints of the newer sample follow the force at once.
+                take_latest(js_sub, latest_js)?;
+                if let Some(newer) = *latest_js {
+                    j = newer;
+                }
+                std::thread::yield_now();
+            }
+            _ => std::thread::yield_now(),
+        }
+    }
+    Ok((j, false))
+}
+
+fn write_telemetry(cx: &Context, core: &dyn ControllerCore) -> bool {
+    let Some(path) = cx.args.telemetry.as_deref() else {
+        return true;
+    };
+    match core.write_telemetry(path) {
+        Ok(()) => {
+            tracing::info!(path = %path.display(), "telemetry written");
+            true
+        }
+        Err(e) => {
+            tracing::error!(path = %path.display(), "telemetry: {e}");
+            false
+        }
+    }
+}

@@ -1,0 +1,54 @@
+//! The per-period computations a service runs, behind object-safe traits so the transport does
+//! not depend on the physics and control code. The implementations ([`crate::wiring`])
+//! wrap the experiment's node cores ([`hfpc_nodes::nodes`], the same code `hfpc
+//! simulate` runs in one process), so a lockstep run across processes gives the same numbers.
+
+use hfpc_bus::{AdaptationSignals, ForceSensor, JointState, MotorCommand};
+
+/// A node core failed (the message names the cause).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct CoreError(pub String);
+
+/// The plant is a [`crate::driver::Driver`] (the simulated arm is one implementation).
+pub use crate::driver::Driver as PlantCore;
+
+/// The controller: one cycle per sample.
+pub trait ControllerCore {
+    /// Active joints.
+    fn n_joints(&self) -> usize;
+    /// Base parameters p.
+    fn n_params(&self) -> usize;
+    /// True when the controller's estimate comes from the estimator (adaptive law).
+    fn adaptive(&self) -> bool;
+    /// Initial estimate π̂(0) (the prior, or π for the known baseline), `n_params` values.
+    fn initial_estimate(&self, out: &mut [f64]);
+    /// One control cycle for the sample (`js`, `fs`, time `js.header.sim_time_s`) with the
+    /// estimate `pi_hat`: fill the command body (voltages, count, enable) and, when the law
+    /// produced them, the adaptation signals body (returns true). A refused measurement gives
+    /// zero volts and `Err` (the cycle is still recorded; the service goes on).
+    fn cycle(
+        &mut self,
+        js: &JointState,
+        fs: &ForceSensor,
+        pi_hat: &[f64],
+        cmd: &mut MotorCommand,
+        sig: &mut AdaptationSignals,
+    ) -> Result<bool, CoreError>;
+    /// Write the telemetry recorded so far (CSV) to `path`.
+    fn write_telemetry(&self, path: &std::path::Path) -> Result<(), CoreError>;
+    /// In-plane distance of the measured tool point to the reference at the last cycle's
+    /// sample (m; NaN before the first cycle).
+    fn tracking_error_m(&self) -> f64;
+}
+
+/// The estimator: one update per adaptation-signals message.
+pub trait EstimatorCore {
+    /// Base parameters p.
+    fn n_params(&self) -> usize;
+    /// π̂(0).
+    fn initial_estimate(&self, out: &mut [f64]);
+    /// π̂_{k+1} from the signals of period k, written to `out`; refused signals leave π̂
+    /// unchanged and give `Err`.
+    fn update(&mut self, sig: &AdaptationSignals, out: &mut [f64]) -> Result<(), CoreError>;
+}

@@ -1,0 +1,144 @@
+//! `hfpc-estimator`: one parameter update per adaptation-signals message (docs/bus.md).
+//!
+//! Publishes π̂(0) at start (answers_seq 0, history 1 so a late controller gets it), then for
+//! every signals message of period k publishes π̂_{k+1} (answers_seq = the sample's seq) and
+//! notifies. Signals arrive through a queue of depth 8, so a short stall loses none.
+
+use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
+use core::time::Duration;
+use hfpc_bus::safety::{SafetyEvents, SafetyRequest};
+use hfpc_bus::*;
+use hfpc_rt::{monotonic_ns, signals, DeadlineMonitor};
+
+const POLL: Duration = Duration::from_millis(50);
+
+/// Run the estimator service; returns the exit code.
+pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
+    let cfg = Context::load(&args)?;
+    let mut core = crate::wiring::estimator_core(&cfg).map_err(core_err(Role::Estimator))?;
+    let mut cx = Context::new(Role::Estimator, args, cfg)?;
+    let limits = cx.cfg.bus_limits();
+    let p = core.n_params();
+    if p > MAX_BASE_PARAMS || p as u32 != limits.n_params {
+        return Err(ServiceError::Setup(format!(
+            "estimator has {p} parameters, the bus carries {MAX_BASE_PARAMS}, the config {}",
+            limits.n_params
+        )));
+    }
+    let sig_service = open_queue::<AdaptationSignals>(
+        &cx.node,
+        &cx.names.adaptation_signals(),
+        SIGNALS_QUEUE_DEPTH,
+    )?;
+    let sig_event = open_event(&cx.node, &cx.names.adaptation_signals())?;
+    let sig_sub = create_subscriber_with_buffer(&sig_service, SIGNALS_QUEUE_DEPTH)?;
+    let sig_listener = create_listener(&sig_event)?;
+    let est_service = open_latest::<ParameterEstimate>(&cx.node, &cx.names.parameter_estimate())?;
+    let est_event = open_event(&cx.node, &cx.names.parameter_estimate())?;
+    let est_pub = create_publisher(&est_service, Role::Estimator)?;
+    let est_notifier = create_notifier(&est_event)?;
+    let safety = SafetyEvents::open(&cx.node, &cx.names)?;
+    cx.apply_sched();
+    let lockstep = cx.args.mode == Mode::Lockstep;
+
+    let mut mon = DeadlineMonitor::new(cx.period_ns);
+    let mut est = ParameterEstimate::zeroed();
+    est.n_params = p as u32;
+    est.flags = ESTIMATE_VALID;
+    core.initial_estimate(&mut est.pi_hat[..p]);
+    let mut seq = 1_u64;
+    let now = monotonic_ns();
+    est.header = Header {
+        seq,
+        stamp_ns: if lockstep { 0 } else { now },
+        sim_time_s: 0.0,
+        sent_ns: now,
+    };
+    publish(&est_pub, est)?;
+    notify(&est_notifier)?;
+    tracing::info!(params = p, mode = cx.args.mode.name(), "estimator ready");
+    cx.diag.set_state(ServiceState::Ready, &mon, 0.0)?;
+
+    let mut last_answered = 0_u64;
+    let mut sim_s = 0.0;
+    let mut out = [0.0; MAX_BASE_PARAMS];
+    while !signals::termination_requested() {
+        wait_event(&sig_listener, POLL)?;
+        match safety.poll()? {
+            Some(SafetyRequest::Estop) => {
+                cx.diag.latch(FAULT_ESTOP, "e-stop: adaptation held");
+            }
+            Some(SafetyRequest::Enable) => {
+                cx.diag.enable();
+            }
+            None => {}
+        }
+        // A controller that connected late gets the current estimate (history).
+        update_connections(&est_pub)?;
+        while let Some(s) = take_next(&sig_sub)? {
+            let woke = monotonic_ns();
+            if let Err(r) = s.validate(&limits) {
+                mon.refused(r.code());
+                tracing::warn!(reason = %r, "refused adaptation signals");
+                continue;
+            }
+            if cx.diag.stopped() {
+                // E-stopped: π̂ is held (the controller sends no signals while stopped).
+                continue;
+            }
+            if s.answers_seq <= last_answered {
+                // A restarted plant numbers its samples from 1 again: follow it.
+                if s.answers_seq == 1 && last_answered > 1 {
+                    tracing::warn!("samples restarted at 1 (a new plant): following them");
+                    last_answered = 0;
+                } else {
+                    mon.stale();
+                    continue;
+                }
+            }
+            if last_answered > 0 && s.answers_seq > last_answered + 1 {
+                // Lost periods: the estimate integrates only what it receives.
+                mon.stale_inputs += s.answers_seq - last_answered - 1;
+            }
+            mon.wakeup(woke.saturating_sub(s.header.sent_ns));
+            // Refused signals leave π̂ unchanged (as in `hfpc simulate`) and are counted.
+            if let Err(e) = core.update(&s, &mut out[..p]) {
+                mon.refused(1);
+                cx.diag.msg.fault_bits |= FAULT_REFUSED_INPUT;
+                tracing::warn!(seq = s.answers_seq, "{e}");
+            }
+            est.pi_hat[..p].copy_from_slice(&out[..p]);
+            last_answered = s.answers_seq;
+            sim_s = s.header.sim_time_s;
+            seq += 1;
+            let now = monotonic_ns();
+            est.header = Header {
+                seq,
+                stamp_ns: s.header.stamp_ns,
+                sim_time_s: s.header.sim_time_s,
+                sent_ns: now,
+            };
+            est.answers_seq = s.answers_seq;
+            publish(&est_pub, est)?;
+            notify(&est_notifier)?;
+            mon.sample_to_command(now.saturating_sub(s.header.sent_ns));
+            // The estimate must be there before the next sample (real time).
+            if !lockstep && now > s.header.stamp_ns + cx.period_ns {
+                mon.missed();
+            } else {
+                mon.met();
+            }
+            mon.exec(monotonic_ns() - woke);
+            if mon.cycles == 1 {
+                cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
+            }
+            if last_answered > cx.periods {
+                cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
+            }
+        }
+        cx.diag.tick(&mon, sim_s)?;
+    }
+    cx.diag.set_state(ServiceState::Stopping, &mon, sim_s)?;
+    tracing::info!(updates = mon.cycles, "estimator stopping");
+    Ok(0)
+}

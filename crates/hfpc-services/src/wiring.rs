@@ -1,0 +1,421 @@
+//! The node cores of the services, built from the configuration: thin adapters between the
+//! bus messages and the experiment's nodes ([`hfpc_nodes::nodes`]), the very code that
+//! `hfpc simulate` runs, so that the three processes compute the same numbers as one process.
+
+use crate::cores::{ControllerCore, CoreError, EstimatorCore, PlantCore};
+use hfpc_bus::{self as bus, ForceSensor, JointState, MotorCommand, MAX_BASE_PARAMS, MAX_JOINTS};
+use hfpc_config::{Config, ControllerKind};
+use hfpc_control as control;
+use hfpc_dynamics::{Arm, ArmDynamics};
+use hfpc_model::JointKind;
+use hfpc_nodes::nodes::{
+    frame_from_config, initial_estimate, load_arm, ControllerNode, EstimatorNode, PlantNode,
+};
+use hfpc_nodes::telemetry::{
+    Telemetry, TelemetryLayout, TelemetrySample, FAULT_CONTACT_LOST, FAULT_CONTROLLER,
+    FAULT_SATURATED,
+};
+use hfpc_sim::{DriveState, SensorReading};
+use hfpc_task::{ComplianceFrame, Plane, Reference};
+use nalgebra::{DMatrix, DVector, Vector3};
+
+fn err(e: impl std::fmt::Display) -> CoreError {
+    CoreError(e.to_string())
+}
+
+/// Duration of the reference (spec §4): holds, laps, final hold.
+pub fn reference_duration_s(cfg: &Config) -> Result<f64, CoreError> {
+    Reference::from_config(&cfg.task)
+        .map(|r| r.duration_s())
+        .map_err(|e| CoreError(format!("task: {e}")))
+}
+
+/// Copy a sensor reading into the bus messages (bodies only).
+pub fn reading_to_bus(r: &SensorReading, js: &mut JointState, fs: &mut ForceSensor) {
+    let n = r.q.len().min(MAX_JOINTS);
+    js.n_joints = n as u32;
+    js.q[..n].copy_from_slice(&r.q.as_slice()[..n]);
+    js.qd[..n].copy_from_slice(&r.qd.as_slice()[..n]);
+    js.current_a[..n].copy_from_slice(&r.current_a.as_slice()[..n]);
+    fs.normal_force_n = r.normal_force_n;
+    fs.penetration_m = r.penetration_m;
+    fs.in_contact = u32::from(r.in_contact);
+}
+
+/// Rebuild a sensor reading (preallocated with n joints) from the bus messages.
+pub fn bus_to_reading(js: &JointState, fs: &ForceSensor, r: &mut SensorReading) {
+    let n = r.q.len().min(js.n_joints as usize);
+    r.t_s = js.header.sim_time_s;
+    r.q.as_mut_slice()[..n].copy_from_slice(&js.q[..n]);
+    r.qd.as_mut_slice()[..n].copy_from_slice(&js.qd[..n]);
+    r.current_a.as_mut_slice()[..n].copy_from_slice(&js.current_a[..n]);
+    r.normal_force_n = fs.normal_force_n;
+    r.penetration_m = fs.penetration_m;
+    r.in_contact = fs.in_contact == 1;
+}
+
+/// Convert bus signals to the controller's plain struct (same layout of the 2×p blocks).
+pub fn signals_from_bus(s: &bus::AdaptationSignals, out: &mut control::AdaptationSignals) {
+    let p = (s.n_params as usize).min(MAX_BASE_PARAMS);
+    out.num_params = p;
+    out.xi = s.xi;
+    for r in 0..2 {
+        let o = r * MAX_BASE_PARAMS;
+        out.neg_h11_inv_w2[r].copy_from_slice(&s.neg_h11inv_w2[o..o + MAX_BASE_PARAMS]);
+        out.neg_h11_inv_w3[r].copy_from_slice(&s.neg_h11inv_w3[o..o + MAX_BASE_PARAMS]);
+    }
+    out.w4 = s.w4;
+    out.force_error_n = s.force_error_n;
+    out.period_s = s.period_s;
+}
+
+/// Convert the controller's signals to the bus message body.
+pub fn signals_to_bus(s: &control::AdaptationSignals, out: &mut bus::AdaptationSignals) {
+    out.n_params = s.num_params.min(MAX_BASE_PARAMS) as u32;
+    out.xi = s.xi;
+    for r in 0..2 {
+        let o = r * MAX_BASE_PARAMS;
+        out.neg_h11inv_w2[o..o + MAX_BASE_PARAMS].copy_from_slice(&s.neg_h11_inv_w2[r]);
+        out.neg_h11inv_w3[o..o + MAX_BASE_PARAMS].copy_from_slice(&s.neg_h11_inv_w3[r]);
+    }
+    out.w4 = s.w4;
+    out.force_error_n = s.force_error_n;
+    out.period_s = s.period_s;
+}
+
+/// The plant service's core: the experiment's [`PlantNode`].
+pub struct PlantAdapter {
+    node: PlantNode,
+    reading: SensorReading,
+    applied_v: Vec<f64>,
+    steps: usize,
+    /// Joint-limit protection: (lower, upper) per joint with `safety.joint_limit_margin`;
+    /// `None` = off.
+    limits: Option<Vec<(f64, f64)>>,
+    current_limits_a: Vec<f64>,
+    current_faults_seen: u64,
+}
+
+impl PlantCore for PlantAdapter {
+    fn name(&self) -> &'static str {
+        "simulated"
+    }
+    fn n_joints(&self) -> usize {
+        self.node.dof()
+    }
+    fn steps_per_period(&self) -> usize {
+        self.steps
+    }
+    fn sense(&mut self, js: &mut JointState, fs: &mut ForceSensor) -> f64 {
+        self.node.sample_into(&mut self.reading);
+        reading_to_bus(&self.reading, js, fs);
+        self.reading.t_s
+    }
+    fn holding_voltages(&self, out: &mut [f64]) {
+        out.copy_from_slice(self.node.latched_v());
+    }
+    fn advance_period(&mut self, voltages_v: &[f64]) -> Result<(), CoreError> {
+        self.node.apply(voltages_v);
+        self.node.advance_period().map_err(err)
+    }
+    fn step(&mut self, voltages_v: &[f64]) -> Result<(), CoreError> {
+        self.node.apply(voltages_v);
+        self.applied_v.copy_from_slice(self.node.applied_v());
+        self.node.plant_mut().step(&self.applied_v).map_err(err)
+    }
+    fn applied_v(&self) -> &[f64] {
+        self.node.applied_v()
+    }
+    fn faults(&mut self) -> Option<(u32, String)> {
+        let plant = self.node.plant();
+        let trips = plant.counters().current_faults;
+        if trips > self.current_faults_seen {
+            self.current_faults_seen = trips;
+            let j = (0..self.node.dof())
+                .find(|&j| plant.drive(j) == Some(DriveState::Disabled))
+                .unwrap_or(0);
+            return Some((
+                bus::FAULT_OVERCURRENT,
+                format!(
+                    "joint {j}: |i| exceeded motors[{j}].current_limit_a = {} A; drive open-circuited",
+                    self.current_limits_a[j]
+                ),
+            ));
+        }
+        if let Some(limits) = &self.limits {
+            for (j, (&q, &(lo, hi))) in plant.q().iter().zip(limits.iter()).enumerate() {
+                if q < lo || q > hi {
+                    return Some((
+                        bus::FAULT_JOINT_LIMIT,
+                        format!(
+                            "q[{j}] = {q:.6} left [{lo:.6}, {hi:.6}] (URDF limits widened by \
+                             safety.joint_limit_margin)"
+                        ),
+                    ));
+                }
+            }
+        }
+        None
+    }
+    fn enable(&mut self) -> Result<(), CoreError> {
+        for j in 0..self.node.dof() {
+            self.node
+                .plant_mut()
+                .set_drive(j, DriveState::Enabled)
+                .map_err(err)?;
+        }
+        self.current_faults_seen = self.node.plant().counters().current_faults;
+        Ok(())
+    }
+}
+
+/// The plant core of a deployment.
+pub fn plant_core(cfg: &Config) -> Result<Box<dyn PlantCore>, CoreError> {
+    let node = PlantNode::from_config(cfg).map_err(err)?;
+    let n = node.dof();
+    let steps = (cfg.controller.period_s / cfg.plant.step_s).round() as usize;
+    let m = cfg.safety.joint_limit_margin;
+    let limits = if cfg.safety.joint_limits {
+        let arm = load_arm(cfg).map_err(err)?;
+        Some(
+            arm.model()
+                .joints
+                .iter()
+                .map(|j| (j.lower - m, j.upper + m))
+                .collect(),
+        )
+    } else {
+        None
+    };
+    Ok(Box::new(PlantAdapter {
+        node,
+        reading: SensorReading::zeros(n),
+        applied_v: vec![0.0; n],
+        steps,
+        limits,
+        current_limits_a: cfg.motors.iter().map(|m| m.current_limit_a).collect(),
+        current_faults_seen: 0,
+    }))
+}
+
+/// The controller service's core: the experiment's [`ControllerNode`] plus the telemetry
+/// recorder of the run (one row per sample, as `hfpc simulate` records it; the tool point is
+/// computed from the measured joint positions — the truth when the sensors are ideal).
+pub struct ControllerAdapter {
+    node: ControllerNode,
+    kind: ControllerKind,
+    initial: Vec<f64>,
+    reading: SensorReading,
+    signals: control::AdaptationSignals,
+    // Telemetry.
+    telemetry: Telemetry,
+    arm: Arm,
+    plane: Plane,
+    frame: ComplianceFrame,
+    supply_v: Vec<f64>,
+    applied_v: Vec<f64>,
+    desired_force_n: f64,
+    q: DVector<f64>,
+    qd: DVector<f64>,
+    p: Vector3<f64>,
+    jv: DMatrix<f64>,
+    jdq: Vector3<f64>,
+    tracking_error_m: f64,
+}
+
+impl ControllerCore for ControllerAdapter {
+    fn n_joints(&self) -> usize {
+        self.q.len()
+    }
+    fn n_params(&self) -> usize {
+        self.initial.len()
+    }
+    fn adaptive(&self) -> bool {
+        self.kind == ControllerKind::Adaptive
+    }
+    fn initial_estimate(&self, out: &mut [f64]) {
+        out.copy_from_slice(&self.initial);
+    }
+    fn cycle(
+        &mut self,
+        js: &JointState,
+        fs: &ForceSensor,
+        pi_hat: &[f64],
+        cmd: &mut MotorCommand,
+        sig: &mut bus::AdaptationSignals,
+    ) -> Result<bool, CoreError> {
+        bus_to_reading(js, fs, &mut self.reading);
+        let n = self.q.len();
+        let step = self.node.step(&self.reading, pi_hat);
+        cmd.n_joints = n as u32;
+        cmd.enable = 1;
+        cmd.voltage_v[..n].copy_from_slice(&step.voltages_v[..n]);
+        let has_signals = match step.signals {
+            Some(s) => {
+                self.signals = *s;
+                true
+            }
+            None => false,
+        };
+        let fault = step.fault.as_ref().map(|e| CoreError(e.to_string()));
+        let reference = step.reference;
+
+        // Telemetry row (the same fields and flags as the single-process runner).
+        let mut faults = 0;
+        if fault.is_some() {
+            faults |= FAULT_CONTROLLER;
+        }
+        let ok = cmd.voltage_v[..n].iter().all(|u| u.is_finite());
+        let mut saturated = false;
+        for j in 0..n {
+            let u = if ok { cmd.voltage_v[j] } else { 0.0 };
+            let s = self.supply_v[j];
+            let a = u.clamp(-s, s);
+            saturated |= a != u;
+            self.applied_v[j] = a;
+        }
+        if !ok {
+            faults |= FAULT_CONTROLLER;
+        }
+        if saturated {
+            faults |= FAULT_SATURATED;
+        }
+        if self.reading.normal_force_n.is_nan() || self.reading.normal_force_n <= 0.0 {
+            faults |= FAULT_CONTACT_LOST;
+        }
+        self.q.copy_from(&self.reading.q);
+        self.qd.copy_from(&self.reading.qd);
+        self.arm
+            .tool_point(&self.q, &self.qd, &mut self.p, &mut self.jv, &mut self.jdq);
+        self.tracking_error_m = (self.frame.in_plane(&self.p) - reference.position_m).norm();
+        let row = TelemetrySample {
+            t_s: self.reading.t_s,
+            q: self.reading.q.as_slice(),
+            qd: self.reading.qd.as_slice(),
+            current_a: self.reading.current_a.as_slice(),
+            voltage_demanded_v: &cmd.voltage_v[..n],
+            voltage_applied_v: &self.applied_v,
+            tool_position_m: self.p,
+            reference_position_m: self.frame.to_world(&reference.position_m),
+            tool_in_plane_m: self.frame.in_plane(&self.p),
+            reference_in_plane_m: reference.position_m,
+            normal_force_n: self.reading.normal_force_n,
+            desired_force_n: self.desired_force_n,
+            phi_m: self.plane.signed_distance(&self.p),
+            params: pi_hat,
+            faults,
+        };
+        if self.telemetry.spare_rows() > 0 {
+            // Dimensions come from the same model: a push cannot fail.
+            let _ = self.telemetry.push(&row);
+        }
+        if has_signals {
+            signals_to_bus(&self.signals, sig);
+        }
+        match fault {
+            Some(e) => Err(e),
+            None => Ok(has_signals),
+        }
+    }
+    fn write_telemetry(&self, path: &std::path::Path) -> Result<(), CoreError> {
+        self.telemetry.write_csv(path).map_err(err)
+    }
+    fn tracking_error_m(&self) -> f64 {
+        self.tracking_error_m
+    }
+}
+
+/// The telemetry layout of a deployment's model.
+pub fn telemetry_layout(arm: &Arm) -> TelemetryLayout {
+    TelemetryLayout {
+        prismatic: arm
+            .model()
+            .joints
+            .iter()
+            .map(|j| j.kind == JointKind::Prismatic)
+            .collect(),
+        num_params: arm.num_base_params(),
+    }
+}
+
+/// The controller core of a deployment; `rows` = telemetry capacity (periods + 1).
+pub fn controller_core(cfg: &Config, rows: usize) -> Result<Box<dyn ControllerCore>, CoreError> {
+    let node = ControllerNode::from_config(cfg).map_err(err)?;
+    let arm = load_arm(cfg).map_err(err)?;
+    let n = arm.dof();
+    let initial = initial_estimate(cfg, arm.base_params()).map_err(err)?;
+    let (plane, frame) = frame_from_config(cfg).map_err(err)?;
+    let telemetry = Telemetry::with_capacity(telemetry_layout(&arm), rows);
+    Ok(Box::new(ControllerAdapter {
+        kind: cfg.controller.kind,
+        node,
+        initial,
+        reading: SensorReading::zeros(n),
+        signals: control::AdaptationSignals::default(),
+        telemetry,
+        arm,
+        plane,
+        frame,
+        supply_v: cfg.motors.iter().map(|m| m.supply_voltage_v).collect(),
+        applied_v: vec![0.0; n],
+        desired_force_n: cfg.task.desired_force_n,
+        q: DVector::zeros(n),
+        qd: DVector::zeros(n),
+        p: Vector3::zeros(),
+        jv: DMatrix::zeros(3, n),
+        jdq: Vector3::zeros(),
+        tracking_error_m: f64::NAN,
+    }))
+}
+
+/// The estimator service's core: the experiment's [`EstimatorNode`].
+pub struct EstimatorAdapter {
+    node: EstimatorNode,
+    signals: control::AdaptationSignals,
+    p: usize,
+}
+
+impl EstimatorCore for EstimatorAdapter {
+    fn n_params(&self) -> usize {
+        self.p
+    }
+    fn initial_estimate(&self, out: &mut [f64]) {
+        out.copy_from_slice(self.node.estimate());
+    }
+    fn update(&mut self, sig: &bus::AdaptationSignals, out: &mut [f64]) -> Result<(), CoreError> {
+        signals_from_bus(sig, &mut self.signals);
+        let before = self.node.rejected_updates();
+        out.copy_from_slice(self.node.update(&self.signals));
+        if self.node.rejected_updates() > before {
+            return Err(CoreError(
+                "the estimator refused the adaptation signals".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The estimator core of a deployment.
+pub fn estimator_core(cfg: &Config) -> Result<Box<dyn EstimatorCore>, CoreError> {
+    let arm = load_arm(cfg).map_err(err)?;
+    let node = EstimatorNode::from_config(cfg, arm.base_params()).map_err(err)?;
+    let p = node.estimate().len();
+    Ok(Box::new(EstimatorAdapter {
+        node,
+        signals: control::AdaptationSignals::default(),
+        p,
+    }))
+}
+
+/// Build the cores of every role from `cfg` (robot files, start state, reference, controller,
+/// estimator) and drop them: a configuration is valid for the whole deployment or for none of
+/// its services, and a bad value is reported, naming the key, before anything starts. With
+/// `plant = false` the plant core is skipped (an external driver plays the plant).
+pub fn preflight(cfg: &Config, plant: bool) -> Result<(), (bus::Role, CoreError)> {
+    estimator_core(cfg).map_err(|e| (bus::Role::Estimator, e))?;
+    controller_core(cfg, 1).map_err(|e| (bus::Role::Controller, e))?;
+    if plant {
+        crate::driver::from_config(cfg).map_err(|e| (bus::Role::Plant, e))?;
+    }
+    Ok(())
+}

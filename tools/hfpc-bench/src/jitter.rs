@@ -1,0 +1,234 @@
+//! Item 3 of issue 8: jitter and deadlines. The services' wakeup latency and deadline misses in
+//! real-time runs (`hfpc run --mode realtime`) against the bare absolute-sleep probe
+//! ([`super::probe`]) with the controller's scheduling, in interleaved runs of the same length
+//! (probe alone, deployment alone, order alternating).
+//!
+//! Figures per run: the plant's timer wakeup latency (the same mechanism as the probe's), the
+//! controller's wakeup latency (event wakeup: woke − the sample's publication, docs/bus.md),
+//! the controller's sample→command latency, and misses: the plant's missed commands and
+//! overruns, the controller's deadline misses, the probe's wakeups after the next deadline.
+//! Across runs: the median of the per-run percentiles; misses summed and given per 10⁵ cycles.
+
+use super::deploy::{self, DeployResult};
+use super::probe::{self, ProbeResult};
+use super::{fmt_ratio, median, per_1e5, ratio, us, BenchError, Common, Machine, Report};
+use hfpc_bus::Role;
+use hfpc_services::Mode;
+use serde_json::{json, Value};
+
+/// Sizes of a jitter benchmark.
+#[derive(Debug, Clone)]
+pub struct JitterSpec {
+    /// Length of every run (s).
+    pub duration_s: f64,
+    /// Runs of each kind.
+    pub runs: u32,
+}
+
+/// The figures of one service in one run, from `summary.json`'s `timing`.
+#[derive(Debug, Clone, Default)]
+pub struct ServiceRun {
+    /// Cycles.
+    pub cycles: u64,
+    /// Wakeup latency p50 / p99 / p99.9 / max (ns).
+    pub wakeup: [u64; 4],
+    /// Sample→command p50 / p99 / p99.9 / max (ns).
+    pub sample_to_command: [u64; 4],
+    /// Deadline misses.
+    pub misses: u64,
+    /// Overruns.
+    pub overruns: u64,
+}
+
+fn pcts(v: &Value) -> [u64; 4] {
+    let g = |k: &str| v[k].as_u64().unwrap_or(0);
+    [g("p50"), g("p99"), g("p999"), g("max")]
+}
+
+/// Read one service's timing from a summary.
+pub fn service_run(summary: &Value, role: Role) -> Result<ServiceRun, BenchError> {
+    let t = &summary["timing"][role.name()];
+    if !t.is_object() {
+        return Err(BenchError::Child(format!(
+            "summary.json has no timing for the {}",
+            role.name()
+        )));
+    }
+    Ok(ServiceRun {
+        cycles: t["cycles"].as_u64().unwrap_or(0),
+        wakeup: pcts(&t["wakeup_latency_ns"]),
+        sample_to_command: pcts(&t["sample_to_command_ns"]),
+        misses: t["deadline_misses"].as_u64().unwrap_or(0),
+        overruns: t["overruns"].as_u64().unwrap_or(0),
+    })
+}
+
+/// Aggregate of several runs of one quantity.
+fn agg(runs: &[[u64; 4]]) -> Value {
+    let m = |i: usize| median(&runs.iter().map(|r| r[i] as f64).collect::<Vec<_>>());
+    json!({"p50": m(0), "p99": m(1), "p999": m(2), "max": m(3),
+           "per_run_p99": runs.iter().map(|r| r[1]).collect::<Vec<_>>()})
+}
+
+fn probe_pcts(p: &ProbeResult) -> [u64; 4] {
+    let d = p.wakeup_latency_ns;
+    [d.p50, d.p99, d.p999, d.max]
+}
+
+/// Run the jitter benchmark.
+pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
+    let cfg = c.load(&[])?;
+    let mut machine = Machine::start();
+    let runs = spec.runs.max(1);
+    let mut probes: Vec<ProbeResult> = Vec::new();
+    let mut deploys: Vec<DeployResult> = Vec::new();
+    for r in 0..runs {
+        let probe_first = r % 2 == 0;
+        for step in 0..2 {
+            if (step == 0) == probe_first {
+                let child = probe::spawn(&c.config, &c.sets, Role::Controller, spec.duration_s)?;
+                probes.push(probe::collect(child)?);
+            } else {
+                deploys.push(deploy::run(&deploy::DeploySpec {
+                    config: c.config.clone(),
+                    sets: c.sets.clone(),
+                    mode: Mode::Realtime,
+                    duration_s: spec.duration_s,
+                    out: deploy::out_dir(&c.work_dir, "jitter"),
+                    probe: false,
+                })?);
+            }
+        }
+    }
+    machine.finish();
+    let mut svc: [Vec<ServiceRun>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+    for d in &deploys {
+        for (i, role) in Role::ALL.iter().enumerate() {
+            svc[i].push(service_run(&d.summary, *role)?);
+        }
+    }
+    let probe_runs: Vec<[u64; 4]> = probes.iter().map(probe_pcts).collect();
+    let probe_cycles: u64 = probes.iter().map(|p| p.cycles).sum();
+    let probe_misses: u64 = probes.iter().map(|p| p.misses).sum();
+    let probe_agg = agg(&probe_runs);
+    let probe_p99 = probe_agg["p99"].as_f64().unwrap_or(0.0);
+    let probe_p50 = probe_agg["p50"].as_f64().unwrap_or(0.0);
+    let probe_rate = per_1e5(probe_misses, probe_cycles);
+
+    let mut services = serde_json::Map::new();
+    let mut rows = Vec::new();
+    for (i, role) in Role::ALL.iter().enumerate() {
+        let runs_ = &svc[i];
+        let wake = agg(&runs_.iter().map(|s| s.wakeup).collect::<Vec<_>>());
+        let s2c = agg(&runs_
+            .iter()
+            .map(|s| s.sample_to_command)
+            .collect::<Vec<_>>());
+        let cycles: u64 = runs_.iter().map(|s| s.cycles).sum();
+        let misses: u64 = runs_.iter().map(|s| s.misses).sum();
+        let overruns: u64 = runs_.iter().map(|s| s.overruns).sum();
+        let p99 = wake["p99"].as_f64().unwrap_or(0.0);
+        let p50 = wake["p50"].as_f64().unwrap_or(0.0);
+        let r99 = ratio(p99, probe_p99);
+        let rate = per_1e5(misses, cycles);
+        rows.push((
+            *role,
+            p50,
+            p99,
+            r99,
+            rate,
+            per_1e5(overruns, cycles),
+            s2c["p99"].as_f64().unwrap_or(0.0),
+        ));
+        services.insert(
+            role.name().into(),
+            json!({
+                "cycles": cycles,
+                "wakeup_latency_ns": wake,
+                "sample_to_command_ns": s2c,
+                "deadline_misses": misses,
+                "deadline_misses_per_1e5": rate,
+                "overruns": overruns,
+                "overruns_per_1e5": per_1e5(overruns, cycles),
+                "ratio_p50_to_probe": ratio(p50, probe_p50),
+                "ratio_p99_to_probe": r99,
+            }),
+        );
+    }
+    let ctrl = &services["controller"];
+    let ctrl_r99 = ctrl["ratio_p99_to_probe"].as_f64();
+    let ctrl_rate = ctrl["deadline_misses_per_1e5"].as_f64().unwrap_or(f64::NAN);
+    const GOAL: f64 = 1.2;
+    let json = json!({
+        "bench": "jitter",
+        "quick": c.quick,
+        "machine": machine,
+        "duration_s": spec.duration_s,
+        "runs": runs,
+        "period_ns": hfpc_rt::s_to_ns(cfg.controller.period_s),
+        "sched": {
+            "probe": super::sched_json(&cfg.runtime.controller),
+            "plant": super::sched_json(&cfg.runtime.plant),
+            "controller": super::sched_json(&cfg.runtime.controller),
+            "estimator": super::sched_json(&cfg.runtime.estimator),
+        },
+        "probe": {
+            "cycles": probe_cycles,
+            "wakeup_latency_ns": probe_agg,
+            "misses": probe_misses,
+            "misses_per_1e5": probe_rate,
+        },
+        "services": services,
+        "ratio_p99_controller": ctrl_r99,
+        "ratio_p99_plant": services["plant"]["ratio_p99_to_probe"],
+        "goal_ratio_max": GOAL,
+        "meets_goal_ratio": ctrl_r99.map(|r| r <= GOAL),
+        "meets_goal_misses": ctrl_rate <= probe_rate,
+    });
+    let mut t = format!(
+        "hfpc bench jitter: {runs} interleaved runs of {} s each (probe alone / three services, alternating)\n",
+        spec.duration_s
+    );
+    t.push_str(&format!(
+        "  probe: clock_nanosleep(TIMER_ABSTIME) at {} µs with runtime.controller's scheduling ({})\n",
+        hfpc_rt::s_to_ns(cfg.controller.period_s) / 1000,
+        super::sched_json(&cfg.runtime.controller)
+    ));
+    t.push_str(&format!(
+        "  {:<34}{:>12}{:>12}{:>10}{:>14}{:>14}\n",
+        "wakeup latency (median of runs)", "p50", "p99", "p99 ratio", "misses/1e5", "overruns/1e5"
+    ));
+    t.push_str(&format!(
+        "  {:<34}{:>12}{:>12}{:>10}{:>14.1}{:>14}\n",
+        "probe (timer)",
+        us(probe_p50),
+        us(probe_p99),
+        "1.00×",
+        probe_rate,
+        "-"
+    ));
+    for (role, p50, p99, r99, rate, orate, _) in &rows {
+        let what = match role {
+            Role::Plant => "plant (timer; misses = commands)",
+            Role::Controller => "controller (sample event)",
+            Role::Estimator => "estimator (signals event)",
+        };
+        t.push_str(&format!(
+            "  {:<34}{:>12}{:>12}{:>10}{:>14.1}{:>14.1}\n",
+            what,
+            us(*p50),
+            us(*p99),
+            fmt_ratio(*r99),
+            rate,
+            orate
+        ));
+    }
+    let s2c = rows[1].6;
+    t.push_str(&format!(
+        "  controller sample→command p99 {} (deadline {} µs); goal: controller p99 ratio ≤ {GOAL}, misses ≤ the probe's\n  {}\n",
+        us(s2c),
+        hfpc_rt::s_to_ns(cfg.controller.period_s) / 1000,
+        machine.line()
+    ));
+    Ok(Report { json, text: t })
+}
