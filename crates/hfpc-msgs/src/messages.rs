@@ -221,6 +221,9 @@ pub const FAULT_BAD_INPUT: u32 = 128;
 pub const FAULT_CONTACT_LOSS: u32 = 256;
 /// Fault bit: the tracking error exceeded `safety.max_tracking_error_m` (controller).
 pub const FAULT_TRACKING_ERROR: u32 = 512;
+/// Fault bit: a plant driver reported a fault of the drive itself (lost fieldbus, power stage,
+/// encoder): the runtime zeroed the voltages and disabled the drives.
+pub const FAULT_DRIVE: u32 = 1024;
 /// The fault bits that stop the output (zero volts, `enable = 0`) until `hfpc enable`.
 pub const FAULTS_STOPPING: u32 = FAULT_WATCHDOG
     | FAULT_ESTOP
@@ -229,7 +232,8 @@ pub const FAULTS_STOPPING: u32 = FAULT_WATCHDOG
     | FAULT_STALE_INPUT
     | FAULT_BAD_INPUT
     | FAULT_CONTACT_LOSS
-    | FAULT_TRACKING_ERROR;
+    | FAULT_TRACKING_ERROR
+    | FAULT_DRIVE;
 /// The fault bits that make a run fail (exit code 4): the stopping ones and computation.
 pub const FAULTS_FATAL: u32 = FAULTS_STOPPING | FAULT_COMPUTATION;
 

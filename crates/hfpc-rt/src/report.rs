@@ -71,7 +71,7 @@ impl From<&NodeDiagnostics> for ServiceTiming {
 }
 
 /// Every fault bit with its name (docs/bus.md).
-pub const FAULT_NAMES: [(u32, &str); 10] = [
+pub const FAULT_NAMES: [(u32, &str); 11] = [
     (FAULT_WATCHDOG, "watchdog"),
     (FAULT_COMPUTATION, "computation"),
     (FAULT_REFUSED_INPUT, "refused_input"),
@@ -82,6 +82,7 @@ pub const FAULT_NAMES: [(u32, &str); 10] = [
     (FAULT_BAD_INPUT, "bad_input"),
     (FAULT_CONTACT_LOSS, "contact_loss"),
     (FAULT_TRACKING_ERROR, "tracking_error"),
+    (FAULT_DRIVE, "drive"),
 ];
 
 /// Names of the set fault bits.
