@@ -1,4 +1,5 @@
-//! Control-step benchmark (issue 8 items 1 and 5). `cargo bench --bench control`.
+//! Control-step benchmark: the cost of one period of the law, and its scaling with the number of
+//! joints. `cargo bench --bench control`.
 //!
 //! 1. The adaptive controller step (`AdaptiveController::step`, spec §7) and the estimator
 //!    step (`Estimator::try_update`, spec §7.5) on the inputs of a recorded closed-loop run of

@@ -1,4 +1,4 @@
-//! Bad configurations (issue 6): every key with a wrong type, negative mass (URDF) and
+//! Bad configurations: every key with a wrong type, negative mass (URDF) and
 //! resistance, an unreachable triangle, gains violating the stability conditions, a missing
 //! robot file — a message naming the key and the reason, exit code 2 and nothing started, for
 //! `hfpc run`, `hfpc simulate` and each service. An unwritable output directory is refused

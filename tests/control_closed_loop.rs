@@ -1,4 +1,4 @@
-//! Closed loop with the plant branch's `Plant` (RK4 at 10 kHz, ZOH voltages saturated at the
+//! Closed loop with the simulated plant (`hfpc_sim::Plant`) (RK4 at 10 kHz, ZOH voltages saturated at the
 //! supply) and `Reference`, the generic URDF model with the named base parameters of spec §3 for
 //! both the plant and the controllers, controller at 1 kHz, the full 6.2 s reference on the
 //! rigid contact (spec §10 targets). Metrics as spec §9.

@@ -1,5 +1,5 @@
-//! The control steps and the estimator update allocate nothing (NOTES: no heap allocation in
-//! hot paths). A counting global allocator wraps the system one in this test binary.
+//! The control steps and the estimator update allocate nothing: an allocation in a real-time
+//! period can take the allocator's lock or fault in a page, both unbounded in time. A counting global allocator wraps the system one in this test binary.
 
 use hfpc_config::Config;
 use hfpc_control::{baseline_params, Estimator, Measurement};

@@ -1,4 +1,4 @@
-//! Deployment (issue 6): the systemd units pass `systemd-analyze verify`, rendered as
+//! Deployment: the systemd units pass `systemd-analyze verify`, rendered as
 //! `deploy/install.sh` installs them, against the built binaries (`deploy/verify.sh`).
 //! Skips (with a message) where systemd-analyze is not installed; CI installs it.
 

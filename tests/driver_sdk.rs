@@ -1,5 +1,6 @@
 //! The driver SDK (docs/driver.md §9): the mock driver selected by configuration alone, and an
-//! out-of-tree driver (examples/custom_driver.rs) serving the role `plant` to the unchanged
+//! out-of-tree driver (the crate examples/custom_driver, which depends on the SDK alone, with a
+//! settings file that has no plant physics) serving the role `plant` to the unchanged
 //! controller and estimator. Real processes, own prefixes, bounded waits.
 
 mod common;
@@ -33,24 +34,75 @@ fn the_mock_driver_is_selected_by_configuration_and_runs_the_loop() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The example driver crate (`examples/custom_driver`, which depends on the driver SDK alone),
+/// built by cargo for this test's profile.
+fn custom_driver() -> std::path::PathBuf {
+    let bin_dir = std::path::Path::new(hfpc()).parent().unwrap().to_path_buf();
+    let mut cmd = Command::new(env!("CARGO"));
+    cmd.args([
+        "build",
+        "--quiet",
+        "-p",
+        "hfpc-custom-driver",
+        "--manifest-path",
+    ])
+    .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml"));
+    if bin_dir.ends_with("release") {
+        cmd.arg("--release");
+    }
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let exe = bin_dir.join("custom-driver");
+    assert!(exe.is_file(), "{} missing after cargo build", exe.display());
+    exe
+}
+
+/// The example's settings file: bus, timing, limits and its own [drive] section, no physics.
+const DRIVER_TOML: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/examples/custom_driver/driver.toml"
+);
+
+#[test]
+fn the_driver_settings_have_no_plant_physics_sections() {
+    let text = std::fs::read_to_string(DRIVER_TOML).unwrap();
+    let t: toml::Table = toml::from_str(&text).unwrap();
+    let mut keys: Vec<&str> = t.keys().map(String::as_str).collect();
+    keys.sort_unstable();
+    assert_eq!(keys, ["bus", "drive", "limits", "log_format", "timing"]);
+    for physics in [
+        "robot",
+        "motors",
+        "task",
+        "contact",
+        "plant",
+        "controller",
+        "adaptation",
+    ] {
+        assert!(!t.contains_key(physics), "{physics}");
+    }
+}
+
 #[test]
 fn an_out_of_tree_rust_driver_plays_the_plant() {
-    let example = std::path::Path::new(hfpc())
-        .parent()
-        .unwrap()
-        .join("examples/custom_driver");
-    if !example.is_file() {
-        panic!(
-            "{} missing: cargo test builds the examples",
-            example.display()
-        );
-    }
+    let example = custom_driver();
     let prefix = unique_prefix("sdkx");
     let mut w = Watcher::new(&prefix);
     let drv = Command::new(&example)
-        .args(["--config", CONFIG, "--mode", "realtime", "--duration", "60"])
+        .args([
+            "--config",
+            DRIVER_TOML,
+            "--mode",
+            "realtime",
+            "--duration",
+            "60",
+        ])
         .arg("--set")
-        .arg(format!("runtime.iceoryx2_prefix={prefix}"))
+        .arg(format!("bus.iceoryx2_prefix=\"{prefix}\""))
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -71,6 +123,53 @@ fn an_out_of_tree_rust_driver_plays_the_plant() {
         "the controller answers: {p:?}"
     );
     let c = w.wait_for(Role::Controller, BOUND, |d| d.cycles > 200);
+    assert_eq!(c.refused_inputs, 0);
+    drop(w);
+    for c in g.0.iter_mut() {
+        sigterm(c);
+        assert!(wait_exit(c, Duration::from_secs(5)).success());
+    }
+    remove_prefix_files(&prefix);
+}
+
+/// In lockstep the same driver, the unchanged controller and estimator run a fixed number of
+/// periods to the end: every sample answered, nothing refused, every process exits 0.
+#[test]
+fn an_out_of_tree_rust_driver_runs_in_lockstep_to_the_end() {
+    let example = custom_driver();
+    let prefix = unique_prefix("sdkl");
+    let mut w = Watcher::new(&prefix);
+    let drv = Command::new(&example)
+        .args([
+            "--config",
+            DRIVER_TOML,
+            "--mode",
+            "lockstep",
+            "--duration",
+            "0.2",
+        ])
+        .arg("--set")
+        .arg(format!("bus.iceoryx2_prefix=\"{prefix}\""))
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The drive's joints do not move: the controller's tracking-error stop is not what this
+    // test is about.
+    let off = ["--set", "safety.max_tracking_error_m=1e3"];
+    let mut g = Guard(vec![
+        spawn(Role::Estimator, &prefix, "lockstep", 0.2, &off),
+        spawn(Role::Controller, &prefix, "lockstep", 0.2, &off),
+        drv,
+    ]);
+    let p = w.wait_for(Role::Plant, BOUND, |d| {
+        d.service_state() == ServiceState::Finished
+    });
+    assert_eq!(p.cycles, 201, "samples 0 ..= 200 answered: {p:?}");
+    assert_eq!(p.refused_inputs, 0);
+    assert_eq!(p.fault_bits & FAULTS_FATAL, 0, "{p:?}");
+    let c = w.wait_for(Role::Controller, BOUND, |d| d.cycles >= 201);
     assert_eq!(c.refused_inputs, 0);
     drop(w);
     for c in g.0.iter_mut() {

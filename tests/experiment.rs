@@ -1,4 +1,4 @@
-//! End-to-end tests of the single-process experiment (issue 4 targets, spec §9–§10).
+//! End-to-end tests of the single-process experiment (the spec §9–§10 targets).
 //!
 //! Deterministic: ideal sensors, no wall clock. The full 6.2 s runs of the comparison take a
 //! few seconds; the other tests use shorter runs.

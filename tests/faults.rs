@@ -1,4 +1,4 @@
-//! Faults with real processes (issue 6): kill -9 of each service, a rogue commander, bad
+//! Faults with real processes: kill -9 of each service, a rogue commander, bad
 //! commands, e-stop and re-enable, the controller's safe stops and the plant's protections.
 //! Every test runs in its own iceoryx2 prefix with bounded waits and asserts behaviour (fault
 //! bits, zero voltages, counters, periods), never absolute times; measured times are printed
@@ -8,6 +8,7 @@ mod common;
 
 use common::*;
 use hfpc_bus::*;
+use hfpc_driver::Driver;
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -559,9 +560,13 @@ struct FakePlant {
 impl FakePlant {
     fn new(prefix: &str) -> FakePlant {
         let cfg = hfpc_config::Config::load(std::path::Path::new(CONFIG), &[]).unwrap();
-        let mut core = hfpc_services::wiring::plant_core(&cfg).unwrap();
+        let mut core = hfpc_services::wiring::sim_driver(&cfg).unwrap();
         let (mut js, mut fs) = (JointState::zeroed(), ForceSensor::zeroed());
-        core.sense(&mut js, &mut fs);
+        let t0 = hfpc_driver::CycleTime {
+            time_s: 0.0,
+            period_s: cfg.controller.period_s,
+        };
+        core.read(t0, &mut js, &mut fs).unwrap();
         let node = create_node("hfpc-test-plant", Some(prefix)).unwrap();
         let names = ServiceNames::new(ROOT);
         let jss = open_latest::<JointState>(&node, &names.joint_state()).unwrap();

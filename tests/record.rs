@@ -1,4 +1,4 @@
-//! Recording, plotting and replaying a deployment (issue 7), with real processes. Every test
+//! Recording, plotting and replaying a deployment, with real processes. Every test
 //! runs in its own iceoryx2 prefix; the MCAP files are read back with the Rust `mcap` crate
 //! and (when the package is installed) with the official Python reader.
 

@@ -1,4 +1,4 @@
-//! The three services as real processes (issue 5). Every test runs in its own iceoryx2 prefix,
+//! The three services as real processes. Every test runs in its own iceoryx2 prefix,
 //! waits with bounds, and asserts behaviour, never absolute times.
 
 mod common;
@@ -89,7 +89,7 @@ fn short_realtime_run_completes_without_fault() {
         .args(["--duration", "0.5", "--set"])
         .arg(format!("runtime.iceoryx2_prefix={prefix}"))
         // This test checks the pipeline, not the host: a stall of this shared 2-core machine
-        // (tens of ms, runtime.md) must not trip the watchdog or the stale-input stops, which
+        // (tens of ms happen on a shared VM) must not trip the watchdog or the stale-input stops, which
         // tests/faults.rs exercises on purpose.
         .args(["--set", "runtime.watchdog_missed_commands=100000"])
         .args(["--set", "safety.max_input_age_s=5"])

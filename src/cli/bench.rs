@@ -1,4 +1,4 @@
-//! `hfpc bench`: whole-system benchmarks (issue 8), each figure next to a baseline measured in
+//! `hfpc bench`: whole-system benchmarks, each figure next to a baseline measured in
 //! the same run, as a ratio (see [`hfpc_bench`] and docs/performance.md).
 //!
 //! ```text
@@ -106,7 +106,8 @@ pub struct PeerArgs {
     config: PathBuf,
     #[arg(long = "set")]
     set: Vec<String>,
-    #[arg(long, value_enum)]
+    /// plant | controller.
+    #[arg(long)]
     side: bench::bus::Side,
     #[arg(long)]
     prefix: String,

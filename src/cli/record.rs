@@ -1,4 +1,4 @@
-//! `hfpc record`: every message of a deployment into one MCAP file (issue 7).
+//! `hfpc record`: every message of a deployment into one MCAP file.
 //!
 //! ```text
 //! hfpc record --config config/paper.toml --out run.mcap [--duration S] [--set key=value]... [--json]
@@ -55,7 +55,7 @@ pub fn recorder_options(
 /// Run `hfpc record`.
 pub fn run(a: &RecordArgs) -> ExitCode {
     let _ = signals::install();
-    hfpc_services::logging::init(hfpc_config::LogFormat::Human);
+    hfpc_rt::process::init_logging(hfpc_config::LogFormat::Human);
     let cfg = match Config::load(&a.config, &a.set) {
         Ok(c) => c,
         Err(e) => {

@@ -46,7 +46,7 @@ pub struct ReplayArgs {
 /// Run `hfpc replay`.
 pub fn run(a: &ReplayArgs) -> ExitCode {
     let _ = signals::install();
-    hfpc_services::logging::init(hfpc_config::LogFormat::Human);
+    hfpc_rt::process::init_logging(hfpc_config::LogFormat::Human);
     if !(a.speed.is_finite() && a.speed > 0.0 && a.wait.is_finite() && a.wait >= 0.0) {
         eprintln!("hfpc replay: --speed must be > 0 and --wait >= 0 (finite)");
         return ExitCode::from(2);

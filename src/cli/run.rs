@@ -1,4 +1,4 @@
-//! `hfpc run`: the paper's experiment across three processes (issue 5).
+//! `hfpc run`: the paper's experiment across three processes.
 //!
 //! ```text
 //! hfpc run --config config/paper.toml [--mode lockstep|realtime] [--duration S]
@@ -35,8 +35,8 @@ pub struct RunArgs {
     /// Override a config value, passed on to every service (repeatable).
     #[arg(long = "set", value_name = "DOTTED.KEY=VALUE")]
     pub set: Vec<String>,
-    /// Lockstep (simulated time, deterministic) or real time.
-    #[arg(long, value_enum, default_value = "realtime")]
+    /// lockstep (simulated time, deterministic) | realtime.
+    #[arg(long, default_value = "realtime")]
     pub mode: Mode,
     /// Run length (s); default: experiment.duration_s, else the reference's duration.
     #[arg(long)]
@@ -366,7 +366,7 @@ fn wait_external(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
 /// Run `hfpc run`.
 pub fn run(a: &RunArgs) -> ExitCode {
     let _ = signals::install();
-    hfpc_services::logging::init(hfpc_config::LogFormat::Human);
+    hfpc_rt::process::init_logging(hfpc_config::LogFormat::Human);
     match run_inner(a) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {

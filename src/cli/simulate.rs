@@ -1,4 +1,4 @@
-//! `hfpc simulate`: the paper's experiment in one process (spec §4–§10, issue 4).
+//! `hfpc simulate`: the paper's experiment in one process (spec §4–§10).
 //!
 //! ```text
 //! hfpc simulate --config config/paper.toml [--controller adaptive|known|fixed|hybrid]

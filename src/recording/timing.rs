@@ -1,4 +1,4 @@
-//! The timing figure of a recording (`timing.png`, issue 7).
+//! The timing figure of a recording (`timing.png`).
 //!
 //! Four panels:
 //! 1. wakeup-latency distribution per service from its last diagnostics message (the HDR

@@ -3,9 +3,11 @@
 //!
 //! Re-exports the contract ([`hfpc_msgs`]) so a service needs one import for messages and ports.
 
+pub mod diagnostics;
 pub mod ports;
 pub mod safety;
 
+pub use diagnostics::{service_node, Diagnostics};
 pub use hfpc_msgs::*;
 pub use ports::{
     cleanup_dead_nodes, create_listener, create_node, create_notifier, create_publisher,

@@ -19,6 +19,7 @@ pub use hfpc_settings::{apply_override, ConfigError};
 pub use hfpc_control::params::{AdaptationConfig, ControllerConfig, ControllerKind, HybridConfig};
 pub use hfpc_model::motor::MotorConfig;
 use hfpc_msgs::Limits;
+pub use hfpc_rt::process::LogFormat;
 pub use hfpc_rt::sched::SchedConfig;
 pub use hfpc_sim::params::{ContactConfig, ContactModel, SensorConfig};
 pub use hfpc_task::params::{Profile, TaskConfig};
@@ -135,17 +136,6 @@ pub struct ExperimentConfig {
 
 fn default_transient() -> f64 {
     0.2
-}
-
-/// Log output format.
-#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum LogFormat {
-    /// Human-readable lines.
-    #[default]
-    Human,
-    /// One JSON object per line.
-    Json,
 }
 
 /// Processes, bus and real-time settings.

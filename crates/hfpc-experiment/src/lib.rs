@@ -1,4 +1,4 @@
-//! The single-process experiment runner behind `hfpc simulate` (issue 4): controller at
+//! The single-process experiment runner behind `hfpc simulate`: controller at
 //! `controller.period_s` (1 kHz), plant at `plant.step_s` (10 kHz), estimator one period behind,
 //! exactly the node order of [`hfpc_nodes::nodes`]. Records one telemetry row per period, computes
 //! the spec §9 metrics and writes `summary.json`, `telemetry.csv` and the figures; `--compare`

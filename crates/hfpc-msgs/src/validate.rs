@@ -1,7 +1,7 @@
 //! Validation of received messages: a message with a non-finite value, a wrong count or an
 //! out-of-range value is refused with a typed [`Refusal`] and counted by the receiver
-//! (`refused_inputs` in the diagnostics). Nothing a peer sends is trusted (NOTES: no
-//! unwrap on inputs; NaN/inf refused).
+//! (`refused_inputs` in the diagnostics). Nothing a peer sends is trusted: another process may
+//! be buggy, stale or hostile, and a NaN that reached the control law would reach the motors.
 
 use super::messages::*;
 

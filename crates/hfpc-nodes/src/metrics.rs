@@ -50,7 +50,7 @@ pub struct RunInfo {
 
 /// The metrics of one run (spec §9), serialised to `summary.json`.
 ///
-/// The first keys after the run description are the agreed ones (issue 4); the others are
+/// The first keys after the run description are the spec §9 metrics every comparison reads; the others are
 /// informative. Non-finite values are written as JSON `null` and read back as NaN.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {

@@ -52,7 +52,7 @@ fn control_err(e: ControlError) -> NodeError {
 }
 
 /// The robot model of the config's `robot` section: URDF + locked joints + tool frame + named
-/// base parameters (the dynamics branch's generic [`Arm`]).
+/// base parameters (the generic URDF [`Arm`]).
 pub fn load_arm(cfg: &Config) -> Result<Arm, NodeError> {
     let r = &cfg.robot;
     let locks: Vec<JointLock> = r

@@ -1,5 +1,5 @@
 //! Telemetry of a deployment on the bus: MCAP recordings of every message, figures from a
-//! recording, and replay of the recorded plant (issue 7).
+//! recording, and replay of the recorded plant.
 //!
 //! - [`codec`]: JSON encoding and JSON Schema of every bus message (Foxglove / PlotJuggler
 //!   read `jsonschema` + `json` channels natively).

@@ -1,4 +1,4 @@
-//! The recorder: every hfpc service under a root → one MCAP file (issue 7).
+//! The recorder: every hfpc service under a root → one MCAP file.
 //!
 //! Two threads. The *receiver* opens every service with the bus's QoS, subscribes with a
 //! queue of [`RECORDER_BUFFER_DEPTH`] samples (the services allow it, `src/bus/services.rs`),

@@ -1,4 +1,4 @@
-//! Replaying the recorded plant on the bus (`hfpc replay`, issue 7): the joint states and
+//! Replaying the recorded plant on the bus (`hfpc replay`): the joint states and
 //! force samples of a recording are published again, in seq order, on the plant's services,
 //! with the plant's sample event, so a changed controller or estimator runs against exactly
 //! the recorded plant outputs (open loop: the plant does not react to the new commands).

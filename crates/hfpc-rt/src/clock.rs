@@ -1,5 +1,6 @@
-//! `CLOCK_MONOTONIC` time and absolute sleeps (runtime.md: `clock_nanosleep(TIMER_ABSTIME)`
-//! keeps an exact period where `std::thread::sleep` drifts).
+//! `CLOCK_MONOTONIC` time and absolute sleeps: `clock_nanosleep(TIMER_ABSTIME)` on a fixed grid
+//! keeps an exact period where relative sleeps (`std::thread::sleep`) accumulate every late
+//! wakeup as drift.
 
 /// Nanoseconds per second.
 pub const NS_PER_S: u64 = 1_000_000_000;

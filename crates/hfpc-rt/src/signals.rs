@@ -1,7 +1,8 @@
 //! Termination handling: SIGINT, SIGTERM (and SIGHUP) set a flag that every loop polls, so a
 //! service leaves its loop, drops its ports (iceoryx2 removes them) and exits 0 within a
 //! second. iceoryx2's own handler is disabled in every hfpc node
-//! (`SignalHandlingMode::Disabled`, runtime.md) so it cannot swallow the signals.
+//! (`SignalHandlingMode::Disabled`): iceoryx2 0.10 installs its own SIGINT/SIGTERM handler
+//! otherwise, and a process then does not see the signal.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;

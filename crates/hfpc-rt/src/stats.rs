@@ -1,4 +1,4 @@
-//! Deadline monitoring (issue 5): per-cycle wakeup latency, execution time, sample→command
+//! Deadline monitoring: per-cycle wakeup latency, execution time, sample→command
 //! latency in HDR histograms, deadline misses, consecutive misses, stale/refused inputs and
 //! overruns, exported as [`NodeDiagnostics`] and as the `timing` block of `summary.json`.
 //!

@@ -4,8 +4,8 @@
 //!   clock). Late wakeups are not skipped: the grid stays fixed so simulated time keeps the
 //!   mapping t_sim = t − t0; a wakeup more than one period late counts as an overrun.
 //! - [`TimerFd`]: a `timerfd` that can be attached to an iceoryx2 `WaitSet` (the controller's
-//!   deadline timer). iceoryx2's own WaitSet intervals round up to whole milliseconds
-//!   (runtime.md), a timerfd keeps the hrtimer resolution.
+//!   deadline timer). iceoryx2 0.10's own WaitSet intervals round up to whole milliseconds,
+//!   too coarse for a deadline inside a 1 ms period; a timerfd keeps the hrtimer resolution.
 
 use super::clock::{monotonic_ns, sleep_until_ns, NS_PER_S};
 use iceoryx2::prelude::{FileDescriptor, FileDescriptorBased, SynchronousMultiplexing};

@@ -241,7 +241,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             tracing::warn!(seq = j.header.seq, reason = %r, "refused sample");
             cx.diag.latch(
                 FAULT_BAD_INPUT,
-                &format!("sample {} refused: {r}", j.header.seq),
+                format_args!("sample {} refused: {r}", j.header.seq),
             );
             last_seq = j.header.seq;
             if j.n_joints as usize == n {
@@ -256,7 +256,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             if age_ns > max_age_ns {
                 cx.diag.latch(
                     FAULT_STALE_INPUT,
-                    &format!(
+                    format_args!(
                         "sample {} is {:.1} ms old (safety.max_input_age_s = {} s)",
                         j.header.seq,
                         age_ns as f64 * 1e-6,
@@ -471,7 +471,7 @@ fn check_limits(
         if t - since > limits.max_contact_loss_s {
             cx.diag.latch(
                 FAULT_CONTACT_LOSS,
-                &format!(
+                format_args!(
                     "contact lost since t = {since:.4} s (> safety.max_contact_loss_s = {} s)",
                     limits.max_contact_loss_s
                 ),
@@ -481,7 +481,7 @@ fn check_limits(
     if tracking_error_m > limits.max_tracking_error_m {
         cx.diag.latch(
             FAULT_TRACKING_ERROR,
-            &format!(
+            format_args!(
                 "tracking error {:.3} mm at t = {t:.4} s (> safety.max_tracking_error_m = {} m)",
                 tracking_error_m * 1e3,
                 limits.max_tracking_error_m

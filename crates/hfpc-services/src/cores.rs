@@ -10,9 +10,6 @@ use hfpc_bus::{AdaptationSignals, ForceSensor, JointState, MotorCommand};
 #[error("{0}")]
 pub struct CoreError(pub String);
 
-/// The plant is a [`crate::driver::Driver`] (the simulated arm is one implementation).
-pub use crate::driver::Driver as PlantCore;
-
 /// The controller: one cycle per sample.
 pub trait ControllerCore {
     /// Active joints.

@@ -2,10 +2,11 @@
 //! bus messages and the experiment's nodes ([`hfpc_nodes::nodes`]), the very code that
 //! `hfpc simulate` runs, so that the three processes compute the same numbers as one process.
 
-use crate::cores::{ControllerCore, CoreError, EstimatorCore, PlantCore};
+use crate::cores::{ControllerCore, CoreError, EstimatorCore};
 use hfpc_bus::{self as bus, ForceSensor, JointState, MotorCommand, MAX_BASE_PARAMS, MAX_JOINTS};
 use hfpc_config::{Config, ControllerKind};
 use hfpc_control as control;
+use hfpc_driver::{CycleTime, Driver, DriverError, FaultKind, JointArray};
 use hfpc_dynamics::{Arm, ArmDynamics};
 use hfpc_model::JointKind;
 use hfpc_nodes::nodes::{
@@ -83,20 +84,36 @@ pub fn signals_to_bus(s: &control::AdaptationSignals, out: &mut bus::AdaptationS
     out.period_s = s.period_s;
 }
 
-/// The plant service's core: the experiment's [`PlantNode`].
-pub struct PlantAdapter {
+/// The simulated plant as a drive: the experiment's [`PlantNode`] (the same code `hfpc simulate`
+/// runs), with the joint-limit and over-current protections of `[safety]`.
+pub struct SimDriver {
     node: PlantNode,
     reading: SensorReading,
-    applied_v: Vec<f64>,
+    applied_v: JointArray,
     steps: usize,
     /// Joint-limit protection: (lower, upper) per joint with `safety.joint_limit_margin`;
     /// `None` = off.
     limits: Option<Vec<(f64, f64)>>,
-    current_limits_a: Vec<f64>,
     current_faults_seen: u64,
 }
 
-impl PlantCore for PlantAdapter {
+impl SimDriver {
+    /// Keep the fixed-capacity copy of the voltages the drives hold in step with the plant.
+    fn sync_applied(&mut self) {
+        let n = self.node.dof();
+        self.applied_v[..n].copy_from_slice(self.node.applied_v());
+    }
+}
+
+fn computation(e: impl std::fmt::Display) -> DriverError {
+    tracing::error!("simulated plant: {e}");
+    DriverError::new(
+        FaultKind::Computation,
+        "the plant simulation failed (see the log)",
+    )
+}
+
+impl Driver for SimDriver {
     fn name(&self) -> &'static str {
         "simulated"
     }
@@ -106,27 +123,49 @@ impl PlantCore for PlantAdapter {
     fn steps_per_period(&self) -> usize {
         self.steps
     }
-    fn sense(&mut self, js: &mut JointState, fs: &mut ForceSensor) -> f64 {
+    fn read(
+        &mut self,
+        _time: CycleTime,
+        js: &mut JointState,
+        fs: &mut ForceSensor,
+    ) -> Result<f64, DriverError> {
         self.node.sample_into(&mut self.reading);
         reading_to_bus(&self.reading, js, fs);
-        self.reading.t_s
+        Ok(self.reading.t_s)
     }
-    fn holding_voltages(&self, out: &mut [f64]) {
-        out.copy_from_slice(self.node.latched_v());
+    fn holding_voltages(&self, out: &mut JointArray) {
+        let n = self.node.dof();
+        *out = [0.0; MAX_JOINTS];
+        out[..n].copy_from_slice(self.node.latched_v());
     }
-    fn advance_period(&mut self, voltages_v: &[f64]) -> Result<(), CoreError> {
-        self.node.apply(voltages_v);
-        self.node.advance_period().map_err(err)
+    fn advance_period(
+        &mut self,
+        _time: CycleTime,
+        voltages_v: &JointArray,
+    ) -> Result<(), DriverError> {
+        let n = self.node.dof();
+        self.node.apply(&voltages_v[..n]);
+        let r = self.node.advance_period().map_err(computation);
+        self.sync_applied();
+        r
     }
-    fn step(&mut self, voltages_v: &[f64]) -> Result<(), CoreError> {
-        self.node.apply(voltages_v);
-        self.applied_v.copy_from_slice(self.node.applied_v());
-        self.node.plant_mut().step(&self.applied_v).map_err(err)
+    fn write(&mut self, _time: CycleTime, voltages_v: &JointArray) -> Result<(), DriverError> {
+        let n = self.node.dof();
+        self.node.apply(&voltages_v[..n]);
+        self.sync_applied();
+        let applied = self.applied_v;
+        let r = self
+            .node
+            .plant_mut()
+            .step(&applied[..n])
+            .map_err(computation);
+        self.sync_applied();
+        r
     }
-    fn applied_v(&self) -> &[f64] {
-        self.node.applied_v()
+    fn applied_v(&self) -> &JointArray {
+        &self.applied_v
     }
-    fn faults(&mut self) -> Option<(u32, String)> {
+    fn poll_fault(&mut self) -> Option<DriverError> {
         let plant = self.node.plant();
         let trips = plant.counters().current_faults;
         if trips > self.current_faults_seen {
@@ -134,43 +173,44 @@ impl PlantCore for PlantAdapter {
             let j = (0..self.node.dof())
                 .find(|&j| plant.drive(j) == Some(DriveState::Disabled))
                 .unwrap_or(0);
-            return Some((
-                bus::FAULT_OVERCURRENT,
-                format!(
-                    "joint {j}: |i| exceeded motors[{j}].current_limit_a = {} A; drive open-circuited",
-                    self.current_limits_a[j]
-                ),
-            ));
+            return Some(
+                DriverError::new(
+                    FaultKind::OverCurrent,
+                    "|i| exceeded motors[j].current_limit_a (A); drive open-circuited",
+                )
+                .at_joint(j),
+            );
         }
         if let Some(limits) = &self.limits {
             for (j, (&q, &(lo, hi))) in plant.q().iter().zip(limits.iter()).enumerate() {
                 if q < lo || q > hi {
-                    return Some((
-                        bus::FAULT_JOINT_LIMIT,
-                        format!(
-                            "q[{j}] = {q:.6} left [{lo:.6}, {hi:.6}] (URDF limits widened by \
-                             safety.joint_limit_margin)"
-                        ),
-                    ));
+                    return Some(
+                        DriverError::new(
+                            FaultKind::JointLimit,
+                            "q (rad or m) left the URDF limits widened by safety.joint_limit_margin",
+                        )
+                        .at_joint(j)
+                        .with_value(q),
+                    );
                 }
             }
         }
         None
     }
-    fn enable(&mut self) -> Result<(), CoreError> {
+    fn enable(&mut self) -> Result<(), DriverError> {
         for j in 0..self.node.dof() {
             self.node
                 .plant_mut()
                 .set_drive(j, DriveState::Enabled)
-                .map_err(err)?;
+                .map_err(computation)?;
         }
         self.current_faults_seen = self.node.plant().counters().current_faults;
         Ok(())
     }
 }
 
-/// The plant core of a deployment.
-pub fn plant_core(cfg: &Config) -> Result<Box<dyn PlantCore>, CoreError> {
+/// The simulated plant of a deployment.
+pub fn sim_driver(cfg: &Config) -> Result<SimDriver, CoreError> {
     let node = PlantNode::from_config(cfg).map_err(err)?;
     let n = node.dof();
     let steps = (cfg.controller.period_s / cfg.plant.step_s).round() as usize;
@@ -187,15 +227,16 @@ pub fn plant_core(cfg: &Config) -> Result<Box<dyn PlantCore>, CoreError> {
     } else {
         None
     };
-    Ok(Box::new(PlantAdapter {
+    let mut d = SimDriver {
         node,
         reading: SensorReading::zeros(n),
-        applied_v: vec![0.0; n],
+        applied_v: [0.0; MAX_JOINTS],
         steps,
         limits,
-        current_limits_a: cfg.motors.iter().map(|m| m.current_limit_a).collect(),
         current_faults_seen: 0,
-    }))
+    };
+    d.sync_applied();
+    Ok(d)
 }
 
 /// The controller service's core: the experiment's [`ControllerNode`] plus the telemetry
@@ -415,7 +456,7 @@ pub fn preflight(cfg: &Config, plant: bool) -> Result<(), (bus::Role, CoreError)
     estimator_core(cfg).map_err(|e| (bus::Role::Estimator, e))?;
     controller_core(cfg, 1).map_err(|e| (bus::Role::Controller, e))?;
     if plant {
-        crate::driver::from_config(cfg).map_err(|e| (bus::Role::Plant, e))?;
+        crate::plant::driver_from_config(cfg).map_err(|e| (bus::Role::Plant, e))?;
     }
     Ok(())
 }

@@ -1,4 +1,4 @@
-//! Item 2 of issue 8: the bus overhead. One plant→controller→plant round trip through hfpc's
+//! The bus overhead. One plant→controller→plant round trip through hfpc's
 //! own message path against a bare iceoryx2 ping-pong of the same payload sizes with the same
 //! wakeup mechanism (iceoryx2 events), two processes per variant, interleaved runs.
 //!
@@ -73,12 +73,23 @@ impl Variant {
 }
 
 /// Which end of the round trip.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Side {
     /// Sends the samples, times the round trips.
     Plant,
     /// Answers.
     Controller,
+}
+
+impl std::str::FromStr for Side {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Side, String> {
+        match s {
+            "plant" => Ok(Side::Plant),
+            "controller" => Ok(Side::Controller),
+            _ => Err(format!("`{s}` is not a side (plant | controller)")),
+        }
+    }
 }
 
 /// One peer process of a run. Both peers hold the ports of both variants and follow the same

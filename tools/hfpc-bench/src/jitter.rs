@@ -1,4 +1,4 @@
-//! Item 3 of issue 8: jitter and deadlines. The services' wakeup latency and deadline misses in
+//! Jitter and deadlines. The services' wakeup latency and deadline misses in
 //! real-time runs (`hfpc run --mode realtime`) against the bare absolute-sleep probe
 //! ([`super::probe`]) with the controller's scheduling, in interleaved runs of the same length
 //! (probe alone, deployment alone, order alternating).

@@ -1,6 +1,7 @@
-//! Whole-system benchmarks behind `hfpc bench` (issue 8 items 2–4, and the 60 s real-time run
-//! of issue 5). Every figure is printed next to a baseline measured in the same run, as a ratio,
-//! because absolute latencies on a shared 2-core KVM guest are noise (runtime.md).
+//! Whole-system benchmarks behind `hfpc bench`: the bus round trip, jitter and deadlines, lockstep
+//! throughput, and a long real-time run. Every figure is printed next to a baseline measured in
+//! the same run, as a ratio, because absolute latencies on a shared 2-core VM are noise (host
+//! stalls of tens of ms are normal there; docs/performance.md).
 //!
 //! - [`bus`]: one plant→controller→plant round trip through hfpc's message path vs a bare
 //!   iceoryx2 ping-pong of the same payload sizes and the same event wakeups (two processes

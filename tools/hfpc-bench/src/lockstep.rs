@@ -1,4 +1,4 @@
-//! Item 4 of issue 8: lockstep throughput. Simulated seconds per wall second of the paper
+//! Lockstep throughput. Simulated seconds per wall second of the paper
 //! experiment across three processes (`hfpc run --mode lockstep`) against the same experiment
 //! in one process (the runner of `hfpc simulate`), interleaved runs.
 //!
@@ -10,7 +10,7 @@
 //!   the three services, the run, summary, figures) against the whole `hfpc simulate` command
 //!   (same outputs), both child processes.
 //!
-//! The multi-process summary must equal the single-process one (issue 5, tested in
+//! The multi-process summary must equal the single-process one (tested in
 //! tests/services.rs); the largest relative difference of its numbers is reported as a check.
 
 use super::deploy::{self, DeployResult};

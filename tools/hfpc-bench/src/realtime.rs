@@ -1,4 +1,4 @@
-//! The long real-time run of issue 5 ("Benchmark, not test"): `hfpc run --mode realtime` for
+//! The long real-time run (a benchmark, not a test: its figures depend on the machine): `hfpc run --mode realtime` for
 //! `--duration` seconds (60 s by default) with a reference probe running **at the same time**
 //! in its own process with the controller's scheduling; reported next to each other: the
 //! controller's wakeup latency and deadline misses against the probe's (ratio at p99), the CPU
