@@ -301,3 +301,139 @@ fn the_workspace_crate_graph_has_no_cycle() {
         visit(n, &dev, &mut Vec::new(), &mut done);
     }
 }
+
+/// The modules of the crate whose sources are in `src`: module path → source text (tests cut).
+fn modules(src: &std::path::Path) -> BTreeMap<String, String> {
+    fn walk(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(&p, out);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    let mut files = Vec::new();
+    walk(src, &mut files);
+    let mut mods = BTreeMap::new();
+    for f in files {
+        let rel = f.strip_prefix(src).unwrap().with_extension("");
+        let mut parts: Vec<String> = rel
+            .components()
+            .map(|c| c.as_os_str().to_string_lossy().into_owned())
+            .collect();
+        if matches!(
+            parts.last().map(String::as_str),
+            Some("lib" | "main" | "mod")
+        ) {
+            parts.pop();
+        }
+        let text = std::fs::read_to_string(&f).unwrap();
+        // Unit tests may use anything of their module's parent; only the code counts.
+        let code = text.split("#[cfg(test)]").next().unwrap_or("");
+        let code: String = code
+            .lines()
+            .map(|l| l.split("//").next().unwrap_or(""))
+            .collect::<Vec<_>>()
+            .join("\n");
+        mods.insert(parts.join("::"), code);
+    }
+    mods
+}
+
+/// The modules `code` of module `me` refers to through `crate::` and `super::` paths.
+fn module_refs(me: &str, code: &str, mods: &BTreeMap<String, String>) -> BTreeSet<String> {
+    let ident = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == ':';
+    let longest = |segs: &[&str], base: &[&str]| -> String {
+        for k in (0..=segs.len()).rev() {
+            let cand: Vec<&str> = base.iter().chain(&segs[..k]).copied().collect();
+            let cand = cand.join("::");
+            if mods.contains_key(&cand) {
+                return cand;
+            }
+        }
+        String::new()
+    };
+    let mut out = BTreeSet::new();
+    let me_parts: Vec<&str> = if me.is_empty() {
+        vec![]
+    } else {
+        me.split("::").collect()
+    };
+    for (i, _) in code.match_indices("crate::") {
+        if i > 0 && code[..i].ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_' || c == '$')
+        {
+            continue;
+        }
+        let rest: String = code[i + 7..].chars().take_while(|&c| ident(c)).collect();
+        let segs: Vec<&str> = rest.split("::").filter(|s| !s.is_empty()).collect();
+        out.insert(longest(&segs, &[]));
+    }
+    for (i, _) in code.match_indices("super::") {
+        if i >= 2 && &code[i - 2..i] == "::" {
+            continue; // counted with the first `super::` of the chain
+        }
+        let mut rest = &code[i..];
+        let mut up = 0;
+        while let Some(r) = rest.strip_prefix("super::") {
+            up += 1;
+            rest = r;
+        }
+        let base = &me_parts[..me_parts.len().saturating_sub(up)];
+        let path: String = rest.chars().take_while(|&c| ident(c)).collect();
+        let segs: Vec<&str> = path.split("::").filter(|s| !s.is_empty()).collect();
+        out.insert(longest(&segs, base));
+    }
+    out.remove(me);
+    out
+}
+
+#[test]
+fn no_module_depends_on_itself_through_others() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut srcs = vec![root.join("src"), root.join("tools/hfpc-bench/src")];
+    for e in std::fs::read_dir(root.join("crates")).unwrap() {
+        srcs.push(e.unwrap().path().join("src"));
+    }
+    let mut cycles = Vec::new();
+    for src in srcs {
+        let mods = modules(&src);
+        let g: BTreeMap<String, BTreeSet<String>> = mods
+            .iter()
+            .map(|(m, code)| (m.clone(), module_refs(m, code, &mods)))
+            .collect();
+        // Depth-first search; a back edge is a cycle.
+        fn dfs(
+            u: &str,
+            g: &BTreeMap<String, BTreeSet<String>>,
+            state: &mut BTreeMap<String, u8>,
+            stack: &mut Vec<String>,
+            found: &mut Vec<String>,
+        ) {
+            state.insert(u.to_string(), 1);
+            stack.push(u.to_string());
+            for v in g.get(u).into_iter().flatten() {
+                match state.get(v.as_str()) {
+                    Some(1) => {
+                        let at = stack.iter().position(|s| s == v).unwrap_or(0);
+                        found.push(format!("{} -> {v}", stack[at..].join(" -> ")));
+                    }
+                    Some(_) => {}
+                    None => dfs(v, g, state, stack, found),
+                }
+            }
+            stack.pop();
+            state.insert(u.to_string(), 2);
+        }
+        let mut state = BTreeMap::new();
+        for m in g.keys() {
+            if !state.contains_key(m) {
+                let mut found = Vec::new();
+                dfs(m, &g, &mut state, &mut Vec::new(), &mut found);
+                cycles.extend(found.into_iter().map(|c| format!("{}: {c}", src.display())));
+            }
+        }
+    }
+    assert!(cycles.is_empty(), "module cycles: {cycles:#?}");
+}

@@ -2,5 +2,5 @@
 //!
 //! `hfpc-estimator --config config/paper.toml [--set key=value]... [--mode lockstep|realtime] [--duration S]`
 fn main() -> std::process::ExitCode {
-    hfpc_services::main_for(hfpc_bus::Role::Estimator)
+    hfpc_services::estimator::main()
 }

@@ -2,5 +2,5 @@
 //!
 //! `hfpc-plant --config config/paper.toml [--set key=value]... [--mode lockstep|realtime] [--duration S]`
 fn main() -> std::process::ExitCode {
-    hfpc_services::main_for(hfpc_bus::Role::Plant)
+    hfpc_services::plant::main()
 }

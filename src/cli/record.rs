@@ -120,18 +120,20 @@ pub fn run(a: &RecordArgs) -> ExitCode {
     }
 }
 
-/// `hfpc run --record FILE`: start the recorder of the run (before the services).
+/// `hfpc run --record FILE`: start the recorder of the run (before the services) of the config
+/// file `config` with the overrides `set`, in `mode`, for `duration_s`.
 pub fn start_for_run(
     cfg: &Config,
-    a: &crate::cli::run::RunArgs,
+    (config, set): (&std::path::Path, &[String]),
+    mode: hfpc_services::Mode,
     duration_s: f64,
     file: &std::path::Path,
 ) -> Result<Recorder, String> {
     let extra = [
-        ("mode", a.mode.name().to_string()),
+        ("mode", mode.name().to_string()),
         ("run_duration_s", format!("{duration_s}")),
     ];
-    let opts = recorder_options(cfg, &a.config, &a.set, &extra)?;
+    let opts = recorder_options(cfg, config, set, &extra)?;
     Recorder::start(opts, file).map_err(|e| e.to_string())
 }
 

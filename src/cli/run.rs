@@ -407,7 +407,7 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     // The recorder subscribes before any service starts, so it gets every message.
     let recorder = match &a.record {
         Some(file) => Some(
-            crate::cli::record::start_for_run(&cfg, a, duration_s, file)
+            crate::cli::record::start_for_run(&cfg, (&a.config, &a.set), a.mode, duration_s, file)
                 .map_err(RunError::Output)?,
         ),
         None => None,

@@ -34,6 +34,11 @@ fn setup(e: impl core::fmt::Display) -> ServiceError {
     ServiceError::Setup(e.to_string())
 }
 
+/// The `hfpc-controller` process.
+pub fn main() -> std::process::ExitCode {
+    crate::service_main(Role::Controller, run)
+}
+
 /// Run the controller service; returns the exit code.
 pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let cfg = Context::load(&args)?;

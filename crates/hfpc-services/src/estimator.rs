@@ -12,6 +12,11 @@ use hfpc_rt::{monotonic_ns, signals, DeadlineMonitor};
 
 const POLL: Duration = Duration::from_millis(50);
 
+/// The `hfpc-estimator` process.
+pub fn main() -> std::process::ExitCode {
+    crate::service_main(Role::Estimator, run)
+}
+
 /// Run the estimator service; returns the exit code.
 pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let cfg = Context::load(&args)?;

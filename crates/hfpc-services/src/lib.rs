@@ -1,6 +1,6 @@
 //! The three service daemons (`hfpc-plant`, `hfpc-controller`, `hfpc-estimator`): transport
 //! and timing around the node cores ([`crate::cores`]). The binaries in `services/` only
-//! call [`main_for`].
+//! call their module's `main` ([`plant::main`], [`controller::main`], [`estimator::main`]).
 //!
 //! Timing contract and lockstep handshake: `docs/bus.md`.
 
@@ -167,9 +167,12 @@ impl Context {
     }
 }
 
-/// Entry point of a service binary: parse the command line, set up logging and signals, run
-/// the role's loop, map errors to exit codes (0 also after SIGINT/SIGTERM).
-pub fn main_for(role: Role) -> std::process::ExitCode {
+/// Entry point of the service binary of `role`: parse the command line, set up logging and
+/// signals, `run` the role's loop, map errors to exit codes (0 also after SIGINT/SIGTERM).
+pub fn service_main(
+    role: Role,
+    run: fn(ServiceArgs) -> Result<u8, ServiceError>,
+) -> std::process::ExitCode {
     hfpc_rt::process::service_main(
         role.executable(),
         |args| {
@@ -177,11 +180,7 @@ pub fn main_for(role: Role) -> std::process::ExitCode {
                 .map(|c| c.runtime.log_format)
                 .unwrap_or_default()
         },
-        move |args| match role {
-            Role::Plant => plant::run(args),
-            Role::Controller => controller::run(args),
-            Role::Estimator => estimator::run(args),
-        },
+        run,
     )
 }
 

@@ -2,21 +2,25 @@
 //! "mock"`) served by the driver SDK's runtime ([`hfpc_driver::serve`]: the loop, the latch at
 //! t_k + d, the watchdog, the e-stop, the diagnostics). This is where the deployment's config
 //! meets the SDK: [`driver_settings`] maps it onto the runtime's own settings and
-//! [`driver_from_config`] builds the drive it names.
+//! [`crate::wiring::driver_from_config`] builds the drive it names.
 
-use crate::cores::CoreError;
 use crate::{core_err, run_duration_s, Context, ServiceArgs, ServiceError};
 use hfpc_bus::Role;
-use hfpc_config::{Config, DriverKind};
+use hfpc_config::Config;
 use hfpc_driver::settings::{BusSettings, LimitSettings, TimingSettings};
-use hfpc_driver::{Driver, DriverSettings, MockDriver, MockMotor, MockSettings};
+use hfpc_driver::DriverSettings;
+
+/// The `hfpc-plant` process.
+pub fn main() -> std::process::ExitCode {
+    crate::service_main(Role::Plant, run)
+}
 
 /// Run the plant service with the driver of `[plant] driver`; returns the exit code.
 pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let cfg = Context::load(&args)?;
     let duration_s = run_duration_s(&cfg, args.duration)?;
     let settings = driver_settings(&cfg, duration_s);
-    let mut driver = driver_from_config(&cfg).map_err(core_err(Role::Plant))?;
+    let mut driver = crate::wiring::driver_from_config(&cfg).map_err(core_err(Role::Plant))?;
     Ok(hfpc_driver::serve(
         driver.as_mut(),
         &settings,
@@ -61,34 +65,6 @@ pub fn driver_settings(cfg: &Config, duration_s: f64) -> DriverSettings {
     }
 }
 
-/// The drive of `[plant] driver`: the simulated arm ([`crate::wiring::SimDriver`]) or the mock.
-pub fn driver_from_config(cfg: &Config) -> Result<Box<dyn Driver>, CoreError> {
-    match cfg.plant.driver {
-        DriverKind::Simulated => Ok(Box::new(crate::wiring::sim_driver(cfg)?)),
-        DriverKind::Mock => {
-            let seed = cfg.plant.ik_seed.as_deref().unwrap_or(&[]);
-            let settings = MockSettings {
-                motors: cfg
-                    .motors
-                    .iter()
-                    .enumerate()
-                    .map(|(j, m)| MockMotor {
-                        q0: seed.get(j).copied().unwrap_or(0.0),
-                        resistance_ohm: m.resistance_ohm,
-                        supply_voltage_v: m.supply_voltage_v,
-                        current_limit_a: m.current_limit_a,
-                    })
-                    .collect(),
-                force_n: cfg.task.desired_force_n,
-                steps_per_period: (cfg.controller.period_s / cfg.plant.step_s).round() as usize,
-            };
-            MockDriver::new(&settings)
-                .map(|d| Box::new(d) as Box<dyn Driver>)
-                .map_err(|e| CoreError(format!("config key `motors`: {e}")))
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -107,6 +83,7 @@ mod tests {
 
     #[test]
     fn the_simulated_driver_is_the_default_and_the_mock_is_one_key_away() {
+        use crate::wiring::driver_from_config;
         let d = driver_from_config(&cfg(&[])).unwrap();
         assert_eq!((d.name(), d.steps_per_period()), ("simulated", 10));
         let m = driver_from_config(&cfg(&["plant.driver=mock"])).unwrap();

@@ -4,9 +4,12 @@
 
 use crate::cores::{ControllerCore, CoreError, EstimatorCore};
 use hfpc_bus::{self as bus, ForceSensor, JointState, MotorCommand, MAX_BASE_PARAMS, MAX_JOINTS};
+use hfpc_config::DriverKind;
 use hfpc_config::{Config, ControllerKind};
 use hfpc_control as control;
-use hfpc_driver::{CycleTime, Driver, DriverError, FaultKind, JointArray};
+use hfpc_driver::{
+    CycleTime, Driver, DriverError, FaultKind, JointArray, MockDriver, MockMotor, MockSettings,
+};
 use hfpc_dynamics::{Arm, ArmDynamics};
 use hfpc_model::JointKind;
 use hfpc_nodes::nodes::{
@@ -206,6 +209,34 @@ impl Driver for SimDriver {
         }
         self.current_faults_seen = self.node.plant().counters().current_faults;
         Ok(())
+    }
+}
+
+/// The drive of `[plant] driver`: the simulated arm ([`SimDriver`]) or the mock.
+pub fn driver_from_config(cfg: &Config) -> Result<Box<dyn Driver>, CoreError> {
+    match cfg.plant.driver {
+        DriverKind::Simulated => Ok(Box::new(sim_driver(cfg)?)),
+        DriverKind::Mock => {
+            let seed = cfg.plant.ik_seed.as_deref().unwrap_or(&[]);
+            let settings = MockSettings {
+                motors: cfg
+                    .motors
+                    .iter()
+                    .enumerate()
+                    .map(|(j, m)| MockMotor {
+                        q0: seed.get(j).copied().unwrap_or(0.0),
+                        resistance_ohm: m.resistance_ohm,
+                        supply_voltage_v: m.supply_voltage_v,
+                        current_limit_a: m.current_limit_a,
+                    })
+                    .collect(),
+                force_n: cfg.task.desired_force_n,
+                steps_per_period: (cfg.controller.period_s / cfg.plant.step_s).round() as usize,
+            };
+            MockDriver::new(&settings)
+                .map(|d| Box::new(d) as Box<dyn Driver>)
+                .map_err(|e| CoreError(format!("config key `motors`: {e}")))
+        }
     }
 }
 
@@ -456,7 +487,7 @@ pub fn preflight(cfg: &Config, plant: bool) -> Result<(), (bus::Role, CoreError)
     estimator_core(cfg).map_err(|e| (bus::Role::Estimator, e))?;
     controller_core(cfg, 1).map_err(|e| (bus::Role::Controller, e))?;
     if plant {
-        crate::plant::driver_from_config(cfg).map_err(|e| (bus::Role::Plant, e))?;
+        driver_from_config(cfg).map_err(|e| (bus::Role::Plant, e))?;
     }
     Ok(())
 }
