@@ -164,10 +164,13 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 // Sample `timer_armed_for` did not come within its deadline.
                 mon.missed();
                 timer_missed_upto = timer_armed_for;
-                timer_armed_for += 1;
-                let at = js.header.stamp_ns
-                    + (timer_armed_for - last_seq) * cx.period_ns
-                    + cx.period_ns / 2;
+                timer_armed_for = timer_armed_for.saturating_add(1);
+                // The peer's stamp is validated, not trusted not to overflow.
+                let at = js.header.stamp_ns.saturating_add(
+                    (timer_armed_for - last_seq)
+                        .saturating_mul(cx.period_ns)
+                        .saturating_add(cx.period_ns / 2),
+                );
                 deadline_timer.arm_at(at).map_err(setup)?;
             }
         }
@@ -270,8 +273,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 );
             }
         }
-        if last_seq > 0 && j.header.seq > last_seq + 1 {
-            mon.stale_inputs += j.header.seq - last_seq - 1;
+        if last_seq > 0 && j.header.seq > last_seq.saturating_add(1) {
+            mon.stale_inputs = mon.stale_inputs.saturating_add(j.header.seq - last_seq - 1);
         }
         js = j;
         last_seq = js.header.seq;
@@ -318,8 +321,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 }
             }
             let behind = js.header.seq.saturating_sub(1);
-            let frozen = !have_est || behind > est.answers_seq + timeout_periods;
-            if have_est && est.answers_seq + 1 < js.header.seq && !lockstep {
+            let frozen = !have_est || behind > est.answers_seq.saturating_add(timeout_periods);
+            if have_est && est.answers_seq.saturating_add(1) < js.header.seq && !lockstep {
                 mon.stale();
             }
             let flagged = cx.diag.msg.flags & FLAG_ADAPTATION_FROZEN != 0;
@@ -394,7 +397,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             js.header.stamp_ns
         };
         mon.sample_to_command(now.saturating_sub(origin));
-        if !lockstep && now > js.header.stamp_ns + latch_ns {
+        if !lockstep && now > js.header.stamp_ns.saturating_add(latch_ns) {
             // Late command (not counted twice when the deadline timer already counted it).
             if js.header.seq > timer_missed_upto {
                 mon.missed();
@@ -419,9 +422,13 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
             }
             if !lockstep {
-                timer_armed_for = js.header.seq + 1;
+                timer_armed_for = js.header.seq.saturating_add(1);
                 deadline_timer
-                    .arm_at(js.header.stamp_ns + cx.period_ns + cx.period_ns / 2)
+                    .arm_at(
+                        js.header
+                            .stamp_ns
+                            .saturating_add(cx.period_ns + cx.period_ns / 2),
+                    )
                     .map_err(setup)?;
             }
         }

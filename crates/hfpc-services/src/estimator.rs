@@ -101,9 +101,11 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                     continue;
                 }
             }
-            if last_answered > 0 && s.answers_seq > last_answered + 1 {
+            if last_answered > 0 && s.answers_seq > last_answered.saturating_add(1) {
                 // Lost periods: the estimate integrates only what it receives.
-                mon.stale_inputs += s.answers_seq - last_answered - 1;
+                mon.stale_inputs = mon
+                    .stale_inputs
+                    .saturating_add(s.answers_seq - last_answered - 1);
             }
             mon.wakeup(woke.saturating_sub(s.header.sent_ns));
             // Refused signals leave π̂ unchanged (as in `hfpc simulate`) and are counted.
@@ -128,7 +130,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             notify(&est_notifier)?;
             mon.sample_to_command(now.saturating_sub(s.header.sent_ns));
             // The estimate must be there before the next sample (real time).
-            if !lockstep && now > s.header.stamp_ns + cx.period_ns {
+            if !lockstep && now > s.header.stamp_ns.saturating_add(cx.period_ns) {
                 mon.missed();
             } else {
                 mon.met();
