@@ -2,7 +2,8 @@
 //! recording, and replay of the recorded plant (issue 7).
 //!
 //! - [`codec`]: JSON encoding and JSON Schema of every bus message (Foxglove / PlotJuggler
-//!   read `jsonschema` + `json` channels natively).
+//!   read `jsonschema` + `json` channels natively), generated from the message declarations
+//!   of `hfpc_msgs` (its `codec`, re-exported).
 //! - [`recorder`]: subscribe to every service under the root, write MCAP, count sequence gaps.
 //! - [`reader`]: read a recording back into bus messages.
 //! - [`table`]: the experiment's telemetry table (figures 2–7, spec §9 metrics) rebuilt from a
