@@ -1,32 +1,22 @@
 //! Cross-language check: Python (iceoryx2's bindings + ctypes) reads a JointState published by
 //! Rust and answers with a MotorCommand that Rust reads and validates.
-//! Skips (passes with a message) only when python3 or the `iceoryx2` Python package is missing.
+//! Skips (passes with a message) only when python3, the `iceoryx2` or the `hfpc_contract`
+//! Python package is missing, and never under CI (`CI` set), where that fails.
 
 mod common;
 
 use hfpc_bus::*;
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 #[test]
 fn python_reads_rust_joint_state_and_answers() {
-    let probe = Command::new("python3")
-        .args(["-c", "import iceoryx2"])
-        .stderr(Stdio::null())
-        .status();
-    match probe {
-        Err(_) => {
-            eprintln!("SKIP python_reads_rust_joint_state_and_answers: python3 is not installed");
-            return;
-        }
-        Ok(s) if !s.success() => {
-            eprintln!(
-                "SKIP python_reads_rust_joint_state_and_answers: the iceoryx2 Python package is \
-                 missing (pip install iceoryx2==0.10.0)"
-            );
-            return;
-        }
-        Ok(_) => {}
+    if !common::python_has(
+        "python_reads_rust_joint_state_and_answers",
+        "iceoryx2, hfpc_contract",
+        &format!("pip install iceoryx2==0.10.0; {}", common::PIP_CONTRACT),
+    ) {
+        return;
     }
 
     let prefix = common::unique_prefix("py");

@@ -7,8 +7,9 @@
 //!   driver as the plant, rigid and compliant: the unchanged controller keeps the contact, the
 //!   error stays bounded and the metrics agree with `hfpc simulate` (the Rust plant).
 //!
-//! Skips (passes with a message) only when python3 or the `mujoco` / `iceoryx2` Python packages
-//! are missing: `pip install iceoryx2==0.10.0 mujoco==3.3.7`.
+//! Skips (passes with a message) only when python3 or the `mujoco` / `iceoryx2` /
+//! `hfpc_contract` Python packages are missing (`pip install iceoryx2==0.10.0 mujoco==3.3.7`,
+//! `python3 -m pip install ./python`), and never under CI (`CI` set), where that fails.
 
 mod common;
 
@@ -23,25 +24,14 @@ const DRIVER: &str = concat!(
 );
 
 fn python_ready(test: &str) -> bool {
-    let probe = Command::new("python3")
-        .args(["-c", "import mujoco, iceoryx2"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status();
-    match probe {
-        Ok(s) if s.success() => true,
-        Ok(_) => {
-            eprintln!(
-                "SKIP {test}: the mujoco / iceoryx2 Python packages are missing \
-                 (pip install iceoryx2==0.10.0 mujoco==3.3.7)"
-            );
-            false
-        }
-        Err(_) => {
-            eprintln!("SKIP {test}: python3 is not installed");
-            false
-        }
-    }
+    common::python_has(
+        test,
+        "mujoco, iceoryx2, hfpc_contract",
+        &format!(
+            "pip install iceoryx2==0.10.0 mujoco==3.3.7; {}",
+            common::PIP_CONTRACT
+        ),
+    )
 }
 
 fn json_of(out: &std::process::Output, what: &str) -> serde_json::Value {

@@ -1,6 +1,6 @@
 //! Recording, plotting and replaying a deployment (issue 7), with real processes. Every test
 //! runs in its own iceoryx2 prefix; the MCAP files are read back with the Rust `mcap` crate
-//! and (when the package is installed) with the official Python reader.
+//! and (when the packages are installed; always under CI) with the official Python reader.
 
 mod common;
 
@@ -110,22 +110,12 @@ fn assert_complete(rec: &Recording, samples: u64) {
 }
 
 fn python_check(file: &Path, rec: &Recording, contiguous: &[String]) {
-    let probe = Command::new("python3")
-        .args(["-c", "import mcap.reader"])
-        .stderr(Stdio::null())
-        .status();
-    match probe {
-        Err(_) => {
-            eprintln!("SKIP Python MCAP check: python3 is not installed");
-            return;
-        }
-        Ok(s) if !s.success() => {
-            eprintln!(
-                "SKIP Python MCAP check: the `mcap` Python package is missing (pip install mcap)"
-            );
-            return;
-        }
-        Ok(_) => {}
+    if !python_has(
+        "Python MCAP check",
+        "mcap.reader, hfpc_contract",
+        &format!("pip install mcap==1.6.0; {PIP_CONTRACT}"),
+    ) {
+        return;
     }
     let expect: BTreeMap<&str, u64> = rec
         .channels

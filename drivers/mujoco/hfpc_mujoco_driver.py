@@ -7,15 +7,15 @@
     python3 drivers/mujoco/hfpc_mujoco_driver.py --config config/paper.toml
         --open-loop U1,U2,U3 --duration S [--contact ...]     # physics only, JSON on stdout
 
-Written against the bus contract only (docs/bus.md, the ctypes layouts of
-tests/python/hfpc_bus.py): it plays the role `plant` exactly as `hfpc-plant` does — the same
+Written against the bus contract only (docs/bus.md; the `hfpc_contract` Python package,
+`python3 -m pip install ./python`, generated from the Rust declarations): it plays the role `plant` exactly as `hfpc-plant` does — the same
 services, sequence numbers and time stamps, the lockstep handshake, the real-time clock master
 with the command watchdog, the diagnostics on `<root>/diagnostics/plant` — with the physics of
 drivers/mujoco/mujoco_plant.py (MuJoCo, the same URDF, spec §2 motors, spec §5 contact).
 
 Exit codes (as the Rust services): 0 done or stopped by SIGINT/SIGTERM, 1 failure,
 2 configuration, 3 another plant is running on this root and prefix, 4 a fault was latched,
-77 the `mujoco` or `iceoryx2` Python package is missing.
+77 the `mujoco`, `iceoryx2` or `hfpc_contract` Python package is missing.
 """
 
 from __future__ import annotations
@@ -32,7 +32,6 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, HERE)
-sys.path.insert(0, os.path.join(REPO, "tests", "python"))  # hfpc_bus: the one ctypes mirror
 
 EXIT_OK, EXIT_FAILURE, EXIT_CONFIG, EXIT_ALREADY_RUNNING, EXIT_FAULT = 0, 1, 2, 3, 4
 EXIT_MISSING_PACKAGE = 77
@@ -601,7 +600,12 @@ def main(argv=None) -> int:
     except ImportError:
         print(f"SKIP: the iceoryx2 Python package is missing; {PIP_LINE}", file=sys.stderr)
         return EXIT_MISSING_PACKAGE
-    import hfpc_bus as hb
+    try:
+        import hfpc_contract as hb
+    except ImportError:
+        print("SKIP: the hfpc_contract Python package is missing; python3 -m pip install "
+              f"{os.path.join(REPO, 'python')}", file=sys.stderr)
+        return EXIT_MISSING_PACKAGE
 
     runtime = tree.get("runtime", {})
     period_s = params.period_s

@@ -251,3 +251,62 @@ pub fn json_diff(
         }
     }
 }
+
+/// The command that installs the contract's Python package (run from the repository root).
+pub const PIP_CONTRACT: &str = "python3 -m pip install ./python";
+
+/// Whether python3 can import every module of `modules` (comma-separated, as in `import`).
+///
+/// A test that needs Python skips (with the reason and the pip line) when a package is
+/// missing, except under CI (`CI` set), where a missing package fails the test: CI installs
+/// them all (`.ci/run`), so a skip there would hide a broken setup. An installed
+/// `hfpc_contract` older than the repository's generated mirror fails everywhere.
+pub fn python_has(test: &str, modules: &str, pip: &str) -> bool {
+    let ci = std::env::var_os("CI").is_some_and(|v| !v.is_empty());
+    let probe = Command::new("python3")
+        .args(["-c", &format!("import {modules}")])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status();
+    let missing = match probe {
+        Ok(s) if s.success() => None,
+        Ok(_) => Some(format!(
+            "the Python packages `{modules}` are not all installed ({pip})"
+        )),
+        Err(_) => Some("python3 is not installed".to_string()),
+    };
+    if let Some(why) = missing {
+        assert!(!ci, "{test}: {why}; CI must install them (.ci/run)");
+        eprintln!("SKIP {test}: {why}");
+        return false;
+    }
+    if modules.split(',').any(|m| m.trim() == "hfpc_contract") {
+        assert_contract_is_current(test);
+    }
+    true
+}
+
+/// The installed `hfpc_contract` carries the repository's generated mirror.
+fn assert_contract_is_current(test: &str) {
+    let out = Command::new("python3")
+        .args([
+            "-c",
+            "import hfpc_contract.messages as m; print(m.__file__)",
+        ])
+        .output()
+        .expect("python3 ran a moment ago");
+    let installed = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    let repo = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/python/hfpc_contract/messages.py"
+    );
+    let same = match (std::fs::read(&installed), std::fs::read(repo)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    assert!(
+        same,
+        "{test}: the installed hfpc_contract ({installed}) is not the repository's \
+         ({repo}); reinstall it: {PIP_CONTRACT}"
+    );
+}

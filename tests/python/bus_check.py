@@ -6,16 +6,14 @@ publishes (seq = --seq, n_joints = 3, q[i] = 0.1 (i+1), qd[i] = -0.01 (i+1),
 current_a[i] = 1.5 + i), checks every field, then publishes a MotorCommand answering it
 (voltages 1.0, -2.0, 3.5, enable) on `<root>/motor_command` until the Rust side acknowledges
 with JointState seq + 1. Exit 0 on success, 1 on a mismatch or timeout (message on stderr),
-77 when the iceoryx2 Python package is missing.
+77 when the iceoryx2 or the hfpc_contract Python package is missing (`python3 -m pip install
+./python` installs the contract).
 """
 
 import argparse
 import ctypes
-import os
 import sys
 import time
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 try:
     import iceoryx2 as iox2
@@ -24,7 +22,12 @@ except ImportError:
           file=sys.stderr)
     sys.exit(77)
 
-from hfpc_bus import JointState, MotorCommand, NodeDiagnostics, latest_value  # noqa: E402
+try:
+    from hfpc_contract import JointState, MotorCommand, NodeDiagnostics, latest_value
+except ImportError:
+    print("SKIP: the hfpc_contract Python package is missing (python3 -m pip install ./python)",
+          file=sys.stderr)
+    sys.exit(77)
 
 
 def fail(msg: str) -> None:

@@ -1,6 +1,6 @@
 """Read an hfpc MCAP recording with the official Python `mcap` reader (pip install mcap) and
 check its channels, schemas, message counts and sequence numbers (run by
-`cargo test --test record`).
+`cargo test --test record`; needs the hfpc_contract package, `python3 -m pip install ./python`).
 
 Usage: mcap_check.py --file run.mcap --expect '{"<topic>": <count>, ...}' [--contiguous topic,...]
 Exit 0 and one summary line on success; exit 1 with the reason otherwise.
@@ -10,15 +10,17 @@ import argparse
 import json
 import sys
 
+import hfpc_contract as hc
 from mcap.reader import make_reader
 
+#: Topic suffix -> the versioned type name its schema must carry (from the contract package).
 TYPES = {
-    "joint_state": "hfpc.JointState.v1",
-    "force_sensor": "hfpc.ForceSensor.v1",
-    "motor_command": "hfpc.MotorCommand.v1",
-    "adaptation_signals": "hfpc.AdaptationSignals.v1",
-    "parameter_estimate": "hfpc.ParameterEstimate.v1",
-    "diagnostics": "hfpc.NodeDiagnostics.v2",
+    "joint_state": hc.JointState.type_name(),
+    "force_sensor": hc.ForceSensor.type_name(),
+    "motor_command": hc.MotorCommand.type_name(),
+    "adaptation_signals": hc.AdaptationSignals.type_name(),
+    "parameter_estimate": hc.ParameterEstimate.type_name(),
+    "diagnostics": hc.NodeDiagnostics.type_name(),
 }
 
 
