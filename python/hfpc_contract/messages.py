@@ -104,9 +104,9 @@ SIGNALS_QUEUE_DEPTH = 8
 
 #: `subscriber_max_buffer_size` of every service: the deepest subscriber queue a party may ask for.
 #: The live parties ask for 1 ("latest value", `create_subscriber`) or `SIGNALS_QUEUE_DEPTH` (the
-#: estimator); a recorder (`hfpc record`, issue 7) asks for this depth so that it loses no message
-#: while it writes (iceoryx2 fixes the maximum when the service is created, so every party must
-#: agree on it).
+#: estimator); a recorder (`hfpc record`) asks for this depth so that it loses no message while it
+#: writes (iceoryx2 fixes the maximum when the service is created, so every party must agree on
+#: it).
 RECORDER_BUFFER_DEPTH = 1024
 
 #: Maximum notifiers of the wake-up event of a data service (its publisher and spares).

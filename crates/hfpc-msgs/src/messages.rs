@@ -1,4 +1,4 @@
-//! The messages of the hfpc bus (spec §7, issue 5): `#[repr(C)]`, fixed capacity, versioned.
+//! The messages of the hfpc bus (spec §7): `#[repr(C)]`, fixed capacity, versioned.
 //!
 //! Every message starts with a [`Header`] (sequence number and timestamps). Arrays have a fixed
 //! capacity ([`MAX_JOINTS`], [`MAX_BASE_PARAMS`]) and a count; entries past the count are zero.

@@ -12,7 +12,7 @@ contract_consts! {
     pub const SIGNALS_QUEUE_DEPTH: usize = 8;
     /// `subscriber_max_buffer_size` of every service: the deepest subscriber queue a party may
     /// ask for. The live parties ask for 1 ("latest value", [`create_subscriber`]) or
-    /// [`SIGNALS_QUEUE_DEPTH`] (the estimator); a recorder (`hfpc record`, issue 7) asks for this
+    /// [`SIGNALS_QUEUE_DEPTH`] (the estimator); a recorder (`hfpc record`) asks for this
     /// depth so that it loses no message while it writes (iceoryx2 fixes the maximum when the
     /// service is created, so every party must agree on it).
     pub const RECORDER_BUFFER_DEPTH: usize = 1024;
