@@ -158,7 +158,7 @@ pub fn open_queue<T: Debug + ZeroCopySend + Copy + 'static>(
 pub fn open_event(node: &IoxNode, name: &str) -> Result<Event, BusError> {
     node.service_builder(&service_name(name)?)
         .event()
-        .max_notifiers(4)
+        .max_notifiers(MAX_NOTIFIERS)
         .max_listeners(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .open_or_create()
