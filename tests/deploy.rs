@@ -1,6 +1,9 @@
 //! Deployment: the systemd units pass `systemd-analyze verify`, rendered as
 //! `deploy/install.sh` installs them, against the built binaries (`deploy/verify.sh`).
-//! Skips (with a message) where systemd-analyze is not installed; CI installs it.
+//! Where systemd-analyze is not installed it says so and returns, except under CI (`CI` set),
+//! where that fails: `.ci/run` installs it.
+
+mod common;
 
 use std::path::Path;
 use std::process::Command;
@@ -12,7 +15,7 @@ fn systemd_units_verify() {
         .output()
         .is_err()
     {
-        eprintln!("SKIP: systemd-analyze is not installed (apt-get install -y systemd)");
+        common::tool_missing("systemd-analyze", "apt-get install -y systemd");
         return;
     }
     let bin = Path::new(env!("CARGO_BIN_EXE_hfpc-plant"))

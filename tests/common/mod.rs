@@ -31,6 +31,82 @@ pub fn hfpc() -> &'static str {
     env!("CARGO_BIN_EXE_hfpc")
 }
 
+/// A hold on the host's CPUs, shared between the test binaries of this target directory
+/// (an `flock(2)` on one file under it, so it also orders tests of different binaries and of
+/// parallel `cargo test` runs). A real-time deployment holds it exclusively: on a 2-core host
+/// a CPU-heavy neighbour (a lockstep run, a simulation, another deployment) delays its periods
+/// by milliseconds and trips the watchdog or the stale-input stop the test does not provoke.
+/// CPU-heavy tests hold it shared: they run beside each other, never beside a real-time one.
+pub struct HostLock(std::fs::File);
+
+fn host_lock(exclusive: bool) -> HostLock {
+    use std::os::fd::AsRawFd;
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("hfpc-realtime-tests.lock");
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let op = if exclusive {
+        libc::LOCK_EX
+    } else {
+        libc::LOCK_SH
+    };
+    loop {
+        // SAFETY: flock(2) on a descriptor this function owns; released when the file closes.
+        let r = unsafe { libc::flock(file.as_raw_fd(), op) };
+        if r == 0 {
+            return HostLock(file);
+        }
+        let e = std::io::Error::last_os_error();
+        assert_eq!(
+            e.kind(),
+            std::io::ErrorKind::Interrupted,
+            "flock {}: {e}",
+            path.display()
+        );
+    }
+}
+
+/// Held by every test that runs services in real time (alone on the host).
+pub fn realtime_host() -> HostLock {
+    host_lock(true)
+}
+
+/// Held by every CPU-heavy test of a binary that also holds real-time tests.
+pub fn busy_host() -> HostLock {
+    host_lock(false)
+}
+
+/// Overrides for a real-time test that is not about the safety limits: a host stall of this
+/// shared 2-core machine (tens of ms happen on a shared VM) must not trip the plant's watchdog,
+/// the controller's stale-input stop or its tracking and contact stops, which tests/faults.rs
+/// exercises on purpose. (`safety.plant_timeout_s` is left alone: it only flags the plant
+/// absent and stops commanding until samples return, which is not a latched fault.)
+pub const NOT_ABOUT_SAFETY: [&str; 8] = [
+    "--set",
+    "runtime.watchdog_missed_commands=100000",
+    "--set",
+    "safety.max_input_age_s=5",
+    "--set",
+    "safety.max_tracking_error_m=inf",
+    "--set",
+    "safety.max_contact_loss_s=inf",
+];
+
+/// A test that needs `tool` (not installed here) cannot establish what it claims: under CI
+/// (`CI` set, as `.ci/run` does after installing every tool) that is a failure; elsewhere the
+/// test says so on stderr and on stdout (shown by `--nocapture`) and returns.
+pub fn tool_missing(tool: &str, install: &str) {
+    let msg = format!("{tool} is not available ({install})");
+    if std::env::var_os("CI").is_some() {
+        panic!("CI is set and {msg}: this test cannot run");
+    }
+    println!("SKIP: {msg}");
+    eprintln!("SKIP: {msg}");
+}
+
 pub fn tmp_dir(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(unique_prefix(tag));
     std::fs::create_dir_all(&d).unwrap();
@@ -184,9 +260,36 @@ pub fn leftovers(prefix: &str) -> (Vec<String>, usize) {
     (services, nodes)
 }
 
+/// Directories where iceoryx2 keeps its files (shared memory and its runtime directory).
+const IOX_DIRS: [&str; 2] = ["/dev/shm", "/tmp/iceoryx2"];
+
+/// The files iceoryx2 holds for `prefix` (any node, service or management segment of it).
+pub fn prefix_files(prefix: &str) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    for dir in IOX_DIRS {
+        find_matching(Path::new(dir), prefix, &mut found);
+    }
+    found
+}
+
+fn find_matching(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>) {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let p = e.path();
+        if e.file_name().to_string_lossy().starts_with(prefix) {
+            found.push(p.clone());
+        }
+        if p.is_dir() {
+            find_matching(&p, prefix, found);
+        }
+    }
+}
+
 /// Remove the files iceoryx2 keeps per prefix (its global management segment).
 pub fn remove_prefix_files(prefix: &str) {
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+    for dir in IOX_DIRS {
         remove_matching(Path::new(dir), prefix);
     }
 }
