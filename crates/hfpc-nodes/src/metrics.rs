@@ -8,8 +8,12 @@
 //! - Force error λ − f_d: RMS (whole, after transients), min and max of λ, time out of contact
 //!   = (number of samples with λ ≤ 0)·T.
 //! - Max |u| demanded and max |i| per joint; final π̂ and the true π.
+//! - Completed: no fault, the last planned sample instant answered, and at least
+//!   [`MIN_ANSWERED_FRACTION`] of the planned samples answered (a real-time controller may skip
+//!   a sample it could not answer in time; one that skipped many did not run the experiment).
+//!   The planned instants up to the last answered one that have no sample are `samples_skipped`.
 //! - Stable: every sample finite, |e| < 5 cm, demanded |u| < 500 V, |q̇| < 50, |i| < 100 A, and
-//!   the run reached its end.
+//!   the run completed.
 
 use super::telemetry::{Row, Telemetry};
 use serde::{Deserialize, Deserializer, Serialize};
@@ -22,6 +26,11 @@ pub const STABLE_MAX_VOLTAGE_V: f64 = 500.0;
 pub const STABLE_MAX_JOINT_RATE: f64 = 50.0;
 /// Stability bound on the motor currents |i| (A, spec §9).
 pub const STABLE_MAX_CURRENT_A: f64 = 100.0;
+/// Share of the planned samples a run must have answered to count as completed. The metrics
+/// describe the answered samples only: below this a real-time run's figures are those of
+/// another experiment (a 38 ms host stall, the longest seen on this shared machine, skips
+/// 0.6 % of the paper's 6201 samples).
+pub const MIN_ANSWERED_FRACTION: f64 = 0.95;
 
 /// What the metrics need besides the samples.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,6 +73,10 @@ pub struct Summary {
     pub period_s: f64,
     /// Number of samples.
     pub samples: usize,
+    /// Planned sample instants up to the last sample that have no sample (not answered in time
+    /// by a real-time controller); 0 in simulated time.
+    #[serde(default)]
+    pub samples_skipped: usize,
     /// Max in-plane error |x_p − x_pd| over the run (m).
     #[serde(deserialize_with = "f64_or_nan")]
     pub position_error_max_m: f64,
@@ -250,19 +263,30 @@ pub fn summarize(telemetry: &Telemetry, info: &RunInfo) -> Summary {
         .map(|(a, b)| a / b)
         .collect();
     let duration_s = telemetry.last().map(|r| r.t_s()).unwrap_or(0.0);
-    // Completed = no fault and the run reached its last sample instant. A real-time run may
-    // have skipped a few samples (counted by the services as stale inputs) and still be
-    // complete; a run that stopped early is not.
+    // Completed = no fault, the run reached its last sample instant, and it answered enough of
+    // its samples. A real-time run may have skipped a few samples (counted by the services as
+    // stale inputs) and still be complete; a run that stopped early, or answered only part of
+    // its samples, is not.
     let last_instant_s = info.expected_samples.saturating_sub(1) as f64 * info.period_s;
     let reached_end = count >= info.expected_samples
         || (count > 0 && duration_s >= last_instant_s - 0.5 * info.period_s);
-    let completed = info.fault.is_none() && reached_end;
+    // (a rounding tolerance: 95 of 100 is exactly the fraction)
+    let answered_enough =
+        count as f64 + 1e-9 >= MIN_ANSWERED_FRACTION * info.expected_samples as f64;
+    let completed = info.fault.is_none() && reached_end && answered_enough;
+    let instants_covered = if empty {
+        0
+    } else {
+        (duration_s / info.period_s).round() as usize + 1
+    };
+    let samples_skipped = instants_covered.saturating_sub(count);
     Summary {
         controller: info.controller.clone(),
         contact: info.contact.clone(),
         duration_s,
         period_s: info.period_s,
         samples: count,
+        samples_skipped,
         position_error_max_m: e_max,
         position_error_rms_m: rms(e_sq, count),
         position_error_max_after_transients_m: e_max_at,
@@ -316,8 +340,15 @@ impl Summary {
         line(
             "run",
             format!(
-                "{} / {} contact, {:.3} s, {} samples",
-                self.controller, self.contact, self.duration_s, self.samples
+                "{} / {} contact, {:.3} s, {} samples{}",
+                self.controller,
+                self.contact,
+                self.duration_s,
+                self.samples,
+                match self.samples_skipped {
+                    0 => String::new(),
+                    n => format!(" ({n} skipped)"),
+                }
             ),
         );
         line(
@@ -424,18 +455,51 @@ mod tests {
     }
 
     #[test]
-    fn skipped_samples_do_not_make_a_run_incomplete_but_stopping_early_does() {
-        let e = [0.0; 4];
-        let f = [10.0; 4];
-        let u = [[1.0, 1.0]; 4];
-        let i = [[0.1, 0.1]; 4];
-        // Samples 0, 1, 3, 4 of 5: sample 2 skipped, the last one answered.
-        let s = summarize(&table_at(&[0, 1, 3, 4], &e, &f, &u, &i), &info(5));
+    fn a_few_skipped_samples_keep_a_run_complete_but_many_or_stopping_early_do_not() {
+        let all: Vec<usize> = (0..100).collect();
+        let z = |n: usize| {
+            (
+                vec![0.0; n],
+                vec![10.0; n],
+                vec![[1.0, 1.0]; n],
+                vec![[0.1; 2]; n],
+            )
+        };
+        let run = |ks: &[usize]| {
+            let (e, f, u, i) = z(ks.len());
+            summarize(&table_at(ks, &e, &f, &u, &i), &info(100))
+        };
+        // Every planned sample: nothing skipped.
+        let s = run(&all);
         assert!(s.completed && s.stable, "{s:?}");
-        assert_eq!(s.samples, 4);
-        // Samples 0..=3 of 5: the run stopped before its end.
-        let s = summarize(&table_at(&[0, 1, 2, 3], &e, &f, &u, &i), &info(5));
+        assert_eq!((s.samples, s.samples_skipped), (100, 0));
+        // Samples 10..15 skipped (5 %), the last one answered: complete, and the gap counted.
+        let ks: Vec<usize> = all
+            .iter()
+            .copied()
+            .filter(|k| !(10..15).contains(k))
+            .collect();
+        let s = run(&ks);
+        assert!(s.completed && s.stable, "{s:?}");
+        assert_eq!((s.samples, s.samples_skipped), (95, 5));
+        // One more skipped (94 % answered): not the planned experiment any more.
+        let ks: Vec<usize> = all
+            .iter()
+            .copied()
+            .filter(|k| !(10..16).contains(k))
+            .collect();
+        let s = run(&ks);
         assert!(!s.completed && !s.stable, "{s:?}");
+        assert_eq!((s.samples, s.samples_skipped), (94, 6));
+        // Every other sample (a controller answering half of them) reaches the end: incomplete.
+        let ks: Vec<usize> = all.iter().copied().filter(|k| k % 2 == 1).collect();
+        let s = run(&ks);
+        assert!(!s.completed && !s.stable, "{s:?}");
+        assert_eq!((s.samples, s.samples_skipped), (50, 50));
+        // Samples 0..=96 of 100: every one answered, but the run stopped before its end.
+        let s = run(&all[..97]);
+        assert!(!s.completed && !s.stable, "{s:?}");
+        assert_eq!(s.samples_skipped, 0);
     }
 
     #[test]
