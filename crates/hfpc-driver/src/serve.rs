@@ -393,8 +393,14 @@ fn publish_applied(
     m.answers_seq = answers_seq;
     m.n_joints = n as u32;
     m.enable = u32::from(!p.diag.stopped() && answers_seq > 0);
-    m.voltage_v = *driver.applied_v();
-    m.voltage_v[n..].fill(0.0);
+    if p.diag.stopped() {
+        // Stopped (a latched fault, an e-stop): the drives hold 0 V from this sample on, even
+        // when the driver still shows the voltages of the period that tripped.
+        m.voltage_v = [0.0; MAX_JOINTS];
+    } else {
+        m.voltage_v = *driver.applied_v();
+        m.voltage_v[n..].fill(0.0);
+    }
     publish(&p.ports.applied_pub, m)?;
     Ok(())
 }
