@@ -1,10 +1,11 @@
 //! `hfpc bench <each> --quick --json` runs and prints parseable JSON with the expected keys.
 //! Behaviour only: no assertion on any timing figure (they are noise on a shared machine).
 
+mod common;
+
+use common::{busy_host, realtime_host, CONFIG};
 use serde_json::Value;
 use std::process::Command;
-
-const CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/paper.toml");
 
 fn bench(which: &str) -> Value {
     let out = Command::new(env!("CARGO_BIN_EXE_hfpc"))
@@ -36,6 +37,7 @@ fn has(v: &Value, path: &str) {
 
 #[test]
 fn bus_bench_emits_both_variants_and_the_ratio() {
+    let _host = busy_host();
     let v = bench("bus");
     for k in [
         "hfpc.p50",
@@ -61,6 +63,7 @@ fn bus_bench_emits_both_variants_and_the_ratio() {
 
 #[test]
 fn jitter_bench_emits_services_next_to_the_probe() {
+    let _host = realtime_host();
     let v = bench("jitter");
     for k in [
         "probe.wakeup_latency_ns.p99",
@@ -75,10 +78,23 @@ fn jitter_bench_emits_services_next_to_the_probe() {
     // 0.3 s at 1 kHz: the probe and the plant both wake N + 1 = 301 times.
     assert_eq!(v["probe"]["cycles"], 301);
     assert_eq!(v["services"]["plant"]["cycles"], 301);
+    // The deployment ran (as its summary says) with the watchdog and the stale-input stop
+    // relaxed: a host stall cannot end a measurement, so a report is not a stall-free sample.
+    relaxed(&v["limits"][0]);
+}
+
+/// Limits of a benchmark's real-time run, from its summary.json: relaxed.
+fn relaxed(limits: &Value) {
+    assert!(
+        limits["watchdog_missed_commands"].as_u64() >= Some(1_000_000),
+        "{limits}"
+    );
+    assert!(limits["max_input_age_s"].as_f64() >= Some(10.0), "{limits}");
 }
 
 #[test]
 fn lockstep_bench_emits_both_throughputs_and_agrees_with_one_process() {
+    let _host = busy_host();
     let v = bench("lockstep");
     for k in [
         "single.cycling_sim_s_per_wall_s",
@@ -91,12 +107,14 @@ fn lockstep_bench_emits_both_throughputs_and_agrees_with_one_process() {
         has(&v, k);
     }
     assert_eq!(v["periods"], 200);
-    // Lockstep across processes computes the same numbers as one process.
+    // Lockstep across processes computes the same numbers as one process (every key of the
+    // summary: numbers to 1e-9, and `stable`, `completed`, `fault` exactly).
     assert!(v["summary_max_rel_diff"].as_f64().unwrap() <= 1e-9, "{v:#}");
 }
 
 #[test]
 fn realtime_bench_emits_probe_cpu_and_tracking() {
+    let _host = realtime_host();
     let v = bench("realtime");
     for k in [
         "controller.wakeup_latency_ns.p99",
@@ -114,6 +132,11 @@ fn realtime_bench_emits_probe_cpu_and_tracking() {
         has(&v, k);
     }
     assert_eq!(v["tracking"]["lockstep"]["samples"], 301);
+    // The reference in simulated time latches at the same t_k + d as the real-time run.
+    let d = &v["tracking"]["realtime"]["actuation_delay_s"];
+    assert!(d.as_f64() > Some(0.0), "{v:#}");
+    assert_eq!(&v["tracking"]["lockstep"]["actuation_delay_s"], d);
+    relaxed(&v["limits"]);
     let cpu = v["cpu"]["services_total"].as_f64().unwrap();
     assert!(
         (0.0..=2.0).contains(&cpu),

@@ -1,6 +1,7 @@
 //! Recording, plotting and replaying a deployment, with real processes. Every test
 //! runs in its own iceoryx2 prefix; the MCAP files are read back with the Rust `mcap` crate
-//! and (when the package is installed) with the official Python reader.
+//! and with the official Python reader (where its package is missing the check says so and is
+//! left out, except under CI, where that fails).
 
 mod common;
 
@@ -116,12 +117,16 @@ fn python_check(file: &Path, rec: &Recording, contiguous: &[String]) {
         .status();
     match probe {
         Err(_) => {
-            eprintln!("SKIP Python MCAP check: python3 is not installed");
+            tool_missing(
+                "python3 (the Python MCAP check)",
+                "apt-get install -y python3",
+            );
             return;
         }
         Ok(s) if !s.success() => {
-            eprintln!(
-                "SKIP Python MCAP check: the `mcap` Python package is missing (pip install mcap)"
+            tool_missing(
+                "the `mcap` Python package (the Python MCAP check)",
+                "pip install mcap==1.6.0",
             );
             return;
         }
@@ -154,6 +159,7 @@ fn python_check(file: &Path, rec: &Recording, contiguous: &[String]) {
 
 #[test]
 fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
+    let _host = busy_host();
     let prefix = unique_prefix("rec");
     let dir = tmp_dir("rec");
     let mcap = lockstep_run(&prefix, &dir, "0.4", &[]);
@@ -189,10 +195,12 @@ fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
     );
     let mut run_summary = read_json(&dir.join("run/summary.json"));
     if let serde_json::Value::Object(o) = &mut run_summary {
-        // Keys only a run knows (its mode, the services' timing, the effective delay).
+        // Keys only a run knows (its mode, the services' timing, the effective delay, the
+        // safety limits it ran with).
         o.remove("mode");
         o.remove("timing");
         o.remove("actuation_delay_s");
+        o.remove("limits");
     }
     let plot_summary = read_json(&plots.join("summary.json"));
     let diff = json_diff(&plot_summary, &run_summary, 0.0, "");
@@ -221,6 +229,7 @@ fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
 
 #[test]
 fn sixty_second_lockstep_run_at_1khz_records_every_sample() {
+    let _host = busy_host();
     let prefix = unique_prefix("rec60");
     let dir = tmp_dir("rec60");
     let mcap = lockstep_run(&prefix, &dir, "60", &[]);
@@ -246,6 +255,8 @@ fn sixty_second_lockstep_run_at_1khz_records_every_sample() {
 /// the new controller answers every replayed sample with the recorded voltages, bit for bit.
 #[test]
 fn replayed_plant_drives_a_new_controller_to_the_recorded_commands() {
+    // A real-time controller answers the replayed samples.
+    let _host = realtime_host();
     let prefix = unique_prefix("rpl");
     let dir = tmp_dir("rpl");
     // Both controllers compensate the same actuation delay: the lockstep recording latches at

@@ -54,6 +54,19 @@ pub fn write(
             "actuation_delay_s".into(),
             cfg.plant.actuation_delay_s.into(),
         );
+        // The safety limits the services ran with (null: off), so that figures from this
+        // run can be read knowing what would have stopped it.
+        let sf = &cfg.safety;
+        o.insert(
+            "limits".into(),
+            serde_json::json!({
+                "watchdog_missed_commands": cfg.runtime.watchdog_missed_commands,
+                "max_input_age_s": sf.max_input_age_s,
+                "plant_timeout_s": sf.plant_timeout_s,
+                "max_tracking_error_m": sf.max_tracking_error_m,
+                "max_contact_loss_s": sf.max_contact_loss_s,
+            }),
+        );
         o.insert("timing".into(), timing);
     }
     let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;

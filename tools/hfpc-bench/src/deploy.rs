@@ -103,12 +103,26 @@ fn done(d: &Option<NodeDiagnostics>) -> Option<u64> {
     .map(|d| d.header.sent_ns)
 }
 
+/// The safety limits a real-time benchmark run relaxes (before the user's `--set`, which win):
+/// a benchmark measures timing, and a host stall of tens of ms (normal on a shared VM) that trips
+/// the 20-command watchdog or the 50 ms stale-input stop would end the run without a report, so
+/// only stall-free runs would ever be published. Stalls still show in the figures (missed
+/// commands, stale inputs, latency maxima); the limits used are in the report.
+pub const RELAXED_LIMITS: [&str; 2] = [
+    "runtime.watchdog_missed_commands=1000000",
+    "safety.max_input_age_s=10",
+];
+
 /// Run `hfpc run` once and watch it.
 pub fn run(spec: &DeploySpec) -> Result<DeployResult, BenchError> {
-    let cfg = hfpc_config::Config::load(&spec.config, &spec.sets)
+    let mut sets: Vec<String> = Vec::new();
+    if spec.mode == Mode::Realtime {
+        sets.extend(RELAXED_LIMITS.iter().map(|s| s.to_string()));
+    }
+    sets.extend(spec.sets.iter().cloned());
+    let cfg = hfpc_config::Config::load(&spec.config, &sets)
         .map_err(|e| BenchError::Config(e.to_string()))?;
     let prefix = unique_prefix(spec.mode.name());
-    let mut sets = spec.sets.clone();
     sets.push(format!("runtime.iceoryx2_prefix={prefix}"));
     std::fs::create_dir_all(&spec.out)
         .map_err(|e| BenchError::Io(format!("{}: {e}", spec.out.display())))?;

@@ -40,9 +40,16 @@ pub struct ServiceRun {
     pub overruns: u64,
 }
 
-fn pcts(v: &Value) -> [u64; 4] {
-    let g = |k: &str| v[k].as_u64().unwrap_or(0);
-    [g("p50"), g("p99"), g("p999"), g("max")]
+/// A figure of `summary.json`'s timing; missing is an error (read as 0 it would make a ratio 0,
+/// which "meets" every goal).
+fn figure(v: &Value, what: &str, k: &str) -> Result<u64, BenchError> {
+    v[k].as_u64()
+        .ok_or_else(|| BenchError::Child(format!("summary.json timing: {what}.{k} missing")))
+}
+
+fn pcts(v: &Value, what: &str) -> Result<[u64; 4], BenchError> {
+    let g = |k: &str| figure(v, what, k);
+    Ok([g("p50")?, g("p99")?, g("p999")?, g("max")?])
 }
 
 /// Read one service's timing from a summary.
@@ -54,12 +61,19 @@ pub fn service_run(summary: &Value, role: Role) -> Result<ServiceRun, BenchError
             role.name()
         )));
     }
+    let name = role.name();
     Ok(ServiceRun {
-        cycles: t["cycles"].as_u64().unwrap_or(0),
-        wakeup: pcts(&t["wakeup_latency_ns"]),
-        sample_to_command: pcts(&t["sample_to_command_ns"]),
-        misses: t["deadline_misses"].as_u64().unwrap_or(0),
-        overruns: t["overruns"].as_u64().unwrap_or(0),
+        cycles: figure(t, name, "cycles")?,
+        wakeup: pcts(
+            &t["wakeup_latency_ns"],
+            &format!("{name}.wakeup_latency_ns"),
+        )?,
+        sample_to_command: pcts(
+            &t["sample_to_command_ns"],
+            &format!("{name}.sample_to_command_ns"),
+        )?,
+        misses: figure(t, name, "deadline_misses")?,
+        overruns: figure(t, name, "overruns")?,
     })
 }
 
@@ -179,6 +193,7 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
             "misses_per_1e5": probe_rate,
         },
         "services": services,
+        "limits": deploys.iter().map(|d| d.summary["limits"].clone()).collect::<Vec<_>>(),
         "ratio_p99_controller": ctrl_r99,
         "ratio_p99_plant": services["plant"]["ratio_p99_to_probe"],
         "goal_ratio_max": GOAL,
@@ -229,6 +244,10 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
         us(s2c),
         hfpc_rt::s_to_ns(cfg.controller.period_s) / 1000,
         machine.line()
+    ));
+    t.push_str(&format!(
+        "  safety limits relaxed for the measurement (a host stall must not end it): {}\n",
+        deploy::RELAXED_LIMITS.join(", ")
     ));
     Ok(Report { json, text: t })
 }

@@ -164,10 +164,10 @@ pub fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// Misses per 10⁵ cycles.
+/// Misses per 10⁵ cycles; NaN (JSON `null`, never "meets goal") when nothing ran.
 pub fn per_1e5(misses: u64, cycles: u64) -> f64 {
     if cycles == 0 {
-        0.0
+        f64::NAN
     } else {
         1e5 * misses as f64 / cycles as f64
     }
@@ -338,7 +338,10 @@ mod tests {
         assert_eq!(ratio(3.0, 2.0), Some(1.5));
         assert_eq!(ratio(3.0, 0.0), None);
         assert_eq!(per_1e5(3, 300_000), 1.0);
-        assert_eq!(per_1e5(3, 0), 0.0);
+        assert!(
+            per_1e5(3, 0).is_nan(),
+            "no cycles is no rate, not a perfect one"
+        );
     }
 
     #[test]

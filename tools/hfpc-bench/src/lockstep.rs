@@ -70,25 +70,28 @@ fn simulate_command(c: &Common, sets: &[String]) -> Result<f64, BenchError> {
     Ok(wall)
 }
 
-/// Largest difference of the numbers two summaries share (keys of `b`, `timing` left out),
-/// relative for |b| ≥ 1 and absolute below (the convention of tests/services.rs).
+/// Largest difference between two summaries over the keys of `b` (`timing` left out): for
+/// numbers relative for |b| ≥ 1 and absolute below (the convention of tests/services.rs); any
+/// other difference — a key of `b` missing in `a`, arrays of different lengths, a string,
+/// boolean or null that differs (`stable`, `completed`, `fault`, a NaN metric) — is infinite.
 pub fn max_rel_diff(a: &Value, b: &Value) -> f64 {
     match (a, b) {
         (Value::Object(x), Value::Object(y)) => y
             .iter()
             .filter(|(k, _)| k.as_str() != "timing")
-            .filter_map(|(k, v)| x.get(k).map(|u| max_rel_diff(u, v)))
+            .map(|(k, v)| x.get(k).map_or(f64::INFINITY, |u| max_rel_diff(u, v)))
             .fold(0.0, f64::max),
-        (Value::Array(x), Value::Array(y)) => x
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
             .iter()
             .zip(y)
             .map(|(u, v)| max_rel_diff(u, v))
             .fold(0.0, f64::max),
-        (Value::Number(x), Value::Number(y)) => {
-            let (x, y) = (x.as_f64().unwrap_or(0.0), y.as_f64().unwrap_or(0.0));
-            (x - y).abs() / y.abs().max(1.0)
-        }
-        _ => 0.0,
+        (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {
+            (Some(x), Some(y)) => (x - y).abs() / y.abs().max(1.0),
+            _ => f64::INFINITY,
+        },
+        _ if a == b => 0.0,
+        _ => f64::INFINITY,
     }
 }
 
@@ -208,9 +211,30 @@ mod tests {
 
     #[test]
     fn relative_difference_of_summaries() {
-        let a = json!({"x": 1.0, "v": [1.0, 2.0], "s": "a", "timing": {"t": 5}});
-        let b = json!({"x": 1.0, "v": [1.0, 2.2], "s": "b"});
+        let a = json!({"x": 1.0, "v": [1.0, 2.0], "s": "a", "n": null, "timing": {"t": 5},
+                       "extra": 1});
+        let b = json!({"x": 1.0, "v": [1.0, 2.2], "s": "a", "n": null});
         assert!((max_rel_diff(&a, &b) - 0.2 / 2.2).abs() < 1e-12);
         assert_eq!(max_rel_diff(&b, &b), 0.0);
+    }
+
+    #[test]
+    fn a_difference_that_is_not_a_number_is_never_hidden() {
+        let b = json!({"x": 1.0, "stable": true, "fault": null, "v": [1.0, 2.0]});
+        for (k, v) in [
+            ("stable", json!(false)),
+            ("fault", json!("plant: watchdog")),
+            ("x", Value::Null),
+            ("v", json!([1.0])),
+        ] {
+            let mut a = b.clone();
+            a[k] = v;
+            assert_eq!(max_rel_diff(&a, &b), f64::INFINITY, "{k}");
+        }
+        let mut a = b.clone();
+        if let Some(o) = a.as_object_mut() {
+            o.remove("stable");
+        }
+        assert_eq!(max_rel_diff(&a, &b), f64::INFINITY, "a key missing");
     }
 }

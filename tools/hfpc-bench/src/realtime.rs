@@ -64,6 +64,11 @@ fn tracking(summary: &Value) -> Value {
         m.insert(k.into(), summary[k].clone());
     }
     m.insert("completed".into(), summary["completed"].clone());
+    m.insert("samples_skipped".into(), summary["samples_skipped"].clone());
+    m.insert(
+        "actuation_delay_s".into(),
+        summary["actuation_delay_s"].clone(),
+    );
     Value::Object(m)
 }
 
@@ -84,9 +89,16 @@ pub fn run(c: &Common, spec: &RealtimeSpec) -> Result<Report, BenchError> {
         }
     }
     let mut machine = Machine::start();
+    // The reference in simulated time latches the commands at the same t_k + d as real time
+    // (where d is runtime.realtime_actuation_delay_s): the ratio compares transport, not d.
+    let mut lock_sets = sets.clone();
+    lock_sets.push(format!(
+        "plant.actuation_delay_s={}",
+        cfg.runtime.realtime_actuation_delay_s
+    ));
     let lock = deploy::run(&deploy::DeploySpec {
         config: c.config.clone(),
-        sets: sets.clone(),
+        sets: lock_sets,
         mode: Mode::Lockstep,
         duration_s: spec.duration_s,
         out: deploy::out_dir(&c.work_dir, "rt-lockstep"),
@@ -170,6 +182,7 @@ pub fn run(c: &Common, spec: &RealtimeSpec) -> Result<Report, BenchError> {
         "ratio_p99_plant": plant_r99,
         "cpu": cpu,
         "tracking": {"realtime": tr_rt, "lockstep": tr_lock, "ratio": tr_ratio},
+        "limits": rt.summary["limits"],
         "goal_ratio_max": GOAL_RATIO,
         "goal_cpu_max": GOAL_CPU,
         "meets_goal_ratio": r99.map(|r| r <= GOAL_RATIO),
@@ -244,6 +257,10 @@ pub fn run(c: &Common, spec: &RealtimeSpec) -> Result<Report, BenchError> {
             fmt_ratio(tr_ratio[k].as_f64())
         ));
     }
+    t.push_str(&format!(
+        "  safety limits relaxed for the measurement (a host stall must not end it): {}\n",
+        deploy::RELAXED_LIMITS.join(", ")
+    ));
     t.push_str(&format!("  {}\n", machine.line()));
     Ok(Report { json, text: t })
 }
