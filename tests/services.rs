@@ -15,9 +15,64 @@ fn read_json(p: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
+/// A lockstep `hfpc run` with the config overrides `sets` into `out`.
+fn lockstep_run(prefix: &str, sets: &[&str], out: &std::path::Path) {
+    let r = Command::new(hfpc())
+        .args(["run", "--config", CONFIG, "--mode", "lockstep", "--quiet"])
+        .args(sets.iter().flat_map(|s| ["--set", s]))
+        .arg("--set")
+        .arg(format!("runtime.iceoryx2_prefix={prefix}"))
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        r.status.success(),
+        "{sets:?}: {}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+}
+
+/// The run in `run` computed what `hfpc simulate` wrote to `sim`: the same summary (to 1e-9)
+/// and the same telemetry, byte for byte; `samples` samples, each answered by every service.
+fn same_as_simulate(run: &std::path::Path, sim: &std::path::Path, samples: u64, what: &str) {
+    let a = read_json(&run.join("summary.json"));
+    let b = read_json(&sim.join("summary.json"));
+    let diff = json_diff(&a, &b, 1e-9, "");
+    assert!(
+        diff.is_empty(),
+        "{what}: lockstep differs from simulate: {diff:?}"
+    );
+    assert_eq!(a["mode"], "lockstep", "{what}");
+    assert_eq!(a["samples"], samples, "{what}");
+    assert_eq!(a["samples_skipped"], 0, "{what}");
+    assert_eq!(a["completed"], true, "{what}");
+    // The estimator adapts (one cycle per sample) for the adaptive law only.
+    let adaptive = a["controller"] == "adaptive";
+    for role in ["plant", "controller", "estimator"] {
+        let cycles = if role == "estimator" && !adaptive {
+            0
+        } else {
+            samples
+        };
+        assert_eq!(a["timing"][role]["cycles"], cycles, "{what}: {role}");
+        assert_eq!(a["timing"][role]["refused_inputs"], 0, "{what}: {role}");
+    }
+    // The recorded telemetry is the same table, row by row.
+    let t1 = std::fs::read_to_string(run.join("telemetry.csv")).unwrap();
+    let t2 = std::fs::read_to_string(sim.join("telemetry.csv")).unwrap();
+    assert_eq!(
+        t1.lines().count() as u64,
+        samples + 1,
+        "{what}: header + rows"
+    );
+    assert!(t1 == t2, "{what}: telemetry.csv differs from simulate's");
+}
+
 /// `hfpc simulate` and a lockstep `hfpc run` with the config overrides `sets`: the same summary
 /// (to 1e-9) and the same telemetry, byte for byte.
 fn lockstep_equals_simulate(tag: &str, sets: &[&str]) {
+    let _host = busy_host();
     let prefix = unique_prefix(tag);
     let dir = tmp_dir(tag);
     let (sim, run) = (dir.join("simulate"), dir.join("run"));
@@ -30,42 +85,73 @@ fn lockstep_equals_simulate(tag: &str, sets: &[&str]) {
         .output()
         .unwrap();
     assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
-    let r = Command::new(hfpc())
-        .args(["run", "--config", CONFIG, "--mode", "lockstep", "--quiet"])
-        .args(["--set", set_duration])
-        .args(sets.iter().flat_map(|s| ["--set", s]))
-        .arg("--set")
-        .arg(format!("runtime.iceoryx2_prefix={prefix}"))
-        .arg("--out")
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-
+    let mut all = vec![set_duration];
+    all.extend_from_slice(sets);
+    lockstep_run(&prefix, &all, &run);
+    same_as_simulate(&run, &sim, 401, tag);
     let a = read_json(&run.join("summary.json"));
-    let b = read_json(&sim.join("summary.json"));
-    let diff = json_diff(&a, &b, 1e-9, "");
-    assert!(diff.is_empty(), "lockstep differs from simulate: {diff:?}");
-    assert_eq!(a["mode"], "lockstep");
     let d: f64 = sets
         .iter()
         .find_map(|s| s.strip_prefix("plant.actuation_delay_s="))
         .map_or(0.0, |v| v.parse().unwrap());
     assert_eq!(a["actuation_delay_s"].as_f64(), Some(d));
-    assert_eq!(a["samples"], 401);
-    for role in ["plant", "controller", "estimator"] {
-        assert_eq!(a["timing"][role]["cycles"], 401, "{role}");
-        assert_eq!(a["timing"][role]["refused_inputs"], 0, "{role}");
-    }
-    // The recorded telemetry is the same table, row by row.
-    let t1 = std::fs::read_to_string(run.join("telemetry.csv")).unwrap();
-    let t2 = std::fs::read_to_string(sim.join("telemetry.csv")).unwrap();
-    assert_eq!(t1, t2);
     assert!(run.join("overview.png").is_file());
     let (services, nodes) = leftovers(&prefix);
     assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
     remove_prefix_files(&prefix);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The whole paper experiment (config/paper.toml's duration) for each of the four controllers
+/// on `contact`: three processes in lockstep compute exactly what one process does, so every
+/// row of the results table holds for `hfpc run --mode lockstep` too.
+fn full_experiment_lockstep_equals_simulate(contact: &str) {
+    let _host = busy_host();
+    let tag = format!("full{contact}");
+    let dir = tmp_dir(&tag);
+    let sim = dir.join("simulate");
+    let s = Command::new(hfpc())
+        .args([
+            "simulate",
+            "--config",
+            CONFIG,
+            "--compare",
+            "--contact",
+            contact,
+        ])
+        .arg("--out")
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let cfg = hfpc_config::Config::load(std::path::Path::new(CONFIG), &[]).unwrap();
+    let duration_s = hfpc_services::run_duration_s(&cfg, None).unwrap();
+    let samples = hfpc_services::run_periods(duration_s, cfg.controller.period_s) + 1;
+    for kind in ["adaptive", "known", "fixed", "hybrid"] {
+        let prefix = unique_prefix(&tag);
+        let run = dir.join(kind);
+        let sets = [
+            format!("controller.kind={kind}"),
+            format!("contact.model={contact}"),
+        ];
+        let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+        lockstep_run(&prefix, &sets, &run);
+        same_as_simulate(&run, &sim.join(kind), samples, &format!("{kind}/{contact}"));
+        let (services, nodes) = leftovers(&prefix);
+        assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
+        remove_prefix_files(&prefix);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_full_experiment_in_lockstep_equals_simulate_for_every_controller_rigid() {
+    full_experiment_lockstep_equals_simulate("rigid");
+}
+
+#[test]
+fn the_full_experiment_in_lockstep_equals_simulate_for_every_controller_compliant() {
+    full_experiment_lockstep_equals_simulate("compliant");
 }
 
 #[test]
@@ -80,46 +166,45 @@ fn lockstep_with_actuation_delay_equals_simulate() {
     lockstep_equals_simulate("lockd", &["plant.actuation_delay_s=5e-4"]);
 }
 
+/// The real-time pipeline runs the experiment: every plant period, at least 95 % of the samples
+/// answered (the run's `completed`), and tracking like the same experiment in simulated time
+/// with the same actuation delay.
 #[test]
 fn short_realtime_run_completes_without_fault() {
+    let _host = realtime_host();
     let prefix = unique_prefix("rt");
     let dir = tmp_dir("rt");
     let r = Command::new(hfpc())
         .args(["run", "--config", CONFIG, "--mode", "realtime", "--quiet"])
         .args(["--duration", "0.5", "--set"])
         .arg(format!("runtime.iceoryx2_prefix={prefix}"))
-        // This test checks the pipeline, not the host: a stall of this shared 2-core machine
-        // (tens of ms happen on a shared VM) must not trip the watchdog or the stale-input stops, which
-        // tests/faults.rs exercises on purpose.
-        .args(["--set", "runtime.watchdog_missed_commands=100000"])
-        .args(["--set", "safety.max_input_age_s=5"])
+        // This test checks the pipeline, not the host.
+        .args(NOT_ABOUT_SAFETY)
         .args(["--set", "safety.plant_timeout_s=5"])
-        .args(["--set", "safety.max_tracking_error_m=inf"])
-        .args(["--set", "safety.max_contact_loss_s=inf"])
         .arg("--out")
-        .arg(&dir)
+        .arg(dir.join("rt"))
         .output()
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let a = read_json(&dir.join("summary.json"));
+    let a = read_json(&dir.join("rt/summary.json"));
     assert_eq!(a["mode"], "realtime");
     assert!(a["fault"].is_null(), "{}", a["fault"]);
-    // Samples flowed: the plant ran every period, the controller answered most samples (a
-    // busy host may make it skip some), the estimator updated.
+    // Samples flowed: the plant ran every period, the controller answered nearly every sample
+    // (a busy host may make it skip a few), the estimator updated.
     let t = &a["timing"];
     assert_eq!(t["plant"]["cycles"], 501);
     let c = t["controller"]["cycles"].as_u64().unwrap();
-    assert!(c > 250 && c <= 501, "controller cycles {c}");
-    assert!(t["estimator"]["cycles"].as_u64().unwrap() > 250);
-    // One telemetry row per answered sample; complete when the last sample was answered (a
-    // busy host may make the controller skip some in between).
-    assert_eq!(a["samples"].as_u64().unwrap(), c);
-    let last_t = a["duration_s"].as_f64().unwrap();
-    assert_eq!(
-        a["completed"],
-        last_t >= 0.4995,
-        "last sample at {last_t} s"
+    assert!(
+        (476..=501).contains(&c),
+        "controller answered {c} of 501 samples"
     );
+    assert!(t["estimator"]["cycles"].as_u64().unwrap() >= 476);
+    // One telemetry row per answered sample; the skipped ones are counted; the run answered its
+    // last sample and enough of the others to be the planned experiment.
+    assert_eq!(a["samples"].as_u64().unwrap(), c);
+    assert_eq!(a["samples_skipped"].as_u64().unwrap(), 501 - c);
+    assert_eq!(a["completed"], true, "{a:#}");
+    assert_eq!(a["stable"], true);
     for role in ["plant", "controller", "estimator"] {
         assert_eq!(t[role]["state"], "finished", "{role}");
         assert_eq!(t[role]["faults"], serde_json::json!([]), "{role}");
@@ -132,8 +217,39 @@ fn short_realtime_run_completes_without_fault() {
         .as_u64()
         .unwrap();
     assert!(s2c > 0);
-    // Tracking stays bounded (spec §9 stability) even with real transport latency.
-    assert!(a["position_error_max_m"].as_f64().unwrap() < 0.05);
+
+    // The same 0.5 s in simulated time with the real-time run's actuation delay d (the plant
+    // latches at t_k + d, the controller compensates it): the real-time tracking is that
+    // experiment's, transport latency included.
+    let d = a["actuation_delay_s"].as_f64().unwrap();
+    assert!(d > 0.0, "real time latches at t_k + d");
+    let s = Command::new(hfpc())
+        .args([
+            "simulate",
+            "--config",
+            CONFIG,
+            "--set",
+            "experiment.duration_s=0.5",
+        ])
+        .arg("--set")
+        .arg(format!("plant.actuation_delay_s={d}"))
+        .arg("--out")
+        .arg(dir.join("sim"))
+        .output()
+        .unwrap();
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let b = read_json(&dir.join("sim/summary.json"));
+    // Measured here (debug build, load 3.3, five runs answering 493–501 samples): simulated
+    // max / RMS error 0.1240 / 0.03752 mm, real time 0.1240–0.1321 / 0.03749–0.03898 mm, so at
+    // most 1.065× / 1.039×. The bound 1.5× leaves about eight times the worst excess for a
+    // busier host; the spec's stability bound of 5 cm, which this test used to check, is 400×.
+    for (key, bound) in [("position_error_max_m", 1.5), ("position_error_rms_m", 1.5)] {
+        let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
+        assert!(
+            x <= bound * y,
+            "{key}: real time {x:e} vs simulated {y:e} (bound {bound}×)"
+        );
+    }
     let (services, nodes) = leftovers(&prefix);
     assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
     remove_prefix_files(&prefix);
@@ -142,12 +258,25 @@ fn short_realtime_run_completes_without_fault() {
 
 #[test]
 fn sigterm_stops_every_service_cleanly_and_leaves_no_service() {
+    let _host = realtime_host();
     let prefix = unique_prefix("term");
     let mut w = Watcher::new(&prefix);
     let mut g = Guard(vec![
-        spawn(Role::Estimator, &prefix, "realtime", 60.0, &[]),
-        spawn(Role::Controller, &prefix, "realtime", 60.0, &[]),
-        spawn(Role::Plant, &prefix, "realtime", 60.0, &[]),
+        spawn(
+            Role::Estimator,
+            &prefix,
+            "realtime",
+            60.0,
+            &NOT_ABOUT_SAFETY,
+        ),
+        spawn(
+            Role::Controller,
+            &prefix,
+            "realtime",
+            60.0,
+            &NOT_ABOUT_SAFETY,
+        ),
+        spawn(Role::Plant, &prefix, "realtime", 60.0, &NOT_ABOUT_SAFETY),
     ]);
     for role in [Role::Plant, Role::Controller, Role::Estimator] {
         w.wait_for(role, BOUND, |d| {
@@ -242,12 +371,26 @@ fn stats_json_once_parses() {
 
 #[test]
 fn watchdog_latches_and_dead_estimator_freezes_adaptation() {
+    let _host = realtime_host();
     let prefix = unique_prefix("wd");
+    // A watchdog longer than any host stall seen here (71 ms at most) but still tripped by a
+    // stopped controller; the exact 20-period trip is tests/faults.rs's. The controller's own
+    // stops are not what this test is about.
+    let limits = [
+        "--set",
+        "runtime.watchdog_missed_commands=250",
+        "--set",
+        "safety.max_input_age_s=5",
+        "--set",
+        "safety.max_tracking_error_m=inf",
+        "--set",
+        "safety.max_contact_loss_s=inf",
+    ];
     let mut w = Watcher::new(&prefix);
     let mut g = Guard(vec![
-        spawn(Role::Estimator, &prefix, "realtime", 60.0, &[]),
-        spawn(Role::Controller, &prefix, "realtime", 60.0, &[]),
-        spawn(Role::Plant, &prefix, "realtime", 60.0, &[]),
+        spawn(Role::Estimator, &prefix, "realtime", 60.0, &limits),
+        spawn(Role::Controller, &prefix, "realtime", 60.0, &limits),
+        spawn(Role::Plant, &prefix, "realtime", 60.0, &limits),
     ]);
     let c = w.wait_for(Role::Controller, BOUND, |d| {
         d.service_state() == ServiceState::Running && d.cycles > 50
@@ -266,7 +409,7 @@ fn watchdog_latches_and_dead_estimator_freezes_adaptation() {
     signal(&g.0[1], libc::SIGSTOP);
     let p = w.wait_for(Role::Plant, BOUND, |d| d.fault_bits & FAULT_WATCHDOG != 0);
     assert_eq!(p.service_state(), ServiceState::Running);
-    assert!(p.consecutive_misses >= 20);
+    assert!(p.consecutive_misses >= 250);
     signal(&g.0[1], libc::SIGCONT);
     // Latched: commands flow again but the fault stays.
     let p2 = w.wait_for(Role::Plant, BOUND, |d| d.cycles > p.cycles + 50);
