@@ -14,13 +14,6 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 const BOUND: Duration = Duration::from_secs(30);
-/// The real-time tests run one at a time: on a 2-core host three parallel deployments would
-/// starve each other and trip watchdogs that the tests do not provoke.
-static REALTIME: Mutex<()> = Mutex::new(());
-
-fn realtime_lock() -> std::sync::MutexGuard<'static, ()> {
-    REALTIME.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 fn set_prefix(prefix: &str) -> String {
     format!("runtime.iceoryx2_prefix={prefix}")
@@ -71,8 +64,8 @@ fn safety_cli(what: &str, prefix: &str) -> u64 {
     v["sent_ns"].as_u64().unwrap()
 }
 
-/// Records the plant's `<root>/applied_voltage` samples in a thread (latest-value QoS keeps
-/// only the newest: poll fast).
+/// Records the plant's `<root>/applied_voltage` samples in a thread, every one of them (a
+/// recorder's buffer: a stall of this thread up to that many periods loses none).
 struct Applied {
     log: std::sync::Arc<Mutex<Vec<MotorCommand>>>,
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
@@ -89,7 +82,7 @@ impl Applied {
             let node = create_node("hfpc-test-applied", Some(&prefix)).unwrap();
             let names = ServiceNames::new(ROOT);
             let service = open_latest::<MotorCommand>(&node, &names.applied_voltage()).unwrap();
-            let sub = create_subscriber(&service).unwrap();
+            let sub = create_subscriber_with_buffer(&service, RECORDER_BUFFER_DEPTH).unwrap();
             tx.send(()).unwrap();
             while !st.load(std::sync::atomic::Ordering::Relaxed) {
                 while let Some(m) = take_next(&sub).unwrap() {
@@ -161,11 +154,18 @@ fn is_driving(m: &MotorCommand) -> bool {
 
 #[test]
 fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable_resumes() {
-    let _rt = realtime_lock();
+    let _host = realtime_host();
     let prefix = unique_prefix("fkc");
     // The arm sags while unpowered (no brakes: ~0.27 m/s on the lead screw with the
-    // armatures shorted); a wide tracking limit lets the new controller pull it back.
-    let relaxed = ["--set", "safety.max_tracking_error_m=0.5"];
+    // armatures shorted); a wide tracking limit lets the new controller pull it back. The
+    // controller's stale-input stop is not what this test is about (a host stall must not
+    // latch it); the plant's watchdog, the subject, keeps its configured 20 commands.
+    let relaxed = [
+        "--set",
+        "safety.max_tracking_error_m=0.5",
+        "--set",
+        "safety.max_input_age_s=5",
+    ];
     let mut w = Watcher::new(&prefix);
     let applied = Applied::new(&prefix);
     let mut g = deployment(&prefix, &relaxed);
@@ -193,7 +193,10 @@ fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable
         .copied()
         .expect("a driven sample before the zero one");
     // The plant holds the last command (zero-order hold) until the watchdog trips: count the
-    // periods from the last answered sample to the first sample at 0 V.
+    // periods from the last answered sample to the first sample at 0 V. The command answering
+    // sample s is latched in the period that publishes sample s + 1; each of the next
+    // `watchdog` periods misses its command, the last of them zeroes the voltages, and the
+    // sample it publishes is the first at 0 V: exactly watchdog + 1 periods.
     let periods = zero.header.seq - last_driven.answers_seq;
     println!(
         "controller kill -9: plant watchdog latched {:.2} ms after the kill, first 0 V sample \
@@ -201,8 +204,24 @@ fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable
         (p.last_fault_ns as f64 - t_kill as f64) * 1e-6,
         (zero.header.sent_ns as f64 - t_kill as f64) * 1e-6
     );
-    assert!(
-        periods > watchdog / 2 && periods <= watchdog + 3,
+    // Every sample of the trip was recorded (none lost between the last driven and the zero).
+    let seqs: Vec<u64> = applied
+        .snapshot()
+        .iter()
+        .map(|m| m.header.seq)
+        .filter(|&q| q >= last_driven.header.seq && q <= zero.header.seq)
+        .collect();
+    let expect: Vec<u64> = (last_driven.header.seq..=zero.header.seq).collect();
+    assert_eq!(seqs, expect, "the recorder lost samples");
+    // Every sample from the last answered one to the trip held that command.
+    assert!(applied
+        .snapshot()
+        .iter()
+        .filter(|m| m.header.seq > last_driven.answers_seq && m.header.seq < zero.header.seq)
+        .all(|m| is_driving(m) && m.answers_seq == last_driven.answers_seq));
+    assert_eq!(
+        periods,
+        watchdog + 1,
         "zeroed {periods} periods after the last command (watchdog {watchdog})"
     );
     // Latched: stays at 0 V.
@@ -245,10 +264,10 @@ fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable
 
 #[test]
 fn estimator_kill9_freezes_adaptation_and_a_new_estimator_resumes_it() {
-    let _rt = realtime_lock();
+    let _host = realtime_host();
     let prefix = unique_prefix("fke");
     let mut w = Watcher::new(&prefix);
-    let mut g = deployment(&prefix, &[]);
+    let mut g = deployment(&prefix, &NOT_ABOUT_SAFETY);
     let c = w.wait_for(Role::Controller, BOUND, |d| {
         d.service_state() == ServiceState::Running && d.cycles > 100
     });
@@ -260,7 +279,13 @@ fn estimator_kill9_freezes_adaptation_and_a_new_estimator_resumes_it() {
     let going = w.wait_for(Role::Controller, BOUND, |d| d.cycles > frozen.cycles + 100);
     assert_ne!(going.flags & FLAG_ADAPTATION_FROZEN, 0, "still frozen");
     assert_eq!(going.fault_bits & FAULTS_STOPPING, 0, "goes on, no stop");
-    g.0[0] = spawn(Role::Estimator, &prefix, "realtime", 60.0, &[]);
+    g.0[0] = spawn(
+        Role::Estimator,
+        &prefix,
+        "realtime",
+        60.0,
+        &NOT_ABOUT_SAFETY,
+    );
     let resumed = w.wait_for(Role::Controller, BOUND, |d| {
         d.flags & FLAG_ADAPTATION_FROZEN == 0
     });
@@ -290,16 +315,34 @@ fn dead_nodes(prefix: &str) -> usize {
 
 #[test]
 fn plant_kill9_controller_stops_commanding_and_recovers_with_a_new_plant() {
-    let _rt = realtime_lock();
+    let _host = realtime_host();
     let prefix = unique_prefix("fkp");
+    // Neither the plant's watchdog nor the controller's stops are what this test is about (a
+    // host stall of this shared machine, 150 ms seen under a parallel build, must not latch
+    // them): that the controller answers the new plant is shown by the new plant applying its
+    // commands.
+    let limits = [
+        "--set",
+        "runtime.watchdog_missed_commands=100000",
+        "--set",
+        "safety.max_input_age_s=5",
+        "--set",
+        "safety.max_tracking_error_m=inf",
+        "--set",
+        "safety.max_contact_loss_s=inf",
+    ];
     let mut w = Watcher::new(&prefix);
-    let mut g = deployment(&prefix, &[]);
+    let applied = Applied::new(&prefix);
+    let mut g = deployment(&prefix, &limits);
     w.wait_for(Role::Controller, BOUND, |d| {
         d.service_state() == ServiceState::Running && d.cycles > 100
     });
     kill9(&mut g.0[2]);
+    let killed = monotonic_ns();
+    // Absent as seen in a report published after the kill (one from an earlier host stall
+    // would not say anything about the dead plant).
     let absent = w.wait_for(Role::Controller, BOUND, |d| {
-        d.flags & FLAG_PLANT_ABSENT != 0
+        d.flags & FLAG_PLANT_ABSENT != 0 && d.header.sent_ns > killed
     });
     std::thread::sleep(Duration::from_millis(300));
     w.poll();
@@ -312,9 +355,9 @@ fn plant_kill9_controller_stops_commanding_and_recovers_with_a_new_plant() {
     );
 
     // A new plant: its publishers are not refused (the dead node's ports are cleaned up).
-    g.0[2] = spawn(Role::Plant, &prefix, "realtime", 60.0, &[]);
+    g.0[2] = spawn(Role::Plant, &prefix, "realtime", 60.0, &limits);
     let p = w.wait_for(Role::Plant, BOUND, |d| {
-        d.pid == g.0[2].id() && d.service_state() == ServiceState::Running && d.cycles > 200
+        d.pid == g.0[2].id() && d.service_state() == ServiceState::Running && d.cycles > 500
     });
     assert_eq!(
         p.fault_bits & FAULT_WATCHDOG,
@@ -325,8 +368,13 @@ fn plant_kill9_controller_stops_commanding_and_recovers_with_a_new_plant() {
         d.flags & FLAG_PLANT_ABSENT == 0 && d.cycles > still.cycles + 100
     });
     assert_eq!(c.fault_bits & FAULTS_STOPPING, 0, "{c:?}");
+    // The new plant (every applied-voltage sample after the kill is its) applies the
+    // controller's commands.
+    let driven = applied.wait_for(BOUND, 0, |m| is_driving(m) && m.header.sent_ns > killed);
+    assert!(driven.answers_seq >= 1, "{driven:?}");
     assert_eq!(dead_nodes(&prefix), 0, "stale node cleaned up");
     drop(w);
+    drop(applied);
     stop_all(&mut g);
     let (services, nodes) = leftovers(&prefix);
     assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
@@ -335,7 +383,7 @@ fn plant_kill9_controller_stops_commanding_and_recovers_with_a_new_plant() {
 
 #[test]
 fn estop_zeroes_every_service_and_enable_resumes() {
-    let _rt = realtime_lock();
+    let _host = realtime_host();
     let prefix = unique_prefix("fes");
     // Only the e-stop may latch here: a host stall of this shared machine must not add a
     // watchdog or stale-input latch (tests of their own cover those).
@@ -408,7 +456,49 @@ fn estop_zeroes_every_service_and_enable_resumes() {
         let d = w.wait_for(r, BOUND, |d| d.enables >= 1);
         assert_eq!(d.fault_bits & FAULTS_STOPPING, 0, "{r:?}: {d:?}");
     }
-    applied.wait_for(BOUND, seq_at_enable, is_driving);
+    let driving = applied.wait_for(BOUND, seq_at_enable, is_driving);
+
+    // 0 V from the plant's next sample: an e-stop raised here, between two clock readings.
+    // The plant polls the safety event at each period's start, before it computes the period:
+    // a sample published before the notification still drives, and the sample of the first
+    // period scheduled after the notification returned is at 0 V (a late wakeup cannot hide a
+    // slow reaction: the bound is on the sample's scheduled instant, not on when it came).
+    let cfg = hfpc_config::Config::load(std::path::Path::new(CONFIG), &[]).unwrap();
+    let period_ns = hfpc_rt::s_to_ns(cfg.controller.period_s);
+    let names = ServiceNames::new(ROOT);
+    let node = create_node("hfpc-test-estop", Some(prefix.as_str())).unwrap();
+    let service = open_safety_event(&node, &names.safety()).unwrap();
+    let notifier = create_notifier(&service).unwrap();
+    let at = monotonic_ns();
+    notify_id(&notifier, SAFETY_EVENT_ESTOP).unwrap();
+    let returned = monotonic_ns();
+    let zero = applied.wait_for(BOUND, driving.header.seq, is_zero);
+    let log = applied.snapshot();
+    let before: Vec<_> = log
+        .iter()
+        .filter(|m| m.header.seq > driving.header.seq && m.header.sent_ns < at)
+        .collect();
+    assert!(
+        before.iter().all(|m| is_driving(m)),
+        "zeroed before the e-stop"
+    );
+    println!(
+        "e-stop: first 0 V sample scheduled {:.3} ms after the notification returned",
+        (zero.header.stamp_ns as f64 - returned as f64) * 1e-6
+    );
+    assert!(
+        zero.header.stamp_ns <= returned + period_ns,
+        "first 0 V sample scheduled {} ns after the e-stop returned (period {period_ns} ns)",
+        zero.header.stamp_ns as i64 - returned as i64
+    );
+    drop(notifier);
+    drop(service);
+    drop(node);
+    // And no sample after it drives.
+    assert!(log
+        .iter()
+        .filter(|m| m.header.seq > zero.header.seq)
+        .all(is_zero));
     drop(w);
     drop(applied);
     stop_all(&mut g);
@@ -621,16 +711,18 @@ impl FakePlant {
 
 #[test]
 fn controller_safe_stops_on_stale_and_nan_samples() {
-    let _rt = realtime_lock();
+    let _host = realtime_host();
     let prefix = unique_prefix("fcs");
     let mut w = Watcher::new(&prefix);
     let mut plant = FakePlant::new(&prefix);
+    // A 1 s old sample is stale against a 0.5 s limit, a host stall of this machine (tens of
+    // ms) is not: only the faults this test provokes may latch.
     let mut g = Guard(vec![spawn(
         Role::Controller,
         &prefix,
         "realtime",
         60.0,
-        &[],
+        &["--set", "safety.max_input_age_s=0.5"],
     )]);
     w.wait_for(Role::Controller, BOUND, |d| {
         d.service_state() == ServiceState::Ready
@@ -671,10 +763,22 @@ fn controller_safe_stops_on_stale_and_nan_samples() {
     remove_prefix_files(&prefix);
 }
 
-/// `hfpc run` in lockstep with overrides: (exit code, summary).
-fn lockstep_run(tag: &str, duration: &str, sets: &[&str]) -> (Option<i32>, serde_json::Value) {
+/// A lockstep `hfpc run` with overrides, recorded: its exit code, summary, telemetry and
+/// recording.
+struct LockstepRun {
+    code: Option<i32>,
+    summary: serde_json::Value,
+    telemetry: hfpc_nodes::telemetry::Telemetry,
+    recording: hfpc_record::Recording,
+    /// The plant's `<root>/applied_voltage` samples.
+    applied: Vec<MotorCommand>,
+}
+
+fn lockstep_run(tag: &str, duration: &str, sets: &[&str]) -> LockstepRun {
+    let _host = busy_host();
     let prefix = unique_prefix(tag);
     let dir = tmp_dir(tag);
+    let applied = Applied::new(&prefix);
     let mut cmd = Command::new(hfpc());
     cmd.args(["run", "--config", CONFIG, "--mode", "lockstep", "--quiet"])
         .args(["--duration", duration, "--set"])
@@ -684,15 +788,28 @@ fn lockstep_run(tag: &str, duration: &str, sets: &[&str]) -> (Option<i32>, serde
     }
     let out = cmd
         .arg("--out")
-        .arg(&dir)
+        .arg(dir.join("run"))
+        .arg("--record")
+        .arg(dir.join("run.mcap"))
         .stdout(Stdio::null())
         .output()
         .unwrap();
-    let text = std::fs::read_to_string(dir.join("summary.json"))
+    let text = std::fs::read_to_string(dir.join("run/summary.json"))
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+    let telemetry =
+        hfpc_nodes::telemetry::Telemetry::read_csv(&dir.join("run/telemetry.csv")).unwrap();
+    let recording = hfpc_record::Recording::read(&dir.join("run.mcap")).unwrap();
+    let applied_log = applied.snapshot();
+    drop(applied);
     let _ = std::fs::remove_dir_all(&dir);
     remove_prefix_files(&prefix);
-    (out.status.code(), serde_json::from_str(&text).unwrap())
+    LockstepRun {
+        code: out.status.code(),
+        summary: serde_json::from_str(&text).unwrap(),
+        telemetry,
+        recording,
+        applied: applied_log,
+    }
 }
 
 fn faults_of(s: &serde_json::Value, role: &str) -> Vec<String> {
@@ -704,44 +821,139 @@ fn faults_of(s: &serde_json::Value, role: &str) -> Vec<String> {
         .collect()
 }
 
+/// The controller stopped at sample `stop_seq`: its commands drive the plant up to the one
+/// before, and answer that sample and every later one with 0 V, drives disabled.
+fn commands_stop_at(r: &hfpc_record::Recording, stop_seq: u64) {
+    let last = r.joint_states.last().map(|j| j.msg.header.seq).unwrap();
+    assert!(
+        last > stop_seq + 10,
+        "the plant ran on after the stop: {last}"
+    );
+    for c in &r.commands {
+        let m = &c.msg;
+        if m.answers_seq < stop_seq {
+            assert!(m.enable == 1, "{m:?}");
+        } else {
+            assert!(
+                is_zero(m),
+                "answer to {} after the stop: {m:?}",
+                m.answers_seq
+            );
+        }
+    }
+    // Every sample was answered, the stopped ones too.
+    assert_eq!(r.commands.len() as u64, last);
+}
+
+/// The plant applies 0 V with its drives disabled from sample `seq` on, up to its last sample.
+fn zero_volts_from(r: &LockstepRun, seq: u64) {
+    let last = r
+        .recording
+        .joint_states
+        .last()
+        .map(|j| j.msg.header.seq)
+        .unwrap();
+    let seqs: Vec<u64> = r.applied.iter().map(|m| m.header.seq).collect();
+    let expect: Vec<u64> = (1..=last).collect();
+    assert_eq!(seqs, expect, "every applied-voltage sample recorded");
+    assert!(last > seq + 10, "the plant ran on after the trip: {last}");
+    for m in &r.applied {
+        if m.header.seq < seq {
+            assert!(is_driving(m) || m.header.seq == 1, "before the trip: {m:?}");
+        } else {
+            assert!(is_zero(m), "sample {} after the trip: {m:?}", m.header.seq);
+        }
+    }
+}
+
 #[test]
 fn tracking_error_beyond_the_limit_stops_the_controller() {
-    let (code, s) = lockstep_run("ftr", "0.3", &["safety.max_tracking_error_m=1e-4"]);
-    assert_eq!(code, Some(4), "a latched fault fails the run");
-    assert!(faults_of(&s, "controller").contains(&"tracking_error".to_string()));
+    let limit = 1e-4;
+    // The same run without the limit: its first sample beyond 0.1 mm is where the stop belongs.
+    let free = lockstep_run("ftrf", "0.3", &[]);
+    let first = free
+        .telemetry
+        .rows()
+        .position(|r| r.error_norm_m() > limit)
+        .expect("the error exceeds 0.1 mm within 0.3 s");
+    let r = lockstep_run("ftr", "0.3", &["safety.max_tracking_error_m=1e-4"]);
+    let s = &r.summary;
+    assert_eq!(r.code, Some(4), "a latched fault fails the run");
+    assert!(faults_of(s, "controller").contains(&"tracking_error".to_string()));
     assert!(s["fault"].as_str().unwrap().contains("tracking_error"));
-    // No telemetry rows after the stop: the law no longer runs.
-    assert!(s["samples"].as_u64().unwrap() < 301, "{}", s["samples"]);
+    // The law ran up to and including the first violating sample, not one more: its row is
+    // the last one.
+    assert_eq!(
+        s["samples"].as_u64().unwrap(),
+        first as u64 + 1,
+        "{}",
+        s["samples"]
+    );
+    // Its command and every later one are 0 V (sample seq = index + 1).
+    commands_stop_at(&r.recording, first as u64 + 1);
     assert_eq!(s["timing"]["plant"]["state"], "finished");
 }
 
 #[test]
 fn contact_loss_beyond_the_limit_stops_the_controller() {
-    let (code, s) = lockstep_run(
+    let r = lockstep_run(
         "fcl",
         "0.2",
         &["contact.model=none", "safety.max_contact_loss_s=0.01"],
     );
-    assert_eq!(code, Some(4));
-    assert!(faults_of(&s, "controller").contains(&"contact_loss".to_string()));
-    // Stopped after ~10 ms of lost contact (sample time), not at once.
-    let rows = s["samples"].as_u64().unwrap();
-    assert!(rows > 5 && rows < 50, "{rows}");
+    let s = &r.summary;
+    assert_eq!(r.code, Some(4));
+    assert!(faults_of(s, "controller").contains(&"contact_loss".to_string()));
+    // Without a contact model no sample is in contact: lost since t = 0, more than 10 ms of
+    // sample time first at t = 11 ms, the twelfth sample; its row is the last.
+    assert_eq!(s["samples"].as_u64().unwrap(), 12, "{}", s["samples"]);
+    commands_stop_at(&r.recording, 12);
 }
 
 #[test]
 fn overcurrent_opens_the_drive_and_latches() {
     // i(0) of joint 1 is 1.86 A: a 1.5 A limit trips at the first physics step.
-    let (code, s) = lockstep_run("foc", "0.1", &["motors[0].current_limit_a=1.5"]);
-    assert_eq!(code, Some(4));
-    assert_eq!(faults_of(&s, "plant"), vec!["overcurrent".to_string()]);
-    assert!(s["fault"].as_str().unwrap().contains("plant: overcurrent"));
+    let r = lockstep_run("foc", "0.1", &["motors[0].current_limit_a=1.5"]);
+    assert_eq!(r.code, Some(4));
+    assert_eq!(
+        faults_of(&r.summary, "plant"),
+        vec!["overcurrent".to_string()]
+    );
+    assert!(r.summary["fault"]
+        .as_str()
+        .unwrap()
+        .contains("plant: overcurrent"));
+    // From the first sample after that step on: 0 V on every drive, and the tripped one open
+    // (no current through it).
+    zero_volts_from(&r, 2);
+    for j in r
+        .recording
+        .joint_states
+        .iter()
+        .filter(|j| j.msg.header.seq >= 2)
+    {
+        assert_eq!(j.msg.current_a[0], 0.0, "sample {}", j.msg.header.seq);
+    }
 }
 
 #[test]
 fn leaving_the_joint_limits_latches_the_plant() {
     // Soft limits 0.33 inside the URDF's: joint 1 leaves [0.33, 0.37] m at ~0.7 s.
-    let (code, s) = lockstep_run("fjl", "0.8", &["safety.joint_limit_margin=-0.33"]);
-    assert_eq!(code, Some(4));
-    assert_eq!(faults_of(&s, "plant"), vec!["joint_limit".to_string()]);
+    let r = lockstep_run("fjl", "0.8", &["safety.joint_limit_margin=-0.33"]);
+    assert_eq!(r.code, Some(4));
+    assert_eq!(
+        faults_of(&r.summary, "plant"),
+        vec!["joint_limit".to_string()]
+    );
+    // From the first sample that left the limits on, 0 V.
+    // (joint 1's URDF range [0, 0.7] m narrowed by 0.33 m on each side)
+    let (lo, hi) = (0.33, 0.37);
+    let out = r
+        .recording
+        .joint_states
+        .iter()
+        .find(|j| j.msg.q[0] < lo || j.msg.q[0] > hi)
+        .map(|j| j.msg.header.seq)
+        .expect("joint 1 left its soft limits");
+    zero_volts_from(&r, out);
 }
