@@ -54,7 +54,41 @@ fn every_key_with_a_wrong_type_is_refused_naming_the_key() {
             .unwrap_or_else(|| panic!("`{set}` was accepted"));
         let msg = e.to_string();
         assert!(msg.contains(key.as_str()), "`{set}`: {msg}");
+        // And through the command line: exit 2, the key named, nothing started or written.
+        let prefix = unique_prefix("bck");
+        let out = std::env::temp_dir().join(format!("{prefix}out"));
+        let r = Command::new(hfpc())
+            .args(["run", "--mode", "lockstep", "--quiet", "--config", CONFIG])
+            .arg("--set")
+            .arg(format!("runtime.iceoryx2_prefix={prefix}"))
+            .arg("--set")
+            .arg(&set)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "`{set}`: {err}");
+        assert!(err.contains(key.as_str()), "`{set}`: {err}");
+        assert!(!out.exists(), "`{set}`: {} created", out.display());
+        let files = prefix_files(&prefix);
+        assert!(files.is_empty(), "`{set}` opened the bus: {files:?}");
     }
+}
+
+/// The check above sees an opened bus: a node in a prefix leaves its files while it lives.
+#[test]
+fn an_opened_bus_is_seen_by_its_files() {
+    let prefix = unique_prefix("bcseen");
+    assert!(prefix_files(&prefix).is_empty());
+    let node = hfpc_bus::create_node("hfpc-test-seen", Some(&prefix)).unwrap();
+    let files = prefix_files(&prefix);
+    drop(node);
+    remove_prefix_files(&prefix);
+    assert!(
+        !files.is_empty(),
+        "no iceoryx2 file names the prefix {prefix}"
+    );
 }
 
 /// A copy of config/ in a temporary directory with the URDF edited by `edit`.
@@ -144,12 +178,25 @@ fn check_refusals(tag: &str, program: &str, args: &[&str], out_dir: bool) {
         for n in &needles {
             assert!(err.contains(n), "{program} {sets:?}: `{n}` not in: {err}");
         }
+        // The bus was never opened: iceoryx2 creates its files for the prefix (node, service
+        // and management segments) on the first node, and no one removed them yet.
+        let files = prefix_files(&prefix);
+        assert!(
+            files.is_empty(),
+            "{program} {sets:?} opened the bus: {files:?}"
+        );
         let (services, nodes) = leftovers(&prefix);
         assert!(
             services.is_empty() && nodes == 0,
             "{program} {sets:?} started something: {services:?} {nodes}"
         );
-        assert!(!out.join("summary.json").exists(), "{program} wrote output");
+        // Nothing was written: `hfpc run` creates the output directory (and its logs/) before
+        // it starts any service, so its absence proves that none was started.
+        assert!(
+            !out.exists(),
+            "{program} {sets:?} created {}",
+            out.display()
+        );
         let _ = std::fs::remove_dir_all(&out);
         remove_prefix_files(&prefix);
     }
@@ -205,6 +252,8 @@ fn an_unwritable_output_directory_is_refused_before_anything_starts() {
         let err = String::from_utf8_lossy(&r.stderr);
         assert!(!r.status.success(), "{args:?}");
         assert!(err.contains("not-a-directory"), "{args:?}: {err}");
+        let files = prefix_files(&prefix);
+        assert!(files.is_empty(), "{args:?} opened the bus: {files:?}");
         let (services, nodes) = leftovers(&prefix);
         assert!(services.is_empty() && nodes == 0, "{args:?}: {services:?}");
         remove_prefix_files(&prefix);
