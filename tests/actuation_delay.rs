@@ -51,18 +51,21 @@ fn ratios(a: &Summary, b: &Summary) -> [f64; 3] {
 /// Measured (2.3 s, rigid, adaptive, 30 % prior): d = 0: 0.577 mm max, 0.118 mm RMS, force
 /// 0.69 N RMS after transients. d = 0.5 ms compensated 0.570 / 0.129 / 0.71, ignored
 /// 0.726 / 0.147 / 0.98; d = 0.8 ms compensated 0.560 / 0.128 / 0.76, ignored 20.4 / 12.7 / 16.5.
+/// So compensated ÷ zero delay is at most 1.10 (the RMS at d = 0.5 and 0.8 ms), and ignored ÷
+/// compensated at d = 0.5 ms is 1.27 / 1.14 / 1.38. The runs are deterministic; the bounds keep
+/// a margin of about half the measured distance from 1 for a change of the law's numerics.
 #[test]
 fn compensated_delay_tracks_like_no_delay_and_uncompensated_is_clearly_worse() {
     let zero = run(0.0, 0.0);
     assert!(zero.stable);
-    for (d, ignored_at_least) in [(5e-4, [1.2, 1.0, 1.2]), (8e-4, [10.0, 10.0, 5.0])] {
+    for (d, ignored_at_least) in [(5e-4, [1.13, 1.07, 1.19]), (8e-4, [10.0, 10.0, 5.0])] {
         let compensated = run(d, d);
         let ignored = run(d, 0.0);
         assert!(compensated.stable, "d = {d}");
-        // Compensated: within 1.5× of the zero-delay run.
+        // Compensated: within 1.15× of the zero-delay run (measured at most 1.10×).
         let c = ratios(&compensated, &zero);
         eprintln!("d = {d}: compensated / zero delay (max, RMS, force): {c:.3?}");
-        assert!(c.iter().all(|r| *r < 1.5), "d = {d}: {c:?}");
+        assert!(c.iter().all(|r| *r < 1.15), "d = {d}: {c:?}");
         // Ignoring the same delay is clearly worse than compensating it.
         let i = ratios(&ignored, &compensated);
         eprintln!("d = {d}: ignored / compensated (max, RMS, force): {i:.3?}");

@@ -324,6 +324,10 @@ fn blocked_rotor_current_rises_with_l_over_r() {
     }
 }
 
+/// RK4 at 100 µs is converged for the plant (rigid contact, motors, a voltage changing every
+/// 100 µs): it agrees with 25 µs to what was measured here (relative differences q 7.9e-14,
+/// q̇ 1.7e-9, i 5.1e-8, λ 4.6e-6; the bounds are ten times those), and the differences shrink
+/// with the fourth power of the step.
 #[test]
 fn step_100us_and_25us_agree() {
     let run = |step: f64| {
@@ -339,23 +343,40 @@ fn step_100us_and_25us_agree() {
         (p.state(), p.sensors().normal_force_n)
     };
     let (a, fa) = run(1e-4);
+    let (h, fh) = run(5e-5);
     let (b, fb) = run(2.5e-5);
     let rel = |x: &nalgebra::DVector<f64>, y: &nalgebra::DVector<f64>| (x - y).norm() / y.norm();
-    assert!(rel(&a.q, &b.q) < 1e-4, "q {}", rel(&a.q, &b.q));
-    assert!(rel(&a.qd, &b.qd) < 1e-4, "qd {}", rel(&a.qd, &b.qd));
-    assert!(
-        rel(&a.current_a, &b.current_a) < 1e-4,
-        "i {}",
-        rel(&a.current_a, &b.current_a)
-    );
-    assert!(((fa - fb) / fb).abs() < 1e-4, "λ {fa} vs {fb}");
-    println!(
-        "100 µs vs 25 µs: rel q {:e}, qd {:e}, i {:e}, λ {:e}",
+    let d = [
         rel(&a.q, &b.q),
         rel(&a.qd, &b.qd),
         rel(&a.current_a, &b.current_a),
-        ((fa - fb) / fb).abs()
-    );
+        ((fa - fb) / fb).abs(),
+    ];
+    let d_half = [
+        rel(&h.q, &b.q),
+        rel(&h.qd, &b.qd),
+        rel(&h.current_a, &b.current_a),
+        ((fh - fb) / fb).abs(),
+    ];
+    println!("100 µs vs 25 µs: rel q, qd, i, λ {d:?}; 50 µs vs 25 µs {d_half:?}");
+    for (what, x, bound) in [
+        ("q", d[0], 1e-12),
+        ("qd", d[1], 2e-8),
+        ("i", d[2], 5e-7),
+        ("λ", d[3], 5e-5),
+    ] {
+        assert!(x < bound, "{what}: {x:e} (bound {bound:e})");
+    }
+    // Fourth order: with 25 µs as the reference, an error C·hᵖ gives (1 − 4⁻ᵖ)/(2⁻ᵖ − 4⁻ᵖ):
+    // 5 for p = 2, 9 for p = 3, 17 for p = 4, 33 for p = 5. Measured 19.7–19.8 for q̇, i and
+    // λ (q is at rounding level, 1e-14, and left out).
+    for (what, k) in [("qd", 1), ("i", 2), ("λ", 3)] {
+        let r = d[k] / d_half[k];
+        assert!(
+            (12.0..28.0).contains(&r),
+            "{what}: error ratio h / (h/2) {r}"
+        );
+    }
 }
 
 #[test]
