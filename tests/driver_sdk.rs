@@ -14,12 +14,15 @@ const BOUND: Duration = Duration::from_secs(30);
 
 #[test]
 fn the_mock_driver_is_selected_by_configuration_and_runs_the_loop() {
+    let _host = realtime_host();
     let prefix = unique_prefix("sdkm");
     let dir = tmp_dir("sdkm");
     let r = Command::new(hfpc())
         .args(["run", "--config", CONFIG, "--mode", "realtime", "--quiet"])
         .args(["--duration", "0.3", "--set", "plant.driver=mock", "--set"])
         .arg(format!("runtime.iceoryx2_prefix={prefix}"))
+        // The loop, not the host's stalls or the limits, is what this test is about.
+        .args(NOT_ABOUT_SAFETY)
         .arg("--out")
         .arg(&dir)
         .output()
@@ -29,7 +32,10 @@ fn the_mock_driver_is_selected_by_configuration_and_runs_the_loop() {
     let s: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(s["timing"]["plant"]["cycles"], 301);
     assert_eq!(s["timing"]["plant"]["faults"], serde_json::json!([]));
-    assert!(s["timing"]["controller"]["cycles"].as_u64().unwrap() > 150);
+    // The controller answered the mock drive's samples (at least 95 % of them: the run's
+    // `completed`).
+    assert!(s["timing"]["controller"]["cycles"].as_u64().unwrap() >= 286);
+    assert_eq!(s["completed"], true, "{s:#}");
     remove_prefix_files(&prefix);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -90,6 +96,7 @@ fn the_driver_settings_have_no_plant_physics_sections() {
 #[test]
 fn an_out_of_tree_rust_driver_plays_the_plant() {
     let example = custom_driver();
+    let _host = realtime_host();
     let prefix = unique_prefix("sdkx");
     let mut w = Watcher::new(&prefix);
     let drv = Command::new(&example)
@@ -103,18 +110,33 @@ fn an_out_of_tree_rust_driver_plays_the_plant() {
         ])
         .arg("--set")
         .arg(format!("bus.iceoryx2_prefix=\"{prefix}\""))
+        // A watchdog longer than any host stall seen here (71 ms at most), that a driver nobody
+        // answers still trips within the 500 periods waited for below.
+        .args(["--set", "timing.watchdog_missed_commands=250"])
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     let mut g = Guard(vec![
-        spawn(Role::Estimator, &prefix, "realtime", 60.0, &[]),
-        spawn(Role::Controller, &prefix, "realtime", 60.0, &[]),
+        spawn(
+            Role::Estimator,
+            &prefix,
+            "realtime",
+            60.0,
+            &NOT_ABOUT_SAFETY,
+        ),
+        spawn(
+            Role::Controller,
+            &prefix,
+            "realtime",
+            60.0,
+            &NOT_ABOUT_SAFETY,
+        ),
         drv,
     ]);
     let p = w.wait_for(Role::Plant, BOUND, |d| {
-        d.service_state() == ServiceState::Running && d.cycles > 200
+        d.service_state() == ServiceState::Running && d.cycles > 500
     });
     assert_eq!(p.pid, g.0[2].id());
     assert_eq!(
@@ -137,6 +159,7 @@ fn an_out_of_tree_rust_driver_plays_the_plant() {
 #[test]
 fn an_out_of_tree_rust_driver_runs_in_lockstep_to_the_end() {
     let example = custom_driver();
+    let _host = busy_host();
     let prefix = unique_prefix("sdkl");
     let mut w = Watcher::new(&prefix);
     let drv = Command::new(&example)
