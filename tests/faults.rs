@@ -378,6 +378,7 @@ fn plant_kill9_controller_stops_commanding_and_recovers_with_a_new_plant() {
     stop_all(&mut g);
     let (services, nodes) = leftovers(&prefix);
     assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
+    assert_only_global_mgmt_left(&prefix);
     remove_prefix_files(&prefix);
 }
 

@@ -223,6 +223,7 @@ fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
     }
     let (services, nodes) = leftovers(&prefix);
     assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
+    assert_only_global_mgmt_left(&prefix);
     remove_prefix_files(&prefix);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -287,9 +288,16 @@ fn replayed_plant_drives_a_new_controller_to_the_recorded_commands() {
             .spawn()
             .unwrap(),
     );
-    guard
-        .0
-        .push(spawn(Role::Controller, &prefix2, "realtime", 10.0, &known));
+    // A host stall must not make the controller's stale-input stop answer with 0 V.
+    let mut controller_args = known.to_vec();
+    controller_args.extend(["--set", "safety.max_input_age_s=5"]);
+    guard.0.push(spawn(
+        Role::Controller,
+        &prefix2,
+        "realtime",
+        10.0,
+        &controller_args,
+    ));
     let mut watcher = Watcher::new(&prefix2);
     watcher.wait_for(Role::Controller, Duration::from_secs(30), |_| true);
     let r = Command::new(hfpc())

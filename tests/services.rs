@@ -98,6 +98,7 @@ fn lockstep_equals_simulate(tag: &str, sets: &[&str]) {
     assert!(run.join("overview.png").is_file());
     let (services, nodes) = leftovers(&prefix);
     assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
+    assert_only_global_mgmt_left(&prefix);
     remove_prefix_files(&prefix);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -139,6 +140,7 @@ fn full_experiment_lockstep_equals_simulate(contact: &str) {
         same_as_simulate(&run, &sim.join(kind), samples, &format!("{kind}/{contact}"));
         let (services, nodes) = leftovers(&prefix);
         assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
+        assert_only_global_mgmt_left(&prefix);
         remove_prefix_files(&prefix);
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -252,6 +254,7 @@ fn short_realtime_run_completes_without_fault() {
     }
     let (services, nodes) = leftovers(&prefix);
     assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
+    assert_only_global_mgmt_left(&prefix);
     remove_prefix_files(&prefix);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -295,6 +298,7 @@ fn sigterm_stops_every_service_cleanly_and_leaves_no_service() {
     let (services, nodes) = leftovers(&prefix);
     assert!(services.is_empty(), "stale services: {services:?}");
     assert_eq!(nodes, 0, "stale nodes");
+    assert_only_global_mgmt_left(&prefix);
     remove_prefix_files(&prefix);
 }
 

@@ -287,6 +287,19 @@ fn find_matching(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>) {
     }
 }
 
+/// After every process of `prefix` has ended, iceoryx2 0.10 leaves exactly one file behind: the
+/// prefix's global management segment (`…global_mgmt` in /dev/shm, removed by
+/// [`remove_prefix_files`]). Any other file is a node or service a process did not release.
+pub fn assert_only_global_mgmt_left(prefix: &str) {
+    let files = prefix_files(prefix);
+    let others: Vec<_> = files
+        .iter()
+        .filter(|f| !f.to_string_lossy().ends_with(".global_mgmt"))
+        .collect();
+    assert!(others.is_empty(), "left behind in {prefix}: {others:?}");
+    assert!(files.len() <= 1, "left behind in {prefix}: {files:?}");
+}
+
 /// Remove the files iceoryx2 keeps per prefix (its global management segment).
 pub fn remove_prefix_files(prefix: &str) {
     for dir in IOX_DIRS {
