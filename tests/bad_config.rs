@@ -40,7 +40,23 @@ fn every_key_with_a_wrong_type_is_refused_naming_the_key() {
     let root: toml::Value = toml::from_str(&text).unwrap();
     let mut keys = Vec::new();
     leaves("", &root, &mut keys);
-    assert!(keys.len() > 60, "{} keys", keys.len());
+    let in_file = keys.len();
+    assert!(in_file > 60, "{in_file} keys");
+    // And every key the schema fills in with a default (the effective configuration), which
+    // paper.toml does not spell out.
+    let effective = toml::Value::try_from(Config::load(Path::new(CONFIG), &[]).unwrap()).unwrap();
+    let mut all = Vec::new();
+    leaves("", &effective, &mut all);
+    for (k, v) in all {
+        if !keys.iter().any(|(key, _)| *key == k) {
+            keys.push((k, v));
+        }
+    }
+    assert!(keys.len() > in_file, "the defaults add keys");
+    println!(
+        "{in_file} keys in paper.toml, {} with the defaults",
+        keys.len()
+    );
     for (key, value) in &keys {
         // A value of another TOML type.
         let wrong = match value {
