@@ -614,7 +614,7 @@ fn bad_commands_are_refused_counted_and_never_applied() {
         let a = applied.wait_for(BOUND, 0, |m| m.header.seq == 1);
         assert!(is_zero(&a), "{a:?}");
     }
-    // A valid command is applied (saturated at the supply, here within it).
+    // A valid command within the supply is applied exactly.
     fake.send(1, 3, [1.0, 2.0, 3.0]);
     fake.sample(BOUND, 2);
     let a = applied.wait_for(BOUND, 1, |m| m.header.seq == 2);
@@ -622,6 +622,15 @@ fn bad_commands_are_refused_counted_and_never_applied() {
     assert_eq!(a.answers_seq, 1);
     assert_eq!(&a.voltage_v[..3], &[1.0, 2.0, 3.0]);
     let d = w.wait_for(Role::Plant, BOUND, |d| d.cycles == 1);
+    assert_eq!(d.refused_inputs, 3);
+    // A valid command beyond the 48 V supply (but within the validation range) is applied
+    // saturated at the supply, not refused.
+    fake.send(2, 3, [1.0, -60.0, 100.0]);
+    fake.sample(BOUND, 3);
+    let a = applied.wait_for(BOUND, 2, |m| m.header.seq == 3);
+    assert_eq!((a.enable, a.answers_seq), (1, 2));
+    assert_eq!(&a.voltage_v[..3], &[1.0, -48.0, 48.0]);
+    let d = w.wait_for(Role::Plant, BOUND, |d| d.cycles == 2);
     assert_eq!(d.refused_inputs, 3);
     drop(fake);
     drop(w);

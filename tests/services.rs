@@ -146,6 +146,20 @@ fn full_experiment_lockstep_equals_simulate(contact: &str) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The host lock keeps real-time tests apart from CPU-heavy ones: while a CPU-heavy test holds
+/// it (from any thread or process), a real-time test cannot take it.
+#[test]
+fn the_host_lock_keeps_realtime_tests_apart_from_busy_ones() {
+    let busy = busy_host();
+    assert!(
+        try_realtime_host().is_none(),
+        "exclusive beside a shared hold"
+    );
+    // A second CPU-heavy test runs beside the first.
+    let other = std::thread::spawn(busy_host).join().unwrap();
+    drop((busy, other));
+}
+
 #[test]
 fn the_full_experiment_in_lockstep_equals_simulate_for_every_controller_rigid() {
     full_experiment_lockstep_equals_simulate("rigid");

@@ -39,15 +39,20 @@ pub fn hfpc() -> &'static str {
 /// CPU-heavy tests hold it shared: they run beside each other, never beside a real-time one.
 pub struct HostLock(std::fs::File);
 
-fn host_lock(exclusive: bool) -> HostLock {
-    use std::os::fd::AsRawFd;
+/// The lock file, under the target directory (shared by every test binary built into it).
+fn lock_file() -> std::fs::File {
     let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("hfpc-realtime-tests.lock");
-    let file = std::fs::OpenOptions::new()
+    std::fs::OpenOptions::new()
         .create(true)
         .truncate(false)
         .write(true)
         .open(&path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn host_lock(exclusive: bool) -> HostLock {
+    use std::os::fd::AsRawFd;
+    let file = lock_file();
     let op = if exclusive {
         libc::LOCK_EX
     } else {
@@ -60,18 +65,22 @@ fn host_lock(exclusive: bool) -> HostLock {
             return HostLock(file);
         }
         let e = std::io::Error::last_os_error();
-        assert_eq!(
-            e.kind(),
-            std::io::ErrorKind::Interrupted,
-            "flock {}: {e}",
-            path.display()
-        );
+        assert_eq!(e.kind(), std::io::ErrorKind::Interrupted, "flock: {e}");
     }
 }
 
 /// Held by every test that runs services in real time (alone on the host).
 pub fn realtime_host() -> HostLock {
     host_lock(true)
+}
+
+/// The real-time hold if it is free now (for the test of the lock itself).
+pub fn try_realtime_host() -> Option<HostLock> {
+    use std::os::fd::AsRawFd;
+    let file = lock_file();
+    // SAFETY: flock(2) on a descriptor this function owns.
+    let r = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    (r == 0).then_some(HostLock(file))
 }
 
 /// Held by every CPU-heavy test of a binary that also holds real-time tests.

@@ -251,3 +251,32 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
     ));
     Ok(Report { json, text: t })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_timing_figure_is_an_error_not_zero() {
+        let pct = json!({"p50": 1, "p99": 2, "p999": 3, "max": 4});
+        let full = json!({"timing": {"controller": {
+            "cycles": 10, "deadline_misses": 1, "overruns": 0,
+            "wakeup_latency_ns": pct, "sample_to_command_ns": pct}}});
+        let r = service_run(&full, Role::Controller).unwrap();
+        assert_eq!((r.cycles, r.wakeup, r.misses), (10, [1, 2, 3, 4], 1));
+        for drop in ["cycles", "deadline_misses", "wakeup_latency_ns"] {
+            let mut v = full.clone();
+            v["timing"]["controller"]
+                .as_object_mut()
+                .unwrap()
+                .remove(drop);
+            assert!(service_run(&v, Role::Controller).is_err(), "{drop}");
+        }
+        let mut v = full.clone();
+        v["timing"]["controller"]["wakeup_latency_ns"]
+            .as_object_mut()
+            .unwrap()
+            .remove("p99");
+        assert!(service_run(&v, Role::Controller).is_err(), "p99");
+    }
+}
