@@ -1,6 +1,7 @@
 //! Recording, plotting and replaying a deployment, with real processes. Every test
 //! runs in its own iceoryx2 prefix; the MCAP files are read back with the Rust `mcap` crate
-//! and (when the packages are installed; always under CI) with the official Python reader.
+//! and with the official Python reader (where its package is missing the check says so and is
+//! left out, except under CI, where that fails).
 
 mod common;
 
@@ -144,6 +145,7 @@ fn python_check(file: &Path, rec: &Recording, contiguous: &[String]) {
 
 #[test]
 fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
+    let _host = busy_host();
     let prefix = unique_prefix("rec");
     let dir = tmp_dir("rec");
     let mcap = lockstep_run(&prefix, &dir, "0.4", &[]);
@@ -179,10 +181,12 @@ fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
     );
     let mut run_summary = read_json(&dir.join("run/summary.json"));
     if let serde_json::Value::Object(o) = &mut run_summary {
-        // Keys only a run knows (its mode, the services' timing, the effective delay).
+        // Keys only a run knows (its mode, the services' timing, the effective delay, the
+        // safety limits it ran with).
         o.remove("mode");
         o.remove("timing");
         o.remove("actuation_delay_s");
+        o.remove("limits");
     }
     let plot_summary = read_json(&plots.join("summary.json"));
     let diff = json_diff(&plot_summary, &run_summary, 0.0, "");
@@ -205,12 +209,14 @@ fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
     }
     let (services, nodes) = leftovers(&prefix);
     assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
+    assert_only_global_mgmt_left(&prefix);
     remove_prefix_files(&prefix);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn sixty_second_lockstep_run_at_1khz_records_every_sample() {
+    let _host = busy_host();
     let prefix = unique_prefix("rec60");
     let dir = tmp_dir("rec60");
     let mcap = lockstep_run(&prefix, &dir, "60", &[]);
@@ -236,6 +242,8 @@ fn sixty_second_lockstep_run_at_1khz_records_every_sample() {
 /// the new controller answers every replayed sample with the recorded voltages, bit for bit.
 #[test]
 fn replayed_plant_drives_a_new_controller_to_the_recorded_commands() {
+    // A real-time controller answers the replayed samples.
+    let _host = realtime_host();
     let prefix = unique_prefix("rpl");
     let dir = tmp_dir("rpl");
     // Both controllers compensate the same actuation delay: the lockstep recording latches at
@@ -266,9 +274,16 @@ fn replayed_plant_drives_a_new_controller_to_the_recorded_commands() {
             .spawn()
             .unwrap(),
     );
-    guard
-        .0
-        .push(spawn(Role::Controller, &prefix2, "realtime", 10.0, &known));
+    // A host stall must not make the controller's stale-input stop answer with 0 V.
+    let mut controller_args = known.to_vec();
+    controller_args.extend(["--set", "safety.max_input_age_s=5"]);
+    guard.0.push(spawn(
+        Role::Controller,
+        &prefix2,
+        "realtime",
+        10.0,
+        &controller_args,
+    ));
     let mut watcher = Watcher::new(&prefix2);
     watcher.wait_for(Role::Controller, Duration::from_secs(30), |_| true);
     let r = Command::new(hfpc())
