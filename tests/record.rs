@@ -7,7 +7,10 @@ mod common;
 
 use common::*;
 use hfpc_bus::Role;
-use hfpc_record::{MessageKind, Recording, META_CONFIG, META_RECORDING, META_SUMMARY};
+use hfpc_bus::{
+    AdaptationSignals, ForceSensor, JointState, MotorCommand, NodeDiagnostics, ParameterEstimate,
+};
+use hfpc_record::{BusMessage, MessageKind, Recording, META_CONFIG, META_RECORDING, META_SUMMARY};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -110,11 +113,53 @@ fn assert_complete(rec: &Recording, samples: u64) {
     assert_eq!(rec.metadata[META_CONFIG]["mode"], "lockstep");
 }
 
-fn python_check(file: &Path, rec: &Recording, contiguous: &[String]) {
+/// Every message of `file` as the Rust side reads it — the `mcap` crate and the hfpc codec
+/// (decoded, then encoded again) — per topic in file order: what the Python reader's values
+/// are compared with.
+fn rust_view(file: &Path) -> BTreeMap<String, Vec<serde_json::Value>> {
+    fn reencode<T: BusMessage>(data: &[u8]) -> serde_json::Value {
+        let mut out = Vec::new();
+        T::decode_json(data).unwrap().encode_json(&mut out);
+        serde_json::from_slice(&out).unwrap()
+    }
+    let buf = std::fs::read(file).unwrap();
+    let mut view: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        let name = m
+            .channel
+            .schema
+            .as_ref()
+            .map(|s| s.name.as_str())
+            .unwrap_or("");
+        let v = match MessageKind::from_type_name(name) {
+            Some(MessageKind::JointState) => reencode::<JointState>(&m.data),
+            Some(MessageKind::ForceSensor) => reencode::<ForceSensor>(&m.data),
+            Some(MessageKind::MotorCommand) => reencode::<MotorCommand>(&m.data),
+            Some(MessageKind::AdaptationSignals) => reencode::<AdaptationSignals>(&m.data),
+            Some(MessageKind::ParameterEstimate) => reencode::<ParameterEstimate>(&m.data),
+            Some(MessageKind::NodeDiagnostics) => reencode::<NodeDiagnostics>(&m.data),
+            None => panic!("{}: no hfpc type {name}", m.channel.topic),
+        };
+        view.entry(m.channel.topic.clone()).or_default().push(v);
+    }
+    view
+}
+
+/// The official Python reader on `file`: channels, schemas, every `validate_every`-th message
+/// against its JSON Schema, counts, sequence order (`contiguous` topics run 1..n), and, with
+/// `compare_values`, every message equal to the Rust reader's.
+fn python_check(
+    file: &Path,
+    rec: &Recording,
+    contiguous: &[String],
+    compare_values: bool,
+    validate_every: usize,
+) {
     if !python_has(
         "Python MCAP check",
-        "mcap.reader, hfpc_contract",
-        &format!("pip install mcap==1.6.0; {PIP_CONTRACT}"),
+        "mcap.reader, jsonschema, hfpc_contract",
+        &format!("pip install mcap==1.6.0 jsonschema==4.26.0; {PIP_CONTRACT}"),
     ) {
         return;
     }
@@ -124,16 +169,22 @@ fn python_check(file: &Path, rec: &Recording, contiguous: &[String]) {
         .map(|c| (c.topic.as_str(), c.messages))
         .collect();
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/mcap_check.py");
-    let out = Command::new("python3")
-        .arg(script)
+    let mut cmd = Command::new("python3");
+    cmd.arg(script)
         .arg("--file")
         .arg(file)
         .arg("--expect")
         .arg(serde_json::to_string(&expect).unwrap())
         .arg("--contiguous")
         .arg(contiguous.join(","))
-        .output()
-        .unwrap();
+        .arg("--validate-every")
+        .arg(validate_every.to_string());
+    let values = file.with_extension("rust_view.json");
+    if compare_values {
+        std::fs::write(&values, serde_json::to_vec(&rust_view(file)).unwrap()).unwrap();
+        cmd.arg("--values").arg(&values);
+    }
+    let out = cmd.output().unwrap();
     assert!(
         out.status.success(),
         "{}{}",
@@ -161,6 +212,8 @@ fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
         &mcap,
         &rec,
         &["joint_state", "force_sensor", "motor_command"].map(topic),
+        true,
+        1,
     );
 
     // The table rebuilt from the bus messages is the controller's own telemetry, exactly.
@@ -233,6 +286,15 @@ fn sixty_second_lockstep_run_at_1khz_records_every_sample() {
     for c in &rec.channels {
         assert_eq!(stats.channel_message_counts.get(&c.id), Some(&c.messages));
     }
+    // The Python reader on the long recording too: counts, order, and a schema check of one
+    // message in 101 (all of them would take longer than the run).
+    python_check(
+        &mcap,
+        &rec,
+        &["joint_state", "force_sensor", "motor_command"].map(topic),
+        false,
+        101,
+    );
     remove_prefix_files(&prefix);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,8 +1,12 @@
 """Read an hfpc MCAP recording with the official Python `mcap` reader (pip install mcap) and
-check its channels, schemas, message counts and sequence numbers (run by
-`cargo test --test record`; needs the hfpc_contract package, `python3 -m pip install ./python`).
+check it independently of the Rust reader: its channels and schemas, every message validated
+against its channel's JSON Schema (the `jsonschema` package), the counts, the sequence numbers in
+the order the file holds them, and — given the Rust side's decoding — every message's values
+(run by `cargo test --test record`; needs the hfpc_contract package, `python3 -m pip install
+./python`).
 
 Usage: mcap_check.py --file run.mcap --expect '{"<topic>": <count>, ...}' [--contiguous topic,...]
+       [--values rust_view.json] [--validate-every N]
 Exit 0 and one summary line on success; exit 1 with the reason otherwise.
 """
 
@@ -11,6 +15,7 @@ import json
 import sys
 
 import hfpc_contract as hc
+import jsonschema
 from mcap.reader import make_reader
 
 #: Topic suffix -> the versioned type name its schema must carry (from the contract package).
@@ -41,9 +46,15 @@ def main():
     ap.add_argument("--file", required=True)
     ap.add_argument("--expect", required=True, help="JSON object topic -> message count")
     ap.add_argument("--contiguous", default="", help="topics whose seq must run 1..count")
+    ap.add_argument("--values", help="JSON object topic -> the Rust reader's messages, in order")
+    ap.add_argument("--validate-every", type=int, default=1, help="validate every N-th message")
     a = ap.parse_args()
     expect = json.loads(a.expect)
     contiguous = [t for t in a.contiguous.split(",") if t]
+    values = None
+    if a.values:
+        with open(a.values) as f:
+            values = json.load(f)
 
     with open(a.file, "rb") as f:
         reader = make_reader(f)
@@ -65,28 +76,53 @@ def main():
             js = json.loads(schema.data)
             if js.get("title") != schema.name or js.get("type") != "object":
                 fail(f"{topic}: schema text {js.get('title')} {js.get('type')}")
+            try:
+                jsonschema.validators.validator_for(js).check_schema(js)
+            except jsonschema.SchemaError as e:
+                fail(f"{topic}: not a valid JSON Schema: {e.message}")
             stat = summary.statistics.channel_message_counts.get(ch.id, 0)
             if stat != expect[topic]:
                 fail(f"{topic}: statistics count {stat} != {expect[topic]}")
 
         counts = {t: 0 for t in expect}
-        seqs = {t: [] for t in contiguous}
-        for schema, channel, message in reader.iter_messages():
-            counts[channel.topic] += 1
+        last_seq = {t: 0 for t in expect}
+        validators = {}
+        validated = 0
+        # File order: the order the recorder wrote, which is each channel's receive order.
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            t = channel.topic
+            i = counts[t]
+            counts[t] += 1
             body = json.loads(message.data)
-            required = json.loads(schema.data)["required"]
-            missing = [k for k in required if k not in body]
-            if missing:
-                fail(f"{channel.topic}: message without {missing}")
+            if schema.id not in validators:
+                js = json.loads(schema.data)
+                validators[schema.id] = jsonschema.validators.validator_for(js)(js)
+            if i % a.validate_every == 0:
+                err = jsonschema.exceptions.best_match(validators[schema.id].iter_errors(body))
+                if err is not None:
+                    fail(f"{t} message {i + 1}: {err.message} at {list(err.absolute_path)}")
+                validated += 1
             if body["header"]["stamp_ns"] != message.publish_time:
-                fail(f"{channel.topic}: publish_time {message.publish_time} != stamp_ns")
-            if channel.topic in seqs:
-                seqs[channel.topic].append(body["header"]["seq"])
+                fail(f"{t}: publish_time {message.publish_time} != stamp_ns")
+            seq = body["header"]["seq"]
+            want = last_seq[t] + 1 if t in contiguous else None
+            if (want is not None and seq != want) or seq <= last_seq[t]:
+                fail(f"{t}: message {i + 1} has seq {seq} after {last_seq[t]}")
+            last_seq[t] = seq
+            if values is not None:
+                rust = values.get(t)
+                if rust is None or i >= len(rust):
+                    fail(f"{t}: message {i + 1} is not in the Rust reader's view")
+                if body != rust[i]:
+                    diff = {k: (body.get(k), rust[i].get(k)) for k in body if body.get(k) != rust[i].get(k)}
+                    fail(f"{t} message {i + 1}: Python and Rust read different values: {diff}")
         for t, n in expect.items():
             if counts[t] != n:
                 fail(f"{t}: read {counts[t]} messages, expected {n}")
-        for t, s in seqs.items():
-            if sorted(s) != list(range(1, expect[t] + 1)):
+            if values is not None and len(values.get(t, [])) != n:
+                fail(f"{t}: the Rust reader saw {len(values.get(t, []))} messages, Python {n}")
+        for t in contiguous:
+            if last_seq[t] != expect[t]:
                 fail(f"{t}: sequence numbers are not 1..{expect[t]}")
 
         names = [m.name for m in reader.iter_metadata()]
@@ -97,7 +133,11 @@ def main():
         if summary_meta.metadata.get("missing") != "0":
             fail(f"recorder reports missing messages: {summary_meta.metadata.get('missing')}")
     total = sum(counts.values())
-    print(f"mcap_check: {len(topics)} channels, {total} messages, schemas and counts OK")
+    what = "values equal to Rust's, " if values is not None else ""
+    print(
+        f"mcap_check: {len(topics)} channels, {total} messages ({validated} validated against "
+        f"their schema), {what}order, schemas and counts OK"
+    )
 
 
 if __name__ == "__main__":
