@@ -18,6 +18,7 @@ fn python_reads_rust_joint_state_and_answers() {
     ) {
         return;
     }
+    let _host = common::busy_host();
 
     let prefix = common::unique_prefix("py");
     let names = ServiceNames::new("hfpc/pytest");

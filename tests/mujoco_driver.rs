@@ -13,7 +13,7 @@
 
 mod common;
 
-use common::{hfpc, tmp_dir, unique_prefix, wait_exit, CONFIG};
+use common::{busy_host, hfpc, tmp_dir, unique_prefix, wait_exit, CONFIG};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -112,6 +112,7 @@ fn mujoco_physics_matches_the_rust_plant_open_loop() {
     if !python_ready("mujoco_physics_matches_the_rust_plant_open_loop") {
         return;
     }
+    let _host = busy_host();
     // (contact, voltage change from equilibrium, tolerances q, i (A), λ (N)). Free motion and
     // the compliant contact agree to the integration error (second order, ~1e-9 here); the
     // rigid contact to the Baumgarte drift MuJoCo's constraint leaves (it omits J̇q̇).
@@ -255,6 +256,8 @@ fn controller_on_the_mujoco_plant_keeps_contact_and_tracks() {
     if !python_ready("controller_on_the_mujoco_plant_keeps_contact_and_tracks") {
         return;
     }
+    // Lockstep and CPU-heavy (two plants, three services): never beside a real-time test.
+    let _host = busy_host();
     // 1 s: the 0.5 s hold (π1, π2 converge), the first corner and 0.5 s along edge A→B.
     let duration_s = 1.0;
     // The last case: commands latched 0.5 ms after each sample (the real-time timing contract
@@ -272,18 +275,24 @@ fn controller_on_the_mujoco_plant_keeps_contact_and_tracks() {
         assert_eq!(mj["stable"], true, "{contact}: {mj}");
         assert_eq!(mj["contact_kept"], true, "{contact}: {mj}");
         assert_eq!(num(&mj, "contact_lost_s"), 0.0, "{contact}");
+        // The 1 s runs measured here: max error 0.570–0.577 mm, force RMS after transients
+        // 0.72–0.74 N on either plant; the bounds leave 13–15 % for a changed controller.
         let e_max = num(&mj, "position_error_max_m");
-        assert!(e_max < 1e-3, "{contact}: max in-plane error {e_max} m");
+        assert!(e_max < 0.65e-3, "{contact}: max in-plane error {e_max} m");
         let f_rms = num(&mj, "force_error_rms_after_transients_n");
-        assert!(f_rms < 2.0, "{contact}: force error RMS {f_rms} N");
+        assert!(f_rms < 0.85, "{contact}: force error RMS {f_rms} N");
         assert!(num(&mj, "force_min_n") > 2.0, "{contact}: {mj}");
-        // The cross-check: the same controller on two independent plants, same metrics.
-        for (key, tol) in [
-            ("position_error_max_m", 2e-5),
-            ("position_error_rms_m", 5e-6),
-            ("force_error_rms_after_transients_n", 0.05),
-            ("force_max_n", 0.5),
+        // The cross-check: the same controller on two independent plants, same metrics. The
+        // relative disagreement measured here is at most 0.27 % (RMS error, compliant contact;
+        // 0.02–0.24 % for the others); 1 % leaves a factor of 3.7 and fails for a plant whose
+        // dynamics, motors or contact differ by a percent.
+        for key in [
+            "position_error_max_m",
+            "position_error_rms_m",
+            "force_error_rms_after_transients_n",
+            "force_max_n",
         ] {
+            let tol = 0.01 * num(&rust, key).abs();
             let (a, b) = (num(&rust, key), num(&mj, key));
             assert!(
                 (a - b).abs() <= tol,
