@@ -1,134 +1,409 @@
-//! Time per call of the dynamics algorithms on paper4dof (joint4 locked, 3 dof), next to
-//! Pinocchio's figures (anchors measured through Python; about 0.15 µs of each is binding
-//! overhead). Hand-written harness (criterion cannot print anchors): per function, batches
-//! sized to ≈ 20 ms, 11 batches, the median per-call time is reported.
+//! Time per call of the rigid-body algorithms next to native Pinocchio, measured in the same
+//! run: `cargo bench --bench dynamics`. Hand-written harness (criterion cannot print an anchor).
+//!
+//! Protocol, identical on both sides:
+//! - robots: paper4dof with joint4 locked (3 dof) and all four joints, arm6dof (UR5-like),
+//!   arm7dof (Panda-like), from config/robots/;
+//! - a sequence of K = 16 random states (q within the joint limits, q̇, q̈, τ), written to a file
+//!   that the Pinocchio probe reads: call k of a batch uses state k mod K, so consecutive calls
+//!   never share a q and hfpc's placement cache (which only skips a recomputation at a bit-equal
+//!   q) never serves a call;
+//! - per algorithm the batch size is chosen once so that hfpc's batch takes ≈ 20 ms, and both
+//!   sides then run batches of exactly that many calls;
+//! - 3 rounds × 11 batch pairs per algorithm, hfpc's batch and Pinocchio's back to back in
+//!   alternating order, so a phase of the shared machine hits both alike; each pair gives a
+//!   ratio. Printed: the median batch time of each side, the median of the per-pair ratios and
+//!   the range of the three rounds' median ratios.
+//!
+//! Pinocchio 4.1 (pip `pin`) is compiled from its headers with `-O3 -march=native` once, cached
+//! under the target directory (benches/anchors/pinocchio/). If it cannot be built or started
+//! the bench prints hfpc's times, says why, and exits with status 1: there is no fallback figure.
 
-mod common;
+mod anchors;
 
-use common::time_per_call;
 use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
 
+use anchors::machine_state;
+use anchors::pinocchio_anchor::{self, Pinocchio, Prepared};
 use hfpc_dynamics::{
     aba, compute_coriolis_matrix, compute_frame_jacobian, crba, forward_kinematics,
     frame_placement, joint_torque_regressor, rnea, Arm, ArmDynamics, Data,
 };
-use hfpc_model::load_urdf;
+use hfpc_model::{load_urdf, JointLock, Model};
 use nalgebra::{DMatrix, DVector};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
-/// Pinocchio through Python (µs per call) and the binding overhead included in it.
-const PYTHON_OVERHEAD_US: f64 = 0.15;
+const STATES: usize = 16;
+const BATCH_S: f64 = 0.02;
+const ROUNDS: usize = 3;
+const PAIRS: usize = 11;
+
+/// hfpc's algorithms, each paired with the Pinocchio call(s) it is compared with.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Alg {
+    Fk,
+    Jacobian,
+    Rnea,
+    Crba,
+    Aba,
+    Regressor,
+    Coriolis,
+}
+
+/// (row label, hfpc algorithm, Pinocchio request of pinbench.cpp).
+const ROWS: [(&str, Alg, &str); 9] = [
+    ("FK + frame placement", Alg::Fk, "fk"),
+    ("frame Jacobian (LWA)", Alg::Jacobian, "jacobian"),
+    ("RNEA", Alg::Rnea, "rnea"),
+    ("ABA", Alg::Aba, "aba"),
+    ("Coriolis matrix", Alg::Coriolis, "coriolis"),
+    ("CRBA vs crba (upper tri.)", Alg::Crba, "crba"),
+    ("CRBA vs crba WORLD (upper)", Alg::Crba, "crba_world"),
+    ("CRBA vs crba + symmetrize", Alg::Crba, "crba_sym"),
+    ("regressor (n × 10n)", Alg::Regressor, "regressor"),
+];
+
+struct Robot {
+    name: &'static str,
+    urdf: &'static str,
+    locks: &'static [&'static str],
+    base_params: Option<&'static str>,
+}
+
+const ROBOTS: [Robot; 4] = [
+    Robot {
+        name: "paper4dof-3dof",
+        urdf: "config/robots/paper4dof.urdf",
+        locks: &["joint4=0"],
+        base_params: Some("config/robots/paper4dof.base_params.toml"),
+    },
+    Robot {
+        name: "paper4dof-4dof",
+        urdf: "config/robots/paper4dof.urdf",
+        locks: &[],
+        base_params: None,
+    },
+    Robot {
+        name: "arm6dof",
+        urdf: "config/robots/arm6dof.urdf",
+        locks: &[],
+        base_params: None,
+    },
+    Robot {
+        name: "arm7dof",
+        urdf: "config/robots/arm7dof.urdf",
+        locks: &[],
+        base_params: None,
+    },
+];
+
+struct State {
+    q: DVector<f64>,
+    qd: DVector<f64>,
+    qdd: DVector<f64>,
+    tau: DVector<f64>,
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn states(model: &Model, seed: u64) -> Vec<State> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = model.nv();
+    (0..STATES)
+        .map(|_| {
+            let q = DVector::from_fn(n, |i, _| {
+                let j = &model.joints[i];
+                let (lo, hi) = if j.lower.is_finite() && j.upper.is_finite() && j.lower < j.upper {
+                    (j.lower, j.upper)
+                } else {
+                    (-std::f64::consts::PI, std::f64::consts::PI)
+                };
+                rng.gen_range(lo..hi)
+            });
+            let mut uniform = |a: f64| DVector::from_fn(n, |_, _| rng.gen_range(-a..a));
+            State {
+                q,
+                qd: uniform(2.0),
+                qdd: uniform(2.0),
+                tau: uniform(20.0),
+            }
+        })
+        .collect()
+}
+
+/// The states as pinbench.cpp reads them (Rust's shortest round-trip decimal form).
+fn seq_text(states: &[State], n: usize) -> String {
+    let mut s = format!("{} {n}\n", states.len());
+    for st in states {
+        let all: Vec<String> = [&st.q, &st.qd, &st.qdd, &st.tau]
+            .iter()
+            .flat_map(|v| v.iter().map(|x| format!("{x:?}")))
+            .collect();
+        s.push_str(&all.join(" "));
+        s.push('\n');
+    }
+    s
+}
+
+struct Hfpc<'a> {
+    model: &'a Model,
+    data: Data,
+    states: &'a [State],
+    tool: usize,
+    jac: DMatrix<f64>,
+}
+
+impl Hfpc<'_> {
+    /// Mean time per call (µs) of `iters` calls, call k on state k mod K.
+    fn batch(&mut self, alg: Alg, iters: usize) -> f64 {
+        let (m, d, s, tool) = (self.model, &mut self.data, self.states, self.tool);
+        let jac = &mut self.jac;
+        let k_states = s.len();
+        let t = Instant::now();
+        match alg {
+            Alg::Fk => {
+                for k in 0..iters {
+                    forward_kinematics(m, d, black_box(&s[k % k_states].q));
+                    black_box(frame_placement(m, d, tool));
+                }
+            }
+            Alg::Jacobian => {
+                for k in 0..iters {
+                    compute_frame_jacobian(m, d, black_box(&s[k % k_states].q), tool, jac);
+                    black_box(&*jac);
+                }
+            }
+            Alg::Rnea => {
+                for k in 0..iters {
+                    let st = &s[k % k_states];
+                    black_box(rnea(m, d, black_box(&st.q), &st.qd, &st.qdd));
+                }
+            }
+            Alg::Crba => {
+                for k in 0..iters {
+                    black_box(crba(m, d, black_box(&s[k % k_states].q)));
+                }
+            }
+            Alg::Aba => {
+                for k in 0..iters {
+                    let st = &s[k % k_states];
+                    black_box(aba(m, d, black_box(&st.q), &st.qd, &st.tau));
+                }
+            }
+            Alg::Regressor => {
+                for k in 0..iters {
+                    let st = &s[k % k_states];
+                    black_box(joint_torque_regressor(
+                        m,
+                        d,
+                        black_box(&st.q),
+                        &st.qd,
+                        &st.qdd,
+                    ));
+                }
+            }
+            Alg::Coriolis => {
+                for k in 0..iters {
+                    let st = &s[k % k_states];
+                    black_box(compute_coriolis_matrix(m, d, black_box(&st.q), &st.qd));
+                }
+            }
+        }
+        t.elapsed().as_secs_f64() / iters as f64 * 1e6
+    }
+
+    /// Batch size giving ≈ 20 ms (also the warm-up).
+    fn calibrate(&mut self, alg: Alg) -> usize {
+        let mut iters = 16;
+        while self.batch(alg, iters) * 1e-6 * (iters as f64) < BATCH_S {
+            iters *= 2;
+        }
+        iters
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn model_of(robot: &Robot) -> (Model, Vec<JointLock>) {
+    let locks: Vec<JointLock> = robot
+        .locks
+        .iter()
+        .map(|l| l.parse().expect("lock"))
+        .collect();
+    let model = load_urdf(root().join(robot.urdf), &locks).expect("robot URDF");
+    (model, locks)
+}
+
+/// hfpc alone (no anchor): the same batches, without ratios.
+fn hfpc_only(robot: &Robot) {
+    let (model, _) = model_of(robot);
+    let st = states(&model, 7);
+    let n = model.nv();
+    let mut h = Hfpc {
+        tool: model.frame_id("tool_tip").expect("tool_tip"),
+        model: &model,
+        data: Data::new(&model),
+        states: &st,
+        jac: DMatrix::zeros(6, n),
+    };
+    println!("\n{} (n = {n}), hfpc only", robot.name);
+    for (label, alg, _) in ROWS
+        .iter()
+        .filter(|r| r.2 != "crba_world" && r.2 != "crba_sym")
+    {
+        let iters = h.calibrate(*alg);
+        let mut v: Vec<f64> = (0..PAIRS).map(|_| h.batch(*alg, iters)).collect();
+        println!("{label:<28} {:>9.3} µs", median(&mut v));
+    }
+}
+
+fn compare(robot: &Robot, pin: &Prepared) -> Result<(), String> {
+    let (model, _) = model_of(robot);
+    let n = model.nv();
+    let st = states(&model, 7);
+    let mut p: Pinocchio = pin.start(
+        robot.name,
+        &root().join(robot.urdf),
+        &robot
+            .locks
+            .iter()
+            .map(|s| s.to_string())
+            .collect::<Vec<_>>(),
+        &seq_text(&st, n),
+        n,
+    )?;
+    let mut h = Hfpc {
+        tool: model.frame_id("tool_tip").expect("tool_tip"),
+        model: &model,
+        data: Data::new(&model),
+        states: &st,
+        jac: DMatrix::zeros(6, n),
+    };
+    let iters: Vec<usize> = ROWS.iter().map(|r| h.calibrate(r.1)).collect();
+    for (r, &it) in ROWS.iter().zip(&iters) {
+        p.batch(r.2, it)?; // Pinocchio's warm-up batch
+    }
+    // [row][round] → per-pair samples.
+    let mut hf = vec![Vec::new(); ROWS.len()];
+    let mut pn = vec![Vec::new(); ROWS.len()];
+    let mut ratio = vec![vec![Vec::new(); ROUNDS]; ROWS.len()];
+    for round in 0..ROUNDS {
+        for (ri, (_, alg, pin_alg)) in ROWS.iter().enumerate() {
+            for pair in 0..PAIRS {
+                let (a, b) = if (pair + round) % 2 == 0 {
+                    let a = h.batch(*alg, iters[ri]);
+                    (a, p.batch(pin_alg, iters[ri])?)
+                } else {
+                    let b = p.batch(pin_alg, iters[ri])?;
+                    (h.batch(*alg, iters[ri]), b)
+                };
+                hf[ri].push(a);
+                pn[ri].push(b);
+                ratio[ri][round].push(a / b);
+            }
+        }
+    }
+    println!(
+        "\n{} (n = {n}): µs per call, median of {} batches each side; ratio = hfpc ÷ Pinocchio",
+        robot.name,
+        ROUNDS * PAIRS
+    );
+    println!(
+        "{:<28} {:>9} {:>11} {:>8} {:>16} {:>9}",
+        "algorithm", "hfpc", "Pinocchio", "ratio", "rounds' ratios", "calls"
+    );
+    for (ri, (label, _, _)) in ROWS.iter().enumerate() {
+        let mut all: Vec<f64> = ratio[ri].iter().flatten().copied().collect();
+        let mut per_round: Vec<f64> = ratio[ri].iter_mut().map(|v| median(v)).collect();
+        per_round.sort_by(f64::total_cmp);
+        println!(
+            "{label:<28} {:>9.3} {:>11.3} {:>8.2} {:>7.2} – {:<6.2} {:>9}",
+            median(&mut hf[ri]),
+            median(&mut pn[ri]),
+            median(&mut all),
+            per_round[0],
+            per_round[ROUNDS - 1],
+            iters[ri]
+        );
+    }
+    if let Some(params) = robot.base_params {
+        // hfpc's named base regressor has no Pinocchio counterpart: printed alone.
+        let locks: Vec<JointLock> = robot.locks.iter().map(|l| l.parse().unwrap()).collect();
+        let mut arm = Arm::from_files(
+            &root().join(robot.urdf),
+            &locks,
+            None,
+            Some(&root().join(params)),
+        )
+        .expect("arm");
+        let mut y = DMatrix::zeros(n, arm.num_base_params());
+        let mut v: Vec<f64> = (0..PAIRS)
+            .map(|_| {
+                let t = Instant::now();
+                for k in 0..10_000 {
+                    let s = &st[k % STATES];
+                    arm.base_regressor(black_box(&s.q), &s.qd, &s.qdd, &mut y);
+                    black_box(&y);
+                }
+                t.elapsed().as_secs_f64() / 10_000.0 * 1e6
+            })
+            .collect();
+        println!(
+            "{:<28} {:>9.3} {:>11} (hfpc only: {} base columns)",
+            "Arm::base_regressor",
+            median(&mut v),
+            "—",
+            arm.num_base_params()
+        );
+    }
+    Ok(())
+}
 
 fn main() {
-    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/config/robots/paper4dof.urdf");
-    let params = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/config/robots/paper4dof.base_params.toml"
-    );
-    let locks = ["joint4=0".parse().expect("lock")];
-    let model = load_urdf(urdf, &locks).expect("paper4dof.urdf");
-    let mut arm = Arm::from_files(urdf.as_ref(), &locks, None, Some(params.as_ref())).expect("arm");
-    let tool = model.frame_id("tool_tip").expect("tool_tip");
-    let mut data = Data::new(&model);
-    let n = model.nv();
-    let q = DVector::from_vec(vec![0.34, -2.68, 0.62]);
-    let qd = DVector::from_vec(vec![0.1, -0.2, 0.3]);
-    let qdd = DVector::from_vec(vec![1.0, 2.0, 3.0]);
-    let mut jac = DMatrix::zeros(6, n);
-    let mut y = DMatrix::zeros(n, arm.num_base_params());
-
-    let rows: Vec<(&str, f64, Option<f64>)> = vec![
-        (
-            "FK (frame placement)",
-            time_per_call(|| {
-                forward_kinematics(&model, &mut data, black_box(&q));
-                black_box(frame_placement(&model, &data, tool));
-            }),
-            None,
+    println!("dynamics benchmark: hfpc vs native Pinocchio, interleaved in the same run");
+    println!("machine at start: {}", machine_state());
+    let pin = pinocchio_anchor::prepare();
+    match &pin {
+        Ok(p) => println!(
+            "anchor: Pinocchio {} (C++ headers, g++ -O3 -march=native; hfpc: rustc release profile, no target-cpu)",
+            p.version
         ),
-        (
-            "frame Jacobian",
-            time_per_call(|| {
-                compute_frame_jacobian(&model, &mut data, black_box(&q), tool, &mut jac);
-                black_box(&jac);
-            }),
-            None,
-        ),
-        (
-            "RNEA",
-            time_per_call(|| {
-                black_box(rnea(&model, &mut data, black_box(&q), &qd, &qdd));
-            }),
-            Some(0.74),
-        ),
-        (
-            "CRBA",
-            time_per_call(|| {
-                black_box(crba(&model, &mut data, black_box(&q)));
-            }),
-            Some(0.47),
-        ),
-        (
-            "ABA",
-            time_per_call(|| {
-                black_box(aba(&model, &mut data, black_box(&q), &qd, &qdd));
-            }),
-            Some(1.31),
-        ),
-        (
-            "regressor (10n standard)",
-            time_per_call(|| {
-                black_box(joint_torque_regressor(
-                    &model,
-                    &mut data,
-                    black_box(&q),
-                    &qd,
-                    &qdd,
-                ));
-            }),
-            Some(1.29),
-        ),
-        (
-            "Coriolis matrix",
-            time_per_call(|| {
-                black_box(compute_coriolis_matrix(
-                    &model,
-                    &mut data,
-                    black_box(&q),
-                    &qd,
-                ));
-            }),
-            None,
-        ),
-        (
-            "Arm::base_regressor (named)",
-            time_per_call(|| {
-                arm.base_regressor(black_box(&q), &qd, &qdd, &mut y);
-                black_box(&y);
-            }),
-            None,
-        ),
-    ];
-
-    println!("paper4dof, joint4 locked (n = {n}); per call, median of 11 batches");
-    println!(
-        "{:<30} {:>10} {:>16} {:>8} {:>20} {:>8}",
-        "function", "hfpc µs", "pinocchio µs", "ratio", "pin. − 0.15 µs", "ratio"
-    );
-    for (name, t, anchor) in rows {
-        match anchor {
-            Some(a) => println!(
-                "{:<30} {:>10.3} {:>16.2} {:>8.2} {:>20.2} {:>8.2}",
-                name,
-                t,
-                a,
-                t / a,
-                a - PYTHON_OVERHEAD_US,
-                t / (a - PYTHON_OVERHEAD_US)
-            ),
-            None => println!(
-                "{name:<30} {t:>10.3} {:>16} {:>8} {:>20} {:>8}",
-                "—", "—", "—", "—"
-            ),
+        Err(why) => println!("Pinocchio anchor unavailable: {why}"),
+    }
+    let mut failed = pin.as_ref().err().cloned();
+    for robot in &ROBOTS {
+        match &pin {
+            Ok(p) if failed.is_none() => {
+                if let Err(why) = compare(robot, p) {
+                    println!("Pinocchio anchor failed on {}: {why}", robot.name);
+                    failed = Some(why);
+                    hfpc_only(robot);
+                }
+            }
+            _ => hfpc_only(robot),
         }
+    }
+    println!(
+        "\nCRBA: hfpc writes the full symmetric D(q) (world-frame composite inertias, both \
+         triangles); Pinocchio's crba fills the upper triangle only, so the \"+ symmetrize\" row \
+         is the like-for-like output."
+    );
+    println!("machine at end: {}", machine_state());
+    if let Some(why) = failed {
+        println!("no Pinocchio ratio for some robots: {why}");
+        std::process::exit(1);
     }
 }
