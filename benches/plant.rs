@@ -1,31 +1,54 @@
-//! Plant benchmark: time of one 100 µs RK4 step (rigid and compliant contact) and the
-//! real-time factor of simulating the 6 s experiment at 10 kHz, next to the anchor of the
-//! reference Python simulation. `cargo bench --bench plant`.
+//! Plant benchmark: one 100 µs RK4 step of the paper plant (paper4dof with joint4 locked, DC
+//! motors, contact), next to anchors measured in the same run: `cargo bench --bench plant`.
+//!
+//! Anchors:
+//! - MuJoCo (pip `mujoco`, 3.3.7 in CI) stepping the same chain with RK4 at the same 100 µs:
+//!   the MuJoCo driver's model (drivers/mujoco/mujoco_plant.py: the same URDF, joint4 removed,
+//!   rotor inertia as armature, current-controlled motors; "rigid" holds the tool on the plane
+//!   with a connect equality), stepped in C by `mujoco.rollout` (benches/anchors/mujoco/);
+//! - hfpc's own ABA call on the same model at states of the plant's trajectory: an RK4 step
+//!   evaluates the dynamics four times, so its floor is about 4 ABA calls (hfpc's plant solves
+//!   CRBA + RNEA + Cholesky per stage instead, plus motors and contact).
+//!
+//! Protocol: every batch is 20 000 steps (or calls) from the same start state on both sides;
+//! 3 rounds × 7 slots, each slot runs every variant once in an order rotated by the slot, and
+//! the ratios are taken within a slot (adjacent in time), then the median over the 21 slots.
+//! If MuJoCo is missing, the bench prints hfpc's figures, says why and exits with status 1.
+
+mod anchors;
 
 use std::hint::black_box;
+use std::path::Path;
 use std::time::Instant;
 
+use anchors::{machine_state, mujoco_anchor, LineServer};
 use hfpc_config::{Config, ContactModel};
-use hfpc_dynamics::Arm;
-use hfpc_model::JointLock;
+use hfpc_dynamics::{aba, Arm, Data};
+use hfpc_model::{load_urdf, JointLock, Model};
 use hfpc_sim::{Plant, SensorReading};
+use nalgebra::DVector;
 
-const ANCHOR_US: f64 = 71.0;
-const GOAL_US: f64 = 5.0;
+const STEPS: usize = 20_000;
+const ROUNDS: usize = 3;
+const SLOTS: usize = 7;
+/// Goal of the plant step, in ABA calls (RK4's floor is 4).
+const GOAL_ABA_CALLS: f64 = 5.0;
 
-fn plant(cfg: &Config, contact: ContactModel) -> (Plant, Vec<f64>) {
-    let locks: Vec<JointLock> = cfg
-        .robot
+fn locks(cfg: &Config) -> Vec<JointLock> {
+    cfg.robot
         .locked_joints
         .iter()
         .map(|(j, v)| JointLock {
             joint: j.clone(),
             value: *v,
         })
-        .collect();
+        .collect()
+}
+
+fn plant(cfg: &Config, contact: ContactModel) -> (Plant, Vec<f64>) {
     let arm = Arm::from_files(
         &cfg.resolve(&cfg.robot.urdf),
-        &locks,
+        &locks(cfg),
         Some(&cfg.robot.tool_frame),
         None,
     )
@@ -45,46 +68,228 @@ fn command(u0: &[f64], k: usize, out: &mut [f64; 3]) {
     out[2] = u0[2] + 3.0 * (0.7 * wt).cos() - 3.0;
 }
 
-/// Median over `repeats` of the mean time per step of `steps` steps (µs).
-fn time_step(cfg: &Config, contact: ContactModel, steps: usize, repeats: usize) -> f64 {
-    let mut samples = Vec::with_capacity(repeats);
-    for _ in 0..repeats {
-        let (mut p, u0) = plant(cfg, contact);
-        let mut u = [0.0; 3];
-        for k in 0..1000 {
-            command(&u0, k, &mut u);
-            p.step(&u).expect("step");
-        }
-        let start = Instant::now();
-        for k in 0..steps {
-            command(&u0, k, &mut u);
-            p.step(black_box(&u)).expect("step");
-        }
-        samples.push(start.elapsed().as_secs_f64() / steps as f64 * 1e6);
-        black_box(p.q());
+/// One batch of `STEPS` steps from the start state (reset outside the timing), µs per step.
+fn hfpc_batch(p: &mut Plant, cfg: &Config, u0: &[f64]) -> f64 {
+    p.reset_to_start(&cfg.task, &hfpc_config::build::initial_state_options(cfg))
+        .expect("start");
+    let mut u = [0.0; 3];
+    let start = Instant::now();
+    for k in 0..STEPS {
+        command(u0, k, &mut u);
+        p.step(black_box(&u)).expect("step");
     }
-    samples.sort_by(f64::total_cmp);
-    samples[samples.len() / 2]
+    let us = start.elapsed().as_secs_f64() / STEPS as f64 * 1e6;
+    black_box(p.q());
+    us
 }
 
+/// ABA on the plant's model at `states` (q, q̇, τ), call k on state k mod K, µs per call.
+fn aba_batch(model: &Model, data: &mut Data, states: &[[DVector<f64>; 3]]) -> f64 {
+    let start = Instant::now();
+    for k in 0..STEPS {
+        let [q, qd, tau] = &states[k % states.len()];
+        black_box(aba(model, data, black_box(q), qd, tau));
+    }
+    start.elapsed().as_secs_f64() / STEPS as f64 * 1e6
+}
+
+/// 16 states along the rigid-contact run (q, q̇, and the joint torques of a motor current).
+fn trajectory_states(cfg: &Config) -> Vec<[DVector<f64>; 3]> {
+    let (mut p, u0) = plant(cfg, ContactModel::Rigid);
+    let mut u = [0.0; 3];
+    let mut out = Vec::new();
+    for k in 0..16 * 500 {
+        command(&u0, k, &mut u);
+        p.step(&u).expect("step");
+        if k % 500 == 499 {
+            let tau: Vec<f64> = p
+                .motors()
+                .iter()
+                .zip(p.current_a())
+                .map(|(m, &i)| m.joint_torque(i))
+                .collect();
+            out.push([
+                DVector::from_column_slice(p.q()),
+                DVector::from_column_slice(p.qd()),
+                DVector::from_vec(tau),
+            ]);
+        }
+    }
+    out
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// What one slot measures.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Item {
+    HfpcRigid,
+    HfpcCompliant,
+    HfpcFree,
+    Aba,
+    MjRigid,
+    MjFree,
+    MjEuler,
+}
+
+const ITEMS: [Item; 7] = [
+    Item::HfpcRigid,
+    Item::MjRigid,
+    Item::Aba,
+    Item::HfpcFree,
+    Item::MjFree,
+    Item::HfpcCompliant,
+    Item::MjEuler,
+];
+
 fn main() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/paper.toml");
-    let cfg = Config::load(path.as_ref(), &[]).expect("config/paper.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/paper.toml");
+    let cfg = Config::load(&path, &[]).expect("config/paper.toml");
     println!(
-        "plant benchmark (paper4dof URDF model, RK4, step {} s)",
+        "plant benchmark: paper4dof, joint4 locked, RK4, step {} s; {STEPS} steps per batch",
         cfg.plant.step_s
     );
-    println!("anchor: reference Python simulation: {ANCHOR_US} µs per step; goal ≤ {GOAL_US} µs");
-    for contact in [ContactModel::Rigid, ContactModel::Compliant] {
-        let us = time_step(&cfg, contact, 20_000, 7);
-        println!(
-            "one 100 µs step, {contact:?}: {us:.3} µs  ({:.1}x faster than the anchor; {:.2} of the goal)",
-            ANCHOR_US / us,
-            us / GOAL_US
-        );
+    println!("machine at start: {}", machine_state());
+    let mut mj: Option<LineServer> = match mujoco_anchor::start(&path) {
+        Ok(s) => {
+            let version = s
+                .greeting
+                .split_whitespace()
+                .nth(1)
+                .unwrap_or("?")
+                .to_string();
+            println!(
+                "anchor: MuJoCo {version} (mujoco.rollout, C stepping loop){}",
+                if version == mujoco_anchor::EXPECTED_VERSION {
+                    String::new()
+                } else {
+                    format!(" — not the {} of CI", mujoco_anchor::EXPECTED_VERSION)
+                }
+            );
+            Some(s)
+        }
+        Err(why) => {
+            println!("MuJoCo anchor unavailable: {why}");
+            None
+        }
+    };
+    let mut failed: Option<String> = mj.is_none().then(|| "MuJoCo unavailable".to_string());
+
+    let (mut rigid, u0) = plant(&cfg, ContactModel::Rigid);
+    let (mut compliant, u0c) = plant(&cfg, ContactModel::Compliant);
+    let (mut free, u0f) = plant(&cfg, ContactModel::None);
+    let model = load_urdf(cfg.resolve(&cfg.robot.urdf), &locks(&cfg)).expect("model");
+    let mut data = Data::new(&model);
+    let states = trajectory_states(&cfg);
+
+    let mut run = |item: Item, mj: &mut Option<LineServer>| -> Option<f64> {
+        let ask = |mj: &mut Option<LineServer>, v: &str| mj.as_mut().map(|s| s.batch(v, STEPS));
+        match item {
+            Item::HfpcRigid => Some(hfpc_batch(&mut rigid, &cfg, &u0)),
+            Item::HfpcCompliant => Some(hfpc_batch(&mut compliant, &cfg, &u0c)),
+            Item::HfpcFree => Some(hfpc_batch(&mut free, &cfg, &u0f)),
+            Item::Aba => Some(aba_batch(&model, &mut data, &states)),
+            Item::MjRigid => ask(mj, "rk4_rigid").and_then(|r| r.map_err(|e| failed_msg(e)).ok()),
+            Item::MjFree => ask(mj, "rk4_free").and_then(|r| r.map_err(|e| failed_msg(e)).ok()),
+            Item::MjEuler => ask(mj, "euler_free").and_then(|r| r.map_err(|e| failed_msg(e)).ok()),
+        }
+    };
+    // Warm-up: one batch of each.
+    for item in ITEMS {
+        run(item, &mut mj);
+    }
+    let mut samples: Vec<Vec<Option<f64>>> = Vec::new();
+    for round in 0..ROUNDS {
+        for slot in 0..SLOTS {
+            let mut row = vec![None; ITEMS.len()];
+            for j in 0..ITEMS.len() {
+                let idx = (j + slot + round) % ITEMS.len();
+                row[idx] = run(ITEMS[idx], &mut mj);
+            }
+            samples.push(row);
+        }
+    }
+    let col = |item: Item| ITEMS.iter().position(|&i| i == item).unwrap();
+    let med = |item: Item| -> Option<f64> {
+        let mut v: Vec<f64> = samples.iter().filter_map(|r| r[col(item)]).collect();
+        (v.len() == samples.len()).then(|| median(&mut v))
+    };
+    let ratio = |a: Item, b: Item| -> Option<f64> {
+        let mut v: Vec<f64> = samples
+            .iter()
+            .filter_map(|r| Some(r[col(a)]? / r[col(b)]?))
+            .collect();
+        (v.len() == samples.len()).then(|| median(&mut v))
+    };
+    let f = |x: Option<f64>, prec: usize| x.map_or("—".to_string(), |x| format!("{x:.prec$}"));
+    if mj.is_some() && med(Item::MjRigid).is_none() {
+        failed = Some("MuJoCo probe stopped answering".into());
     }
 
-    // The whole experiment: 6 s at 10 kHz, with a sensor read every step.
+    let aba_us = med(Item::Aba).expect("ABA");
+    println!(
+        "\nµs per step (per call for ABA), median of {} batches; ratios within each slot, median",
+        samples.len()
+    );
+    println!(
+        "{:<40} {:>9} {:>10} {:>14} {:>12}",
+        "variant", "hfpc", "MuJoCo", "hfpc ÷ MuJoCo", "step ÷ ABA"
+    );
+    println!(
+        "{:<40} {:>9} {:>10} {:>14} {:>12}",
+        "RK4, rigid contact, motors",
+        f(med(Item::HfpcRigid), 3),
+        f(med(Item::MjRigid), 3),
+        f(ratio(Item::HfpcRigid, Item::MjRigid), 2),
+        f(ratio(Item::HfpcRigid, Item::Aba), 2)
+    );
+    println!(
+        "{:<40} {:>9} {:>10} {:>14} {:>12}",
+        "RK4, no contact, motors",
+        f(med(Item::HfpcFree), 3),
+        f(med(Item::MjFree), 3),
+        f(ratio(Item::HfpcFree, Item::MjFree), 2),
+        f(ratio(Item::HfpcFree, Item::Aba), 2)
+    );
+    println!(
+        "{:<40} {:>9} {:>10} {:>14} {:>12}",
+        "RK4, compliant contact, motors",
+        f(med(Item::HfpcCompliant), 3),
+        "—",
+        "—",
+        f(ratio(Item::HfpcCompliant, Item::Aba), 2)
+    );
+    println!(
+        "{:<40} {:>9} {:>10} {:>14} {:>12}",
+        "MuJoCo semi-implicit Euler, no contact",
+        "—",
+        f(med(Item::MjEuler), 3),
+        "—",
+        f(ratio(Item::MjEuler, Item::Aba), 2)
+    );
+    println!(
+        "{:<40} {:>9.3} {:>10} {:>14} {:>12}",
+        "hfpc ABA (one call)", aba_us, "—", "—", "1.00"
+    );
+    println!(
+        "MuJoCo RK4 step ÷ hfpc ABA: rigid {}, no contact {}; goal for hfpc's step ≤ {GOAL_ABA_CALLS} ABA calls (RK4's floor: 4)",
+        f(ratio(Item::MjRigid, Item::Aba), 2),
+        f(ratio(Item::MjFree, Item::Aba), 2)
+    );
+    println!(
+        "MuJoCo's motors take the current as control (the armature ODE is not in its RK4); hfpc integrates q, q̇ and the currents together."
+    );
+
+    // The whole experiment: 6 s at 10 kHz, with a sensor read every step (no anchor: the
+    // real-time factor of this machine's run).
     let (mut p, u0) = plant(&cfg, ContactModel::Rigid);
     let steps = (6.0 / cfg.plant.step_s).round() as usize;
     let mut reading = SensorReading::zeros(p.dof());
@@ -97,11 +302,20 @@ fn main() {
     }
     let wall = start.elapsed().as_secs_f64();
     black_box(&reading);
-    let us = wall / steps as f64 * 1e6;
     println!(
-        "6 s at 10 kHz (rigid, sensors every step): {wall:.4} s wall = real-time factor {:.0}x  ({us:.3} µs/step; anchor {ANCHOR_US} µs/step → RTF {:.2}x; ratio {:.1}x)",
+        "6 s at 10 kHz (rigid, sensors every step): {wall:.4} s wall = real-time factor {:.0}x ({:.3} µs/step)",
         6.0 / wall,
-        100.0 / ANCHOR_US,
-        ANCHOR_US / us
+        wall / steps as f64 * 1e6
     );
+    println!("machine at end: {}", machine_state());
+    drop(mj);
+    if let Some(why) = failed {
+        println!("no MuJoCo ratio: {why}");
+        std::process::exit(1);
+    }
+}
+
+fn failed_msg(e: String) -> String {
+    eprintln!("MuJoCo probe: {e}");
+    e
 }
