@@ -1,5 +1,6 @@
-//! Every dynamics quantity of paper4dof (4 joints, and locked at joint4 = 0) against Pinocchio
-//! (tests/fixtures/pinocchio_paper4dof.json, made by tests/fixtures/pinocchio_reference.py).
+//! Every dynamics quantity against Pinocchio (tests/fixtures/pinocchio_<robot>.json, made by
+//! tests/fixtures/pinocchio_reference.py): paper4dof (4 joints, and locked at joint4 = 0),
+//! arm6dof (UR5-like) and arm7dof (Panda-like, full inertia tensors), config/robots/.
 //! Tolerance: |a − b| ≤ 1e-9 · max(1, |b|).
 
 use hfpc_dynamics::{
@@ -14,12 +15,12 @@ use serde_json::Value;
 
 const TOL: f64 = 1e-9;
 
-fn fixture() -> Value {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/pinocchio_paper4dof.json"
+fn fixture(robot: &str) -> Value {
+    let path = format!(
+        "{}/tests/fixtures/pinocchio_{robot}.json",
+        env!("CARGO_MANIFEST_DIR")
     );
-    let text = std::fs::read_to_string(path).expect("fixture present");
+    let text = std::fs::read_to_string(&path).expect("fixture present");
     serde_json::from_str(&text).expect("fixture is JSON")
 }
 
@@ -54,7 +55,7 @@ fn check_m(what: &str, case: usize, got: &DMatrix<f64>, expect: &DMatrix<f64>) {
     check(what, case, &g, &e);
 }
 
-fn model_for(entry: &Value) -> Model {
+fn model_for(fx: &Value, entry: &Value) -> Model {
     let locks: Vec<JointLock> = entry["locks"]
         .as_object()
         .unwrap()
@@ -64,16 +65,20 @@ fn model_for(entry: &Value) -> Model {
             value: v.as_f64().unwrap(),
         })
         .collect();
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/robots/paper4dof.urdf");
+    let path = format!(
+        "{}/{}",
+        env!("CARGO_MANIFEST_DIR"),
+        fx["urdf"].as_str().unwrap()
+    );
     load_urdf(path, &locks).unwrap()
 }
 
-#[test]
-fn all_quantities_match_pinocchio() {
-    let fx = fixture();
+/// Checks every state of every model of the robot's fixture; returns the number of states.
+fn all_quantities_match_pinocchio(robot: &str) -> usize {
+    let fx = fixture(robot);
     let mut checked = 0;
     for entry in fx["models"].as_array().unwrap() {
-        let model = model_for(entry);
+        let model = model_for(&fx, entry);
         let n = model.nv();
         assert_eq!(n as u64, entry["nv"].as_u64().unwrap());
         let mut data = Data::new(&model);
@@ -149,5 +154,20 @@ fn all_quantities_match_pinocchio() {
             checked += 1;
         }
     }
-    assert!(checked >= 100);
+    checked
+}
+
+#[test]
+fn paper4dof_matches_pinocchio() {
+    assert!(all_quantities_match_pinocchio("paper4dof") >= 100);
+}
+
+#[test]
+fn arm6dof_matches_pinocchio() {
+    assert!(all_quantities_match_pinocchio("arm6dof") >= 50);
+}
+
+#[test]
+fn arm7dof_matches_pinocchio() {
+    assert!(all_quantities_match_pinocchio("arm7dof") >= 50);
 }
