@@ -296,11 +296,11 @@ fn compare(robot: &Robot, pin: &Prepared) -> Result<(), String> {
     for (r, &it) in ROWS.iter().zip(&iters) {
         p.batch(r.2, it)?; // Pinocchio's warm-up batch
     }
-    // [row][round] → per-pair samples.
+    // Per-pair samples: times per row, ratios per round and row.
     let mut hf = vec![Vec::new(); ROWS.len()];
     let mut pn = vec![Vec::new(); ROWS.len()];
-    let mut ratio = vec![vec![Vec::new(); ROUNDS]; ROWS.len()];
-    for round in 0..ROUNDS {
+    let mut ratio = vec![vec![Vec::new(); ROWS.len()]; ROUNDS]; // [round][row]
+    for (round, ratio) in ratio.iter_mut().enumerate() {
         for (ri, (_, alg, pin_alg)) in ROWS.iter().enumerate() {
             for pair in 0..PAIRS {
                 let (a, b) = if (pair + round) % 2 == 0 {
@@ -312,7 +312,7 @@ fn compare(robot: &Robot, pin: &Prepared) -> Result<(), String> {
                 };
                 hf[ri].push(a);
                 pn[ri].push(b);
-                ratio[ri][round].push(a / b);
+                ratio[ri].push(a / b);
             }
         }
     }
@@ -326,8 +326,8 @@ fn compare(robot: &Robot, pin: &Prepared) -> Result<(), String> {
         "algorithm", "hfpc", "Pinocchio", "ratio", "rounds' ratios", "calls"
     );
     for (ri, (label, _, _)) in ROWS.iter().enumerate() {
-        let mut all: Vec<f64> = ratio[ri].iter().flatten().copied().collect();
-        let mut per_round: Vec<f64> = ratio[ri].iter_mut().map(|v| median(v)).collect();
+        let mut all: Vec<f64> = ratio.iter().flat_map(|r| r[ri].iter().copied()).collect();
+        let mut per_round: Vec<f64> = ratio.iter_mut().map(|r| median(&mut r[ri])).collect();
         per_round.sort_by(f64::total_cmp);
         println!(
             "{label:<28} {:>9.3} {:>11.3} {:>8.2} {:>7.2} – {:<6.2} {:>9}",

@@ -191,15 +191,14 @@ fn main() {
     let states = trajectory_states(&cfg);
 
     let mut run = |item: Item, mj: &mut Option<LineServer>| -> Option<f64> {
-        let ask = |mj: &mut Option<LineServer>, v: &str| mj.as_mut().map(|s| s.batch(v, STEPS));
         match item {
             Item::HfpcRigid => Some(hfpc_batch(&mut rigid, &cfg, &u0)),
             Item::HfpcCompliant => Some(hfpc_batch(&mut compliant, &cfg, &u0c)),
             Item::HfpcFree => Some(hfpc_batch(&mut free, &cfg, &u0f)),
             Item::Aba => Some(aba_batch(&model, &mut data, &states)),
-            Item::MjRigid => ask(mj, "rk4_rigid").and_then(|r| r.map_err(|e| failed_msg(e)).ok()),
-            Item::MjFree => ask(mj, "rk4_free").and_then(|r| r.map_err(|e| failed_msg(e)).ok()),
-            Item::MjEuler => ask(mj, "euler_free").and_then(|r| r.map_err(|e| failed_msg(e)).ok()),
+            Item::MjRigid => mj_batch(mj, "rk4_rigid"),
+            Item::MjFree => mj_batch(mj, "rk4_free"),
+            Item::MjEuler => mj_batch(mj, "euler_free"),
         }
     };
     // Warm-up: one batch of each.
@@ -315,7 +314,13 @@ fn main() {
     }
 }
 
-fn failed_msg(e: String) -> String {
-    eprintln!("MuJoCo probe: {e}");
-    e
+/// One MuJoCo batch of `STEPS` steps; `None` (and the reason on stderr) if the probe failed.
+fn mj_batch(mj: &mut Option<LineServer>, variant: &str) -> Option<f64> {
+    match mj.as_mut()?.batch(variant, STEPS) {
+        Ok(us) => Some(us),
+        Err(e) => {
+            eprintln!("MuJoCo probe: {e}");
+            None
+        }
+    }
 }
