@@ -41,7 +41,7 @@ try:
     import numpy as np
     import mujoco  # noqa: F401
 except ImportError as _e:
-    print(f"SKIP: the mujoco Python package is missing ({_e}); {PIP_LINE}", file=sys.stderr)
+    print(f"hfpc-mujoco-plant: error: the mujoco Python package is missing ({_e}); {PIP_LINE}", file=sys.stderr)
     sys.exit(EXIT_MISSING_PACKAGE)
 
 from mujoco_plant import (  # noqa: E402
@@ -598,12 +598,12 @@ def main(argv=None) -> int:
     try:
         import iceoryx2 as iox2
     except ImportError:
-        print(f"SKIP: the iceoryx2 Python package is missing; {PIP_LINE}", file=sys.stderr)
+        print(f"{ROLE}: error: the iceoryx2 Python package is missing; {PIP_LINE}", file=sys.stderr)
         return EXIT_MISSING_PACKAGE
     try:
         import hfpc_contract as hb
     except ImportError:
-        print("SKIP: the hfpc_contract Python package is missing; python3 -m pip install "
+        print(f"{ROLE}: error: the hfpc_contract Python package is missing; python3 -m pip install "
               f"{os.path.join(REPO, 'python')}", file=sys.stderr)
         return EXIT_MISSING_PACKAGE
 

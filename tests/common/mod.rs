@@ -109,7 +109,7 @@ pub const NOT_ABOUT_SAFETY: [&str; 8] = [
 /// test says so on stderr and on stdout (shown by `--nocapture`) and returns.
 pub fn tool_missing(tool: &str, install: &str) {
     let msg = format!("{tool} is not available ({install})");
-    if std::env::var_os("CI").is_some() {
+    if std::env::var_os("CI").is_some_and(|v| !v.is_empty()) {
         panic!("CI is set and {msg}: this test cannot run");
     }
     println!("SKIP: {msg}");
@@ -387,23 +387,21 @@ pub const PIP_CONTRACT: &str = "python3 -m pip install ./python";
 /// them all (`.ci/run`), so a skip there would hide a broken setup. An installed
 /// `hfpc_contract` older than the repository's generated mirror fails everywhere.
 pub fn python_has(test: &str, modules: &str, pip: &str) -> bool {
-    let ci = std::env::var_os("CI").is_some_and(|v| !v.is_empty());
     let probe = Command::new("python3")
         .args(["-c", &format!("import {modules}")])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .status();
-    let missing = match probe {
-        Ok(s) if s.success() => None,
-        Ok(_) => Some(format!(
-            "the Python packages `{modules}` are not all installed ({pip})"
-        )),
-        Err(_) => Some("python3 is not installed".to_string()),
-    };
-    if let Some(why) = missing {
-        assert!(!ci, "{test}: {why}; CI must install them (.ci/run)");
-        eprintln!("SKIP {test}: {why}");
-        return false;
+    match probe {
+        Ok(s) if s.success() => {}
+        Ok(_) => {
+            tool_missing(&format!("{test}: the Python packages `{modules}`"), pip);
+            return false;
+        }
+        Err(_) => {
+            tool_missing(&format!("{test}: python3"), "apt-get install -y python3");
+            return false;
+        }
     }
     if modules.split(',').any(|m| m.trim() == "hfpc_contract") {
         assert_contract_is_current(test);

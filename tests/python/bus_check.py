@@ -18,14 +18,14 @@ import time
 try:
     import iceoryx2 as iox2
 except ImportError:
-    print("SKIP: the iceoryx2 Python package is missing (pip install iceoryx2==0.10.0)",
+    print("cannot run: the iceoryx2 Python package is missing (pip install iceoryx2==0.10.0)",
           file=sys.stderr)
     sys.exit(77)
 
 try:
     from hfpc_contract import JointState, MotorCommand, NodeDiagnostics, latest_value
 except ImportError:
-    print("SKIP: the hfpc_contract Python package is missing (python3 -m pip install ./python)",
+    print("cannot run: the hfpc_contract Python package is missing (python3 -m pip install ./python)",
           file=sys.stderr)
     sys.exit(77)
 
