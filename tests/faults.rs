@@ -214,15 +214,37 @@ fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable
     let expect: Vec<u64> = (last_driven.header.seq..=zero.header.seq).collect();
     assert_eq!(seqs, expect, "the recorder lost samples");
     // Every sample from the last answered one to the trip held that command.
-    assert!(applied
+    let held: Vec<(u64, u64, u32, u64)> = applied
         .snapshot()
         .iter()
         .filter(|m| m.header.seq > last_driven.answers_seq && m.header.seq < zero.header.seq)
-        .all(|m| is_driving(m) && m.answers_seq == last_driven.answers_seq));
-    assert_eq!(
-        periods,
-        watchdog + 1,
-        "zeroed {periods} periods after the last command (watchdog {watchdog})"
+        .map(|m| {
+            (
+                m.header.seq,
+                m.answers_seq,
+                m.enable,
+                m.header.sent_ns.saturating_sub(m.header.stamp_ns),
+            )
+        })
+        .collect();
+    assert!(
+        held.iter()
+            .all(|&(_, a, e, _)| e == 1 && a == last_driven.answers_seq),
+        "(seq, answers_seq, enable, late ns) from the last answered sample to the trip: {held:?}"
+    );
+    // A period the plant itself served late (a host stall: published more than half a period
+    // behind its instant) may be excused and not counted (it can excuse the command of its own
+    // period and of the one before, docs/safety.md); on a quiet host there is none and the
+    // count is exact.
+    let late = applied
+        .snapshot()
+        .iter()
+        .filter(|m| m.header.seq > last_driven.answers_seq && m.header.seq <= zero.header.seq)
+        .filter(|m| m.header.sent_ns.saturating_sub(m.header.stamp_ns) > 500_000)
+        .count() as u64;
+    assert!(
+        periods >= watchdog + 1 && periods <= watchdog + 1 + 2 * late,
+        "zeroed {periods} periods after the last command (watchdog {watchdog}, {late} late)"
     );
     // Latched: stays at 0 V.
     let later = w.wait_for(Role::Plant, BOUND, |d| d.cycles > p.cycles + 100);

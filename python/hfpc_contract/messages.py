@@ -329,8 +329,10 @@ class NodeDiagnostics(ctypes.Structure):
         ("flags", ctypes.c_uint32),
         # Process id.
         ("pid", ctypes.c_uint32),
-        # Reserved, 0.
-        ("reserved", ctypes.c_uint32),
+        # Host stalls: runs of periods this service itself served late (its own wakeup more than
+        # one period behind its schedule); those no longer than `runtime.host_stall_ride_through_s`
+        # are ridden through (docs/safety.md).
+        ("host_stalls", ctypes.c_uint32),
         # Cycles run.
         ("cycles", ctypes.c_uint64),
         # Nominal cycle period (ns); 0 for event-driven services without a period.
@@ -356,8 +358,9 @@ class NodeDiagnostics(ctypes.Structure):
         ("overruns", ctypes.c_uint64),
         # Code of the last refusal (`crate::Refusal::code`), 0 = none.
         ("last_refusal", ctypes.c_uint32),
-        # Reserved, 0.
-        ("reserved2", ctypes.c_uint32),
+        # Longest host stall seen: the service's largest lateness behind its own schedule (µs,
+        # saturating; also a stall beyond the ride-through bound).
+        ("longest_host_stall_us", ctypes.c_uint32),
         # Faults latched since the start (every latch counts, also after a re-enable).
         ("faults_latched", ctypes.c_uint64),
         # `CLOCK_MONOTONIC` (ns) when the last fault latched; 0 = none.
@@ -370,7 +373,7 @@ class NodeDiagnostics(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "hfpc.NodeDiagnostics.v2"
+        return "hfpc.NodeDiagnostics.v3"
 
 
 # --- Service names ------------------------------------------------------------
@@ -484,7 +487,7 @@ RUST_LAYOUTS = {
         "fault_bits": 40,
         "flags": 44,
         "pid": 48,
-        "reserved": 52,
+        "host_stalls": 52,
         "cycles": 56,
         "period_ns": 64,
         "wakeup_latency_ns": 72,
@@ -497,7 +500,7 @@ RUST_LAYOUTS = {
         "refused_inputs": 224,
         "overruns": 232,
         "last_refusal": 240,
-        "reserved2": 244,
+        "longest_host_stall_us": 244,
         "faults_latched": 248,
         "last_fault_ns": 256,
         "last_fault": 264,

@@ -61,6 +61,7 @@ pub fn write(
             "limits".into(),
             serde_json::json!({
                 "watchdog_missed_commands": cfg.runtime.watchdog_missed_commands,
+                "host_stall_ride_through_s": cfg.runtime.host_stall_ride_through_s,
                 "max_input_age_s": sf.max_input_age_s,
                 "plant_timeout_s": sf.plant_timeout_s,
                 "max_tracking_error_m": sf.max_tracking_error_m,
@@ -96,7 +97,7 @@ pub fn timing_table(timing: &serde_json::Value) -> String {
     };
     let mut s = String::from("  timing (µs):\n");
     s.push_str(&format!(
-        "  {:<11}{:>8}  {:>24}  {:>15}  {:>15}  {:>7} {:>6} {:>8}\n",
+        "  {:<11}{:>8}  {:>24}  {:>15}  {:>15}  {:>7} {:>6} {:>8} {:>6}\n",
         "service",
         "cycles",
         "wakeup p50/p99/p999/max",
@@ -104,7 +105,8 @@ pub fn timing_table(timing: &serde_json::Value) -> String {
         "sample→cmd p50/p99",
         "misses",
         "stale",
-        "refused"
+        "refused",
+        "stalls"
     ));
     for role in ["plant", "controller", "estimator"] {
         let Some(v) = timing.get(role).filter(|v| !v.is_null()) else {
@@ -115,7 +117,7 @@ pub fn timing_table(timing: &serde_json::Value) -> String {
         let e = "exec_time_ns";
         let c = "sample_to_command_ns";
         s.push_str(&format!(
-            "  {:<11}{:>8}  {:>24}  {:>15}  {:>15}  {:>7} {:>6} {:>8}\n",
+            "  {:<11}{:>8}  {:>24}  {:>15}  {:>15}  {:>7} {:>6} {:>8} {:>6}\n",
             role,
             n(v, "cycles"),
             format!(
@@ -130,6 +132,7 @@ pub fn timing_table(timing: &serde_json::Value) -> String {
             n(v, "deadline_misses"),
             n(v, "stale_inputs"),
             n(v, "refused_inputs"),
+            n(v, "host_stalls"),
         ));
     }
     s

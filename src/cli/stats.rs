@@ -96,7 +96,7 @@ fn us(ns: u64) -> String {
 fn table(root: &str, watches: &[Watch]) -> String {
     let mut s = format!(
         "hfpc stats — {root}   (latencies in µs: p50/p99/p99.9/max)\n\
-         {:<11} {:<9} {:>7} {:>9} {:>8} {:>28} {:>28} {:>28} {:>7} {:>6} {:>6}  flags/faults\n",
+         {:<11} {:<9} {:>7} {:>9} {:>8} {:>28} {:>28} {:>28} {:>7} {:>6} {:>6} {:>6}  flags/faults\n",
         "service",
         "state",
         "pid",
@@ -107,7 +107,8 @@ fn table(root: &str, watches: &[Watch]) -> String {
         "sample→cmd",
         "misses",
         "stale",
-        "refused"
+        "refused",
+        "stalls"
     );
     for w in watches {
         match &w.latest {
@@ -132,7 +133,7 @@ fn table(root: &str, watches: &[Watch]) -> String {
                     ));
                 }
                 s.push_str(&format!(
-                    "{:<11} {:<9} {:>7} {:>9} {:>8} {:>28} {:>28} {:>28} {:>7} {:>6} {:>6}  {}\n",
+                    "{:<11} {:<9} {:>7} {:>9} {:>8} {:>28} {:>28} {:>28} {:>7} {:>6} {:>6} {:>6}  {}\n",
                     r.role,
                     r.state,
                     r.pid,
@@ -146,6 +147,7 @@ fn table(root: &str, watches: &[Watch]) -> String {
                     r.timing.deadline_misses,
                     r.timing.stale_inputs,
                     r.timing.refused_inputs,
+                    r.timing.host_stalls,
                     tags.join(",")
                 ));
             }

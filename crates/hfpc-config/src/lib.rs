@@ -170,6 +170,15 @@ pub struct RuntimeConfig {
     /// becomes marginal (src/control/delay.rs).
     #[serde(default = "default_realtime_actuation_delay")]
     pub realtime_actuation_delay_s: f64,
+    /// Real time: the longest host stall (s) every service rides through (docs/safety.md). A
+    /// service that wakes more than one period behind its own schedule was stopped with the
+    /// host; up to this bound the missed commands, old samples and late estimates of that
+    /// stall are not faults (the commands in force are held, the loop resumes), and they are
+    /// counted as `host_stalls`. A controller that is gone while the plant runs on time still
+    /// trips the watchdog after `watchdog_missed_commands` periods. 0 = ride through nothing;
+    /// at most 1 s. Default 0.15 s: stalls of 20–71 ms are seen on the shared test host.
+    #[serde(default = "default_host_stall_ride_through")]
+    pub host_stall_ride_through_s: f64,
     /// Plant scheduling.
     #[serde(default)]
     pub plant: SchedConfig,
@@ -249,6 +258,10 @@ fn default_realtime_actuation_delay() -> f64 {
     8.0e-4
 }
 
+fn default_host_stall_ride_through() -> f64 {
+    0.15
+}
+
 impl Default for RuntimeConfig {
     fn default() -> Self {
         RuntimeConfig {
@@ -259,6 +272,7 @@ impl Default for RuntimeConfig {
             estimator_timeout_s: default_estimator_timeout(),
             log_format: LogFormat::Human,
             realtime_actuation_delay_s: default_realtime_actuation_delay(),
+            host_stall_ride_through_s: default_host_stall_ride_through(),
             plant: SchedConfig::default(),
             controller: SchedConfig::default(),
             estimator: SchedConfig::default(),
@@ -625,6 +639,13 @@ impl Config {
         }
         positive("runtime.diagnostics_rate_hz", r.diagnostics_rate_hz)?;
         positive("runtime.estimator_timeout_s", r.estimator_timeout_s)?;
+        let stall = r.host_stall_ride_through_s;
+        if !(0.0..=1.0).contains(&stall) {
+            return Err(ConfigError::key(
+                "runtime.host_stall_ride_through_s",
+                format!("must be in [0, 1] s (0 rides through no stall), got {stall}"),
+            ));
+        }
         let sf = &self.safety;
         for (key, v) in [
             ("safety.max_input_age_s", sf.max_input_age_s),
@@ -739,6 +760,26 @@ mod tests {
         ] {
             let e = load(&[set]).unwrap_err();
             assert!(e.to_string().contains(key), "{set}: {e}");
+        }
+    }
+
+    #[test]
+    fn host_stall_ride_through_is_a_bounded_time() {
+        assert_eq!(load(&[]).unwrap().runtime.host_stall_ride_through_s, 0.15);
+        assert_eq!(
+            load(&["runtime.host_stall_ride_through_s=0"])
+                .unwrap()
+                .runtime
+                .host_stall_ride_through_s,
+            0.0
+        );
+        for v in ["-0.01", "1.5", "nan", "inf"] {
+            let set = format!("runtime.host_stall_ride_through_s={v}");
+            let e = load(&[set.as_str()]).unwrap_err();
+            assert!(
+                e.to_string().contains("runtime.host_stall_ride_through_s"),
+                "{set}: {e}"
+            );
         }
     }
 

@@ -10,7 +10,10 @@
 //! then sample k (state at t_k) is read and published. A command published after its latch
 //! instant is a missed command (never applied; the previous one stays); after
 //! `timing.watchdog_missed_commands` consecutive misses the voltages are zeroed and the fault is
-//! latched.
+//! latched. A period the plant itself served more than one period late (a host stall: the
+//! controller was stopped with it) is not a missed command: up to
+//! `timing.host_stall_ride_through_s` the command in force is held and the watchdog's count
+//! stands still (hfpc_rt::stall, docs/safety.md).
 //!
 //! Lockstep: sample k is published at simulated time kT; the runtime waits for the command that
 //! answers it, then the driver advances one period with it ([`Driver::advance_period`]; the
@@ -167,9 +170,16 @@ pub fn serve(
         cmd_listener: create_listener(&cmd_event)?,
         cmd_service,
     };
-    let sched = hfpc_rt::sched::apply(&settings.sched, Role::Plant.name(), "sched");
+    // Real time only: lockstep is simulated time (SCHED_FIFO would only starve the host).
+    let sched = match mode {
+        Mode::Realtime => hfpc_rt::sched::apply(&settings.sched, Role::Plant.name(), "sched"),
+        Mode::Lockstep => hfpc_rt::sched::SchedOutcome::default(),
+    };
     diag.msg.flags |= sched.flags();
-    let mut mon = DeadlineMonitor::new(plan.period_ns);
+    let mut mon = DeadlineMonitor::with_ride_through(
+        plan.period_ns,
+        hfpc_rt::s_to_ns(settings.timing.host_stall_ride_through_s),
+    );
     tracing::info!(
         mode = mode.name(),
         periods = plan.periods,
@@ -499,15 +509,20 @@ fn latch_command(newest: Option<MotorCommand>, seq: u64, latch_ns: u64) -> Optio
 
 /// Count the command of seq `seq` as met or missed; trips the watchdog after
 /// `timing.watchdog_missed_commands` consecutive misses (voltages zeroed, fault latched until
-/// `hfpc enable`).
+/// `hfpc enable`). A command that is not there in a period of a host stall ridden through
+/// (`excused`) is neither: the command in force is held and the run of misses stands still.
 fn account_command(
     p: &mut Plant,
     mon: &mut DeadlineMonitor,
     on_time: bool,
+    excused: bool,
     applied: &mut JointArray,
 ) {
     if on_time {
         mon.met();
+        return;
+    }
+    if excused {
         return;
     }
     mon.missed();
@@ -553,6 +568,9 @@ fn realtime(
     // Sample 0 at t0.
     let tick0 = timer.wait();
     mon.wakeup(tick0.latency_ns());
+    // Host stalls: the plant's own lateness at the tick that published the sample being
+    // answered, and at the tick that judges its command (crate::stall; docs/safety.md).
+    let mut published_late = mon.stalls.observe(tick0.latency_ns());
     let mut t_s = publish_sample(p, driver, 1, Some(tick0.scheduled_ns), &mut js, &mut fs)?;
     mon.exec(monotonic_ns().saturating_sub(tick0.woke_ns));
 
@@ -565,6 +583,11 @@ fn realtime(
         }
         let tick = timer.wait();
         mon.wakeup(tick.latency_ns());
+        let judged_late = mon.stalls.observe(tick.latency_ns());
+        // Served late by the plant itself (the host stopped, the controller with it): the
+        // command of this period could not be judged fairly.
+        let excused = published_late.excused() || judged_late.excused();
+        published_late = judged_late;
         let prev_ns = timer.deadline_ns(k - 1);
         if poll_safety(p, driver)? {
             applied = [0.0; MAX_JOINTS];
@@ -585,7 +608,7 @@ fn realtime(
             }
         }
         let on_time = latch_command(newest, k, prev_ns.saturating_add(delay_ns));
-        account_command(p, mon, on_time.is_some(), &mut applied);
+        account_command(p, mon, on_time.is_some(), excused, &mut applied);
         let latch = on_time.filter(|_| !p.diag.stopped());
         if p.diag.stopped() {
             in_effect = 0;
@@ -632,7 +655,8 @@ fn realtime(
         p.diag.tick(mon, t_s)?;
     }
     // Wait one more period for the command answering the last sample (the watchdog's view).
-    timer.wait();
+    let tick = timer.wait();
+    let excused = published_late.excused() || mon.stalls.observe(tick.latency_ns()).excused();
     let last_ns = timer.deadline_ns(p.plan.periods);
     if let Some(c) = newest_command(p, mon)? {
         if c.answers_seq > last_answered {
@@ -642,7 +666,7 @@ fn realtime(
     }
     let on_time =
         latch_command(newest, p.plan.periods + 1, last_ns.saturating_add(delay_ns)).is_some();
-    account_command(p, mon, on_time, &mut applied);
+    account_command(p, mon, on_time, excused, &mut applied);
     Ok(Outcome {
         terminated: false,
         sim_time_s: t_s,

@@ -58,9 +58,19 @@ pub struct TimingSettings {
     /// Consecutive missed commands after which the voltages are zeroed and the watchdog fault
     /// latched (until `hfpc enable`).
     pub watchdog_missed_commands: u32,
+    /// Real time: the longest host stall (s) ridden through. A period the runtime itself
+    /// served more than one period late (the whole host stopped, the controller with it) is
+    /// not a missed command: up to this bound the command in force is held and the watchdog
+    /// does not count it (docs/safety.md). 0 = none; at most 1 s.
+    #[serde(default = "default_host_stall_ride_through")]
+    pub host_stall_ride_through_s: f64,
     /// Run length (s); none = until SIGTERM. `--duration` overrides it.
     #[serde(default)]
     pub duration_s: Option<f64>,
+}
+
+fn default_host_stall_ride_through() -> f64 {
+    0.15
 }
 
 /// What the bus validation accepts ([`Limits::new`]).
@@ -152,6 +162,13 @@ impl DriverSettings {
             return Err(ConfigError::key(
                 "timing.watchdog_missed_commands",
                 "must be >= 1",
+            ));
+        }
+        let stall = t.host_stall_ride_through_s;
+        if !(0.0..=1.0).contains(&stall) {
+            return Err(ConfigError::key(
+                "timing.host_stall_ride_through_s",
+                format!("must be in [0, 1] s (0 rides through no stall), got {stall}"),
             ));
         }
         if let Some(dur) = t.duration_s {

@@ -331,7 +331,7 @@ bus_struct! {
     ///
     /// Counters and percentiles are cumulative since the start of the run.
     #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-    #[type_name("hfpc.NodeDiagnostics.v2")]
+    #[type_name("hfpc.NodeDiagnostics.v3")]
     #[repr(C)]
     pub struct NodeDiagnostics {
         /// Sequence number and time (`sim_time_s` = the service's current experiment time).
@@ -352,9 +352,10 @@ bus_struct! {
         pub flags: u32,
         /// Process id.
         pub pid: u32,
-        /// Reserved, 0.
-        #[json(skip)]
-        pub reserved: u32,
+        /// Host stalls: runs of periods this service itself served late (its own wakeup more
+        /// than one period behind its schedule); those no longer than
+        /// `runtime.host_stall_ride_through_s` are ridden through (docs/safety.md).
+        pub host_stalls: u32,
         /// Cycles run.
         pub cycles: u64,
         /// Nominal cycle period (ns); 0 for event-driven services without a period.
@@ -380,9 +381,9 @@ bus_struct! {
         pub overruns: u64,
         /// Code of the last refusal ([`crate::Refusal::code`]), 0 = none.
         pub last_refusal: u32,
-        /// Reserved, 0.
-        #[json(skip)]
-        pub reserved2: u32,
+        /// Longest host stall seen: the service's largest lateness behind its own schedule
+        /// (µs, saturating; also a stall beyond the ride-through bound).
+        pub longest_host_stall_us: u32,
         /// Faults latched since the start (every latch counts, also after a re-enable).
         pub faults_latched: u64,
         /// `CLOCK_MONOTONIC` (ns) when the last fault latched; 0 = none.
@@ -463,7 +464,7 @@ mod tests {
             );
             assert_eq!(
                 <NodeDiagnostics as Z>::type_name(),
-                "hfpc.NodeDiagnostics.v2"
+                "hfpc.NodeDiagnostics.v3"
             );
         }
     }

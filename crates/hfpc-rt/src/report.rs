@@ -51,6 +51,10 @@ pub struct ServiceTiming {
     pub refused_inputs: u64,
     /// Overruns.
     pub overruns: u64,
+    /// Host stalls ridden through (docs/safety.md).
+    pub host_stalls: u64,
+    /// Longest host stall seen (ns, µs resolution).
+    pub longest_host_stall_ns: u64,
 }
 
 impl From<&NodeDiagnostics> for ServiceTiming {
@@ -66,6 +70,8 @@ impl From<&NodeDiagnostics> for ServiceTiming {
             stale_inputs: d.stale_inputs,
             refused_inputs: d.refused_inputs,
             overruns: d.overruns,
+            host_stalls: u64::from(d.host_stalls),
+            longest_host_stall_ns: u64::from(d.longest_host_stall_us) * 1000,
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Deadline monitoring: per-cycle wakeup latency, execution time, sample→command
 //! latency in HDR histograms, deadline misses, consecutive misses, stale/refused inputs and
-//! overruns, exported as [`NodeDiagnostics`] and as the `timing` block of `summary.json`.
+//! overruns, host stalls, exported as [`NodeDiagnostics`] and as the `timing` block of `summary.json`.
 //!
 //! The histograms are allocated once (1 ns … 60 s, 3 significant digits); recording never
 //! allocates.
@@ -89,6 +89,8 @@ pub struct DeadlineMonitor {
     pub last_refusal: u32,
     /// Overruns (woke more than one period late).
     pub overruns: u64,
+    /// The service's own lateness: host stalls ([`crate::stall`]).
+    pub stalls: crate::stall::StallMonitor,
 }
 
 impl DeadlineMonitor {
@@ -96,7 +98,16 @@ impl DeadlineMonitor {
     pub fn new(period_ns: u64) -> Self {
         DeadlineMonitor {
             period_ns,
+            stalls: crate::stall::StallMonitor::new(period_ns, 0),
             ..Default::default()
+        }
+    }
+
+    /// The same, riding through host stalls up to `bound_ns` ([`crate::stall`]).
+    pub fn with_ride_through(period_ns: u64, bound_ns: u64) -> Self {
+        DeadlineMonitor {
+            stalls: crate::stall::StallMonitor::new(period_ns, bound_ns),
+            ..Self::new(period_ns)
         }
     }
 
@@ -156,6 +167,7 @@ impl DeadlineMonitor {
         d.refused_inputs = self.refused_inputs;
         d.overruns = self.overruns;
         d.last_refusal = self.last_refusal;
+        self.stalls.fill(d);
     }
 }
 

@@ -47,6 +47,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut core =
         crate::wiring::controller_core(&cfg, rows).map_err(core_err(Role::Controller))?;
     let mut cx = Context::new(Role::Controller, args, cfg)?;
+    // Scheduling (mlockall above all, which touches every mapped page) before the command
+    // publisher exists: the plant starts its grid shortly after it sees that publisher.
+    cx.apply_sched();
     let limits = cx.cfg.bus_limits();
     let n = core.n_joints();
     let p = core.n_params();
@@ -101,12 +104,14 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         .attach_notification(&deadline_timer)
         .map_err(|e| setup(format!("WaitSet attach: {e:?}")))?;
 
-    cx.apply_sched();
     let lockstep = cx.args.mode == Mode::Lockstep;
     let timeout_periods =
         ((cx.cfg.runtime.estimator_timeout_s / cx.cfg.controller.period_s).round() as u64).max(1);
     let last_seq_of_run = cx.periods + 1;
-    let mut mon = DeadlineMonitor::new(cx.period_ns);
+    let mut mon = DeadlineMonitor::with_ride_through(
+        cx.period_ns,
+        hfpc_rt::s_to_ns(cx.cfg.runtime.host_stall_ride_through_s),
+    );
     // Real time: the plant latches the command at t_k + d; a command sent later is a miss.
     let latch_ns = hfpc_rt::s_to_ns(cx.cfg.plant.actuation_delay_s);
     let mut js = JointState::zeroed();
@@ -120,6 +125,12 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut last_signals_seq = 0_u64;
     let mut sim_s = 0.0;
     let mut timer_armed_for = 0_u64;
+    // The instant the deadline timer is armed for: the controller's own schedule, against
+    // which it measures its own lateness (hfpc_rt::stall).
+    let mut timer_at: Option<u64> = None;
+    // Estimator freeze after a host stall ridden through: the periods the stall skipped are
+    // not the estimator's, until it answers the sample the controller resumed with.
+    let mut est_credit = (0_u64, 0_u64);
     let mut timer_missed_upto = 0_u64;
     let mut latest_js: Option<JointState> = None;
     let mut latest_fs: Option<ForceSensor> = None;
@@ -158,20 +169,36 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 POLL,
             )
             .map_err(|e| iox("WaitSet wait", cx.names.joint_state(), e))?;
+        // Own lateness behind the deadline timer's instant: > T means the controller itself
+        // was not running (a host stall), not that its inputs failed.
+        let own_late_ns = match (timer_at, lockstep) {
+            (Some(at), false) => monotonic_ns().saturating_sub(at),
+            _ => 0,
+        };
+        let own_stall = mon.stalls.observe(own_late_ns);
         if timer_event {
             deadline_timer.drain();
+            timer_at = None;
             if !finished && timer_armed_for > last_seq {
-                // Sample `timer_armed_for` did not come within its deadline.
-                mon.missed();
+                // Sample `timer_armed_for` did not come within its deadline (not a miss when
+                // the controller itself was stalled past it).
+                if !own_stall.excused() {
+                    mon.missed();
+                }
                 timer_missed_upto = timer_armed_for;
                 timer_armed_for = timer_armed_for.saturating_add(1);
                 // The peer's stamp is validated, not trusted not to overflow.
-                let at = js.header.stamp_ns.saturating_add(
-                    (timer_armed_for - last_seq)
-                        .saturating_mul(cx.period_ns)
-                        .saturating_add(cx.period_ns / 2),
-                );
+                let at = js
+                    .header
+                    .stamp_ns
+                    .saturating_add(
+                        (timer_armed_for - last_seq)
+                            .saturating_mul(cx.period_ns)
+                            .saturating_add(cx.period_ns / 2),
+                    )
+                    .max(monotonic_ns().saturating_add(cx.period_ns / 2));
                 deadline_timer.arm_at(at).map_err(setup)?;
+                timer_at = Some(at);
             }
         }
         if sample_event {
@@ -194,7 +221,12 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         if finished {
             continue;
         }
-        let absent = monotonic_ns().saturating_sub(last_sample_ns) > plant_timeout_ns;
+        // A controller stalled with the host did not see the samples of the stall either.
+        let own_excused_ns = if own_stall.excused() { own_late_ns } else { 0 };
+        let absent = monotonic_ns()
+            .saturating_sub(last_sample_ns)
+            .saturating_sub(own_excused_ns)
+            > plant_timeout_ns;
         if absent != (cx.diag.msg.flags & FLAG_PLANT_ABSENT != 0) && last_seq > 0 {
             if absent {
                 tracing::error!(
@@ -205,6 +237,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 cx.diag.msg.flags |= FLAG_PLANT_ABSENT;
                 // Not the controller's misses: stop the deadline timer while the plant is away.
                 deadline_timer.disarm().map_err(setup)?;
+                timer_at = None;
                 timer_armed_for = 0;
             } else {
                 cx.diag.msg.flags &= !FLAG_PLANT_ABSENT;
@@ -259,9 +292,20 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             }
             continue;
         }
+        // Host stalls: the plant's own lateness in publishing the sample (it stamps the
+        // scheduled instant and sends when it ran) plus the controller's own lateness. Within
+        // the ride-through bound that much of the sample's age is the host's, not a peer's.
+        let plant_late_ns = j.header.sent_ns.saturating_sub(j.header.stamp_ns);
+        let excused_ns = if lockstep {
+            0
+        } else {
+            mon.stalls
+                .excusable_ns(plant_late_ns.saturating_add(own_late_ns))
+        };
+        let in_stall = excused_ns > cx.period_ns;
         if !lockstep {
             let age_ns = woke.saturating_sub(j.header.stamp_ns);
-            if age_ns > max_age_ns {
+            if age_ns.saturating_sub(excused_ns) > max_age_ns {
                 cx.diag.latch(
                     FAULT_STALE_INPUT,
                     format_args!(
@@ -273,7 +317,19 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 );
             }
         }
-        if last_seq > 0 && j.header.seq > last_seq.saturating_add(1) {
+        if in_stall && last_seq > 0 {
+            // No adaptation signals from a stall (below): the estimator's answers for these
+            // periods are not due, until it answers a sample from after the stall.
+            if est.answers_seq >= est_credit.0 {
+                est_credit = (0, 0);
+            }
+            est_credit = (
+                j.header.seq,
+                est_credit
+                    .1
+                    .saturating_add(j.header.seq.saturating_sub(last_seq)),
+            );
+        } else if last_seq > 0 && j.header.seq > last_seq.saturating_add(1) {
             mon.stale_inputs = mon.stale_inputs.saturating_add(j.header.seq - last_seq - 1);
         }
         js = j;
@@ -321,7 +377,17 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 }
             }
             let behind = js.header.seq.saturating_sub(1);
-            let frozen = !have_est || behind > est.answers_seq.saturating_add(timeout_periods);
+            let credit = if est.answers_seq < est_credit.0 {
+                est_credit.1
+            } else {
+                0
+            };
+            let frozen = !have_est
+                || behind
+                    > est
+                        .answers_seq
+                        .saturating_add(timeout_periods)
+                        .saturating_add(credit);
             if have_est && est.answers_seq.saturating_add(1) < js.header.seq && !lockstep {
                 mon.stale();
             }
@@ -384,7 +450,13 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         cmd.answers_seq = js.header.seq;
         publish(&cmd_pub, cmd)?;
         notify(&cmd_notifier)?;
-        if adaptive && has_signals {
+        // A sample of a host stall (published or answered more than T late) is answered, but
+        // its command cannot be latched in time: the plant holds the one in force, so the
+        // law's assumption that its command acts from t_k + d does not hold for it, and the
+        // update law (eqs. 37–46) would integrate errors the command never shaped. Measured:
+        // with these signals an 80 ms stall drove π̂ onto its projection bounds and the
+        // tracking error to 0.1 m for the rest of the run.
+        if adaptive && has_signals && !in_stall {
             sig.header = cmd.header;
             sig.answers_seq = js.header.seq;
             publish(&sig_pub, sig)?;
@@ -398,8 +470,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         };
         mon.sample_to_command(now.saturating_sub(origin));
         if !lockstep && now > js.header.stamp_ns.saturating_add(latch_ns) {
-            // Late command (not counted twice when the deadline timer already counted it).
-            if js.header.seq > timer_missed_upto {
+            // Late command (not counted twice when the deadline timer already counted it, nor
+            // when a host stall made it late).
+            if js.header.seq > timer_missed_upto && !in_stall {
                 mon.missed();
             }
         } else {
@@ -410,6 +483,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         if js.header.seq >= last_seq_of_run {
             finished = true;
             deadline_timer.disarm().map_err(setup)?;
+            timer_at = None;
             telemetry_written = write_telemetry(&cx, core.as_ref());
             cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
             tracing::info!(
@@ -423,13 +497,15 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             }
             if !lockstep {
                 timer_armed_for = js.header.seq.saturating_add(1);
-                deadline_timer
-                    .arm_at(
-                        js.header
-                            .stamp_ns
-                            .saturating_add(cx.period_ns + cx.period_ns / 2),
-                    )
-                    .map_err(setup)?;
+                // Not in the past (a sample published late by a stalled plant): the timer is
+                // the controller's own schedule, its lateness is measured against it.
+                let at = js
+                    .header
+                    .stamp_ns
+                    .saturating_add(cx.period_ns + cx.period_ns / 2)
+                    .max(now.saturating_add(cx.period_ns / 2));
+                deadline_timer.arm_at(at).map_err(setup)?;
+                timer_at = Some(at);
             }
         }
     }

@@ -2,7 +2,9 @@
 //!
 //! Publishes π̂(0) at start (answers_seq 0, history 1 so a late controller gets it), then for
 //! every signals message of period k publishes π̂_{k+1} (answers_seq = the sample's seq) and
-//! notifies. Signals arrive through a queue of depth 8, so a short stall loses none.
+//! notifies. Signals arrive through a queue of depth 8, so a short stall loses none. A host
+//! stall (the estimator woke more than T after the signals were sent) within
+//! `runtime.host_stall_ride_through_s` is counted, its late estimates are not misses.
 
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use core::time::Duration;
@@ -22,6 +24,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let cfg = Context::load(&args)?;
     let mut core = crate::wiring::estimator_core(&cfg).map_err(core_err(Role::Estimator))?;
     let mut cx = Context::new(Role::Estimator, args, cfg)?;
+    // Scheduling first: mlockall touches every mapped page, not inside the run.
+    cx.apply_sched();
     let limits = cx.cfg.bus_limits();
     let p = core.n_params();
     if p > MAX_BASE_PARAMS || p as u32 != limits.n_params {
@@ -43,10 +47,12 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let est_pub = create_publisher(&est_service, Role::Estimator)?;
     let est_notifier = create_notifier(&est_event)?;
     let safety = SafetyEvents::open(&cx.node, &cx.names)?;
-    cx.apply_sched();
     let lockstep = cx.args.mode == Mode::Lockstep;
 
-    let mut mon = DeadlineMonitor::new(cx.period_ns);
+    let mut mon = DeadlineMonitor::with_ride_through(
+        cx.period_ns,
+        hfpc_rt::s_to_ns(cx.cfg.runtime.host_stall_ride_through_s),
+    );
     let mut est = ParameterEstimate::zeroed();
     est.n_params = p as u32;
     est.flags = ESTIMATE_VALID;
@@ -107,7 +113,11 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                     .stale_inputs
                     .saturating_add(s.answers_seq - last_answered - 1);
             }
-            mon.wakeup(woke.saturating_sub(s.header.sent_ns));
+            let late_ns = woke.saturating_sub(s.header.sent_ns);
+            mon.wakeup(late_ns);
+            // Its own lateness: it should run when the signals are sent. More than T behind is
+            // a host stall (hfpc_rt::stall); within the bound its late estimates are not misses.
+            let stalled = !lockstep && mon.stalls.observe(late_ns).excused();
             // Refused signals leave π̂ unchanged (as in `hfpc simulate`) and are counted.
             if let Err(e) = core.update(&s, &mut out[..p]) {
                 mon.refused(1);
@@ -131,7 +141,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             mon.sample_to_command(now.saturating_sub(s.header.sent_ns));
             // The estimate must be there before the next sample (real time).
             if !lockstep && now > s.header.stamp_ns.saturating_add(cx.period_ns) {
-                mon.missed();
+                if !stalled {
+                    mon.missed();
+                }
             } else {
                 mon.met();
             }

@@ -158,8 +158,13 @@ impl Context {
         }
     }
 
-    /// Apply the role's scheduling (warns when refused) and record it in the flags.
+    /// Apply the role's scheduling (warns when refused) and record it in the flags. Real time
+    /// only: lockstep runs in simulated time, where SCHED_FIFO gains nothing and would take
+    /// the CPUs from everything else on the host while the three services hand off periods.
     pub fn apply_sched(&mut self) -> SchedOutcome {
+        if self.args.mode == Mode::Lockstep {
+            return SchedOutcome::default();
+        }
         let key = format!("runtime.{}", self.role.name());
         let s = hfpc_rt::sched::apply(&self.sched().clone(), self.role.name(), &key);
         self.diag.msg.flags |= s.flags();
