@@ -278,8 +278,30 @@ impl Telemetry {
 
     /// Append one row. Does not allocate while [`Telemetry::spare_rows`] > 0.
     pub fn push(&mut self, s: &TelemetrySample<'_>) -> Result<(), TelemetryError> {
-        let n = self.layout.num_joints();
-        let p = self.layout.num_params;
+        let w = self.layout.width();
+        let at = self.data.len();
+        self.data.resize(at + w, 0.0);
+        let r = self.layout.fill_row(s, &mut self.data[at..]);
+        if r.is_err() {
+            self.data.truncate(at);
+        }
+        r
+    }
+}
+
+impl TelemetryLayout {
+    /// The values of one row, in the table's column order, into `out` (`width()` values; a
+    /// streamed row is then exactly a stored one). Never allocates.
+    pub fn fill_row(&self, s: &TelemetrySample<'_>, out: &mut [f64]) -> Result<(), TelemetryError> {
+        let n = self.num_joints();
+        let p = self.num_params;
+        if out.len() != self.width() {
+            return Err(TelemetryError::Dimension {
+                field: "row",
+                expected: self.width(),
+                got: out.len(),
+            });
+        }
         for (field, len, expected) in [
             ("q", s.q.len(), n),
             ("qd", s.qd.len(), n),
@@ -297,24 +319,48 @@ impl Telemetry {
             }
         }
         let err = s.tool_in_plane_m - s.reference_in_plane_m;
-        let d = &mut self.data;
-        d.push(s.t_s);
-        d.extend_from_slice(s.q);
-        d.extend_from_slice(s.qd);
-        d.extend_from_slice(s.current_a);
-        d.extend_from_slice(s.voltage_demanded_v);
-        d.extend_from_slice(s.voltage_applied_v);
-        d.extend_from_slice(s.tool_position_m.as_slice());
-        d.extend_from_slice(s.reference_position_m.as_slice());
-        d.extend_from_slice(s.tool_in_plane_m.as_slice());
-        d.extend_from_slice(s.reference_in_plane_m.as_slice());
-        d.extend_from_slice(&[err.x, err.y, err.norm()]);
-        d.extend_from_slice(&[s.normal_force_n, s.desired_force_n, s.phi_m]);
-        d.extend_from_slice(s.params);
-        d.push(f64::from(s.faults));
+        let mut at = 0;
+        let mut put = |v: &[f64]| {
+            out[at..at + v.len()].copy_from_slice(v);
+            at += v.len();
+        };
+        put(&[s.t_s]);
+        put(s.q);
+        put(s.qd);
+        put(s.current_a);
+        put(s.voltage_demanded_v);
+        put(s.voltage_applied_v);
+        put(s.tool_position_m.as_slice());
+        put(s.reference_position_m.as_slice());
+        put(s.tool_in_plane_m.as_slice());
+        put(s.reference_in_plane_m.as_slice());
+        put(&[err.x, err.y, err.norm()]);
+        put(&[s.normal_force_n, s.desired_force_n, s.phi_m]);
+        put(s.params);
+        put(&[f64::from(s.faults)]);
         Ok(())
     }
+}
 
+/// Format one row as a CSV line (no newline) into `line`, as [`Telemetry::write_csv`] does:
+/// shortest round-trip numbers, the last value (the fault word) as an integer.
+pub fn csv_line(row: &[f64], line: &mut String) {
+    line.clear();
+    let width = row.len();
+    for (i, v) in row.iter().enumerate() {
+        if i > 0 {
+            line.push(',');
+        }
+        if i + 1 == width {
+            // The fault word is an integer.
+            let _ = write!(line, "{}", *v as u32);
+        } else {
+            let _ = write!(line, "{v}");
+        }
+    }
+}
+
+impl Telemetry {
     /// OR `flags` into the fault word of the last row (e.g. [`FAULT_PLANT`] when the plant
     /// stopped after it was recorded).
     pub fn add_faults_to_last(&mut self, flags: u32) {
@@ -359,18 +405,7 @@ impl Telemetry {
         let width = self.layout.width();
         let mut line = String::with_capacity(width * 24);
         for row in self.data.chunks_exact(width) {
-            line.clear();
-            for (i, v) in row.iter().enumerate() {
-                if i > 0 {
-                    line.push(',');
-                }
-                if i + 1 == width {
-                    // The fault word is an integer.
-                    let _ = write!(line, "{}", *v as u32);
-                } else {
-                    let _ = write!(line, "{v}");
-                }
-            }
+            csv_line(row, &mut line);
             writeln!(w, "{line}").map_err(io)?;
         }
         w.flush().map_err(io)

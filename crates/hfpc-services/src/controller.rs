@@ -9,8 +9,9 @@
 //! or stale for `runtime.estimator_timeout_s`, the controller keeps its last estimate, flags
 //! "adaptation frozen" and goes on (real time).
 //! In lockstep mode the adaptive controller waits for the estimate of the previous period.
-//! The controller records the run's telemetry (one row per sample) and writes it to
-//! `--telemetry FILE` at the end of the run, or on SIGTERM.
+//! The controller streams the run's telemetry (one row per sample) to `--telemetry FILE`
+//! through a bounded queue and a writer thread off the control cycle
+//! ([`crate::telemetry_stream`]); the file is complete at the end of the run, or on SIGTERM.
 
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use crate::cores::ControllerCore;
@@ -42,11 +43,14 @@ pub fn main() -> std::process::ExitCode {
 /// Run the controller service; returns the exit code.
 pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let cfg = Context::load(&args)?;
-    let duration = super::run_duration_s(&cfg, args.duration)?;
-    let rows = super::run_periods(duration, cfg.controller.period_s) as usize + 1;
-    let mut core =
-        crate::wiring::controller_core(&cfg, rows).map_err(core_err(Role::Controller))?;
+    let mut core = crate::wiring::controller_core(&cfg).map_err(core_err(Role::Controller))?;
     let mut cx = Context::new(Role::Controller, args, cfg)?;
+    // The telemetry file is created once this is the only controller (Context::new refuses a
+    // second one), its writer thread before SCHED_FIFO so that it runs under SCHED_OTHER.
+    if let Some(path) = cx.args.telemetry.clone() {
+        core.start_telemetry(&path, cx.args.mode == Mode::Lockstep)
+            .map_err(core_err(Role::Controller))?;
+    }
     // Scheduling (mlockall above all, which touches every mapped page) before the command
     // publisher exists: the plant starts its grid shortly after it sees that publisher.
     cx.apply_sched();
@@ -484,7 +488,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             finished = true;
             deadline_timer.disarm().map_err(setup)?;
             timer_at = None;
-            telemetry_written = write_telemetry(&cx, core.as_ref());
+            telemetry_written = finish_telemetry(&cx, core.as_mut());
             cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
             tracing::info!(
                 cycles = mon.cycles,
@@ -510,7 +514,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         }
     }
     if !telemetry_written {
-        write_telemetry(&cx, core.as_ref());
+        finish_telemetry(&cx, core.as_mut());
     }
     cx.diag.set_state(ServiceState::Stopping, &mon, sim_s)?;
     tracing::info!("controller stopping");
@@ -607,15 +611,16 @@ fn newest_pair(
     Ok((j, false))
 }
 
-fn write_telemetry(cx: &Context, core: &dyn ControllerCore) -> bool {
+fn finish_telemetry(cx: &Context, core: &mut dyn ControllerCore) -> bool {
     let Some(path) = cx.args.telemetry.as_deref() else {
         return true;
     };
-    match core.write_telemetry(path) {
-        Ok(()) => {
-            tracing::info!(path = %path.display(), "telemetry written");
+    match core.finish_telemetry() {
+        Ok(Some((rows, dropped))) => {
+            tracing::info!(path = %path.display(), rows, dropped, "telemetry written");
             true
         }
+        Ok(None) => true,
         Err(e) => {
             tracing::error!(path = %path.display(), "telemetry: {e}");
             false

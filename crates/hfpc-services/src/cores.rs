@@ -32,8 +32,12 @@ pub trait ControllerCore {
         cmd: &mut MotorCommand,
         sig: &mut AdaptationSignals,
     ) -> Result<bool, CoreError>;
-    /// Write the telemetry recorded so far (CSV) to `path`.
-    fn write_telemetry(&self, path: &std::path::Path) -> Result<(), CoreError>;
+    /// Stream one telemetry row per cycle to `path` (CSV) from now on
+    /// ([`crate::telemetry_stream`]); `lockstep`: keep every row (wait for the writer).
+    fn start_telemetry(&mut self, path: &std::path::Path, lockstep: bool) -> Result<(), CoreError>;
+    /// End the telemetry stream (the file is complete when this returns): rows written and
+    /// rows dropped, none if no stream was started.
+    fn finish_telemetry(&mut self) -> Result<Option<(u64, u64)>, CoreError>;
     /// In-plane distance of the measured tool point to the reference at the last cycle's
     /// sample (m; NaN before the first cycle).
     fn tracking_error_m(&self) -> f64;

@@ -16,8 +16,7 @@ use hfpc_nodes::nodes::{
     frame_from_config, initial_estimate, load_arm, ControllerNode, EstimatorNode, PlantNode,
 };
 use hfpc_nodes::telemetry::{
-    Telemetry, TelemetryLayout, TelemetrySample, FAULT_CONTACT_LOST, FAULT_CONTROLLER,
-    FAULT_SATURATED,
+    TelemetryLayout, TelemetrySample, FAULT_CONTACT_LOST, FAULT_CONTROLLER, FAULT_SATURATED,
 };
 use hfpc_sim::{DriveState, SensorReading};
 use hfpc_task::{ComplianceFrame, Plane, Reference};
@@ -279,8 +278,10 @@ pub struct ControllerAdapter {
     initial: Vec<f64>,
     reading: SensorReading,
     signals: control::AdaptationSignals,
-    // Telemetry.
-    telemetry: Telemetry,
+    // Telemetry: the row of the cycle, streamed when a file was asked for.
+    layout: TelemetryLayout,
+    row: crate::telemetry_stream::Row,
+    stream: Option<crate::telemetry_stream::TelemetryStream>,
     arm: Arm,
     plane: Plane,
     frame: ComplianceFrame,
@@ -377,9 +378,11 @@ impl ControllerCore for ControllerAdapter {
             params: pi_hat,
             faults,
         };
-        if self.telemetry.spare_rows() > 0 {
-            // Dimensions come from the same model: a push cannot fail.
-            let _ = self.telemetry.push(&row);
+        if let Some(stream) = self.stream.as_mut() {
+            // Dimensions come from the same model: filling the row cannot fail.
+            if self.layout.fill_row(&row, self.row.values_mut()).is_ok() {
+                stream.push(&self.row);
+            }
         }
         if has_signals {
             signals_to_bus(&self.signals, sig);
@@ -389,8 +392,19 @@ impl ControllerCore for ControllerAdapter {
             None => Ok(has_signals),
         }
     }
-    fn write_telemetry(&self, path: &std::path::Path) -> Result<(), CoreError> {
-        self.telemetry.write_csv(path).map_err(err)
+    fn start_telemetry(&mut self, path: &std::path::Path, lockstep: bool) -> Result<(), CoreError> {
+        self.stream = Some(crate::telemetry_stream::TelemetryStream::create(
+            path,
+            &self.layout,
+            lockstep,
+        )?);
+        Ok(())
+    }
+    fn finish_telemetry(&mut self) -> Result<Option<(u64, u64)>, CoreError> {
+        match self.stream.take() {
+            Some(mut s) => Ok(Some((s.finish()?, s.dropped))),
+            None => Ok(None),
+        }
     }
     fn tracking_error_m(&self) -> f64 {
         self.tracking_error_m
@@ -410,21 +424,25 @@ pub fn telemetry_layout(arm: &Arm) -> TelemetryLayout {
     }
 }
 
-/// The controller core of a deployment; `rows` = telemetry capacity (periods + 1).
-pub fn controller_core(cfg: &Config, rows: usize) -> Result<Box<dyn ControllerCore>, CoreError> {
+/// The controller core of a deployment (telemetry off until
+/// [`ControllerCore::start_telemetry`]).
+pub fn controller_core(cfg: &Config) -> Result<Box<dyn ControllerCore>, CoreError> {
     let node = ControllerNode::from_config(cfg).map_err(err)?;
     let arm = load_arm(cfg).map_err(err)?;
     let n = arm.dof();
     let initial = initial_estimate(cfg, arm.base_params()).map_err(err)?;
     let (plane, frame) = frame_from_config(cfg).map_err(err)?;
-    let telemetry = Telemetry::with_capacity(telemetry_layout(&arm), rows);
+    let layout = telemetry_layout(&arm);
+    let row = crate::telemetry_stream::Row::new(layout.width());
     Ok(Box::new(ControllerAdapter {
         kind: cfg.controller.kind,
         node,
         initial,
         reading: SensorReading::zeros(n),
         signals: control::AdaptationSignals::default(),
-        telemetry,
+        layout,
+        row,
+        stream: None,
         arm,
         plane,
         frame,
@@ -485,7 +503,7 @@ pub fn estimator_core(cfg: &Config) -> Result<Box<dyn EstimatorCore>, CoreError>
 /// `plant = false` the plant core is skipped (an external driver plays the plant).
 pub fn preflight(cfg: &Config, plant: bool) -> Result<(), (bus::Role, CoreError)> {
     estimator_core(cfg).map_err(|e| (bus::Role::Estimator, e))?;
-    controller_core(cfg, 1).map_err(|e| (bus::Role::Controller, e))?;
+    controller_core(cfg).map_err(|e| (bus::Role::Controller, e))?;
     if plant {
         driver_from_config(cfg).map_err(|e| (bus::Role::Plant, e))?;
     }
