@@ -18,7 +18,7 @@ use crate::cores::ControllerCore;
 use core::time::Duration;
 use hfpc_bus::safety::{SafetyEvents, SafetyRequest};
 use hfpc_bus::*;
-use hfpc_rt::{monotonic_ns, signals, DeadlineMonitor, TimerFd};
+use hfpc_rt::{monotonic_ns, signals, DeadlineMonitor, LatencyHistogram, TimerFd};
 use iceoryx2::prelude::{ipc, CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 
 const POLL: Duration = Duration::from_millis(50);
@@ -153,6 +153,13 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     );
     cx.diag.set_state(ServiceState::Ready, &mon, 0.0)?;
 
+    // Where a cycle's time goes (logged at the end of the run): inputs (samples, estimate,
+    // validation), the control core (law, telemetry row), outputs (publish + notify).
+    let mut prof = [
+        LatencyHistogram::new(),
+        LatencyHistogram::new(),
+        LatencyHistogram::new(),
+    ];
     let mut finished = false;
     let mut telemetry_written = false;
     let mut last_wait_log = monotonic_ns();
@@ -292,7 +299,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             if j.n_joints as usize == n {
                 // Answer it with 0 V so the drive sees a live, stopped controller.
                 cmd_seq += 1;
-                send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
+                send_stop(&cmd_pub, lockstep.then_some(&cmd_notifier), &j, cmd_seq, n)?;
             }
             continue;
         }
@@ -418,7 +425,11 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             cmd.n_joints = n as u32;
             false
         } else {
-            let r = match core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, &mut sig) {
+            let t_core = monotonic_ns();
+            prof[0].record(t_core.saturating_sub(woke));
+            let cycled = core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, &mut sig);
+            prof[1].record(monotonic_ns().saturating_sub(t_core));
+            let r = match cycled {
                 Ok(s) => s,
                 Err(e) => {
                     // Zero volts this period (as in `hfpc simulate`); the run goes on.
@@ -445,6 +456,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         }
         cmd_seq += 1;
         let now = monotonic_ns();
+        let t_out = now;
         cmd.header = Header {
             seq: cmd_seq,
             stamp_ns: js.header.stamp_ns,
@@ -453,7 +465,11 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         };
         cmd.answers_seq = js.header.seq;
         publish(&cmd_pub, cmd)?;
-        notify(&cmd_notifier)?;
+        if lockstep {
+            // Real time: the plant latches at t_k + d by its own timer and never waits for
+            // this event; a notification would cost a system call on the critical path.
+            notify(&cmd_notifier)?;
+        }
         // A sample of a host stall (published or answered more than T late) is answered, but
         // its command cannot be latched in time: the plant holds the one in force, so the
         // law's assumption that its command acts from t_k + d does not hold for it, and the
@@ -482,7 +498,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         } else {
             mon.met();
         }
-        mon.exec(monotonic_ns() - woke);
+        let done = monotonic_ns();
+        prof[2].record(done.saturating_sub(t_out));
+        mon.exec(done.saturating_sub(woke));
 
         if js.header.seq >= last_seq_of_run {
             finished = true;
@@ -493,6 +511,10 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             tracing::info!(
                 cycles = mon.cycles,
                 misses = mon.deadline_misses,
+                exec_p50_p99_us = ?us(mon.exec_time.percentiles()),
+                inputs_p50_p99_us = ?us(prof[0].percentiles()),
+                core_p50_p99_us = ?us(prof[1].percentiles()),
+                outputs_p50_p99_us = ?us(prof[2].percentiles()),
                 "controller run over; waiting for SIGTERM"
             );
         } else {
@@ -521,10 +543,15 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     Ok(0)
 }
 
-/// Answer sample `j` with a stopped command (0 V, `enable = 0`).
+/// p50 and p99 in µs, for the log.
+fn us(p: hfpc_bus::Percentiles) -> (f64, f64) {
+    (p.p50_ns as f64 * 1e-3, p.p99_ns as f64 * 1e-3)
+}
+
+/// Answer sample `j` with a stopped command (0 V, `enable = 0`); notify in lockstep only.
 fn send_stop(
     cmd_pub: &Pub<MotorCommand>,
-    notifier: &Notifier,
+    notifier: Option<&Notifier>,
     j: &JointState,
     cmd_seq: u64,
     n: usize,
@@ -539,7 +566,9 @@ fn send_stop(
     c.answers_seq = j.header.seq;
     c.n_joints = n as u32;
     publish(cmd_pub, c)?;
-    notify(notifier)?;
+    if let Some(n) = notifier {
+        notify(n)?;
+    }
     Ok(())
 }
 
