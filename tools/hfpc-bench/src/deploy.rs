@@ -60,6 +60,9 @@ pub struct DeployResult {
     pub cpu: Option<CpuUse>,
     /// The probe run during the cycling phase (when asked for).
     pub probe: Option<ProbeResult>,
+    /// The run faulted (`hfpc run` exit 4, with its summary): the faults it names. A faulted
+    /// run is a result of the benchmark, counted and reported, not a reason to stop.
+    pub fault: Option<String>,
 }
 
 fn clk_tck() -> i64 {
@@ -225,7 +228,10 @@ pub fn run(spec: &DeploySpec) -> Result<DeployResult, BenchError> {
         Some(p) => Some(probe::collect(p)?),
         None => None,
     };
-    if !status.success() {
+    let summary_path = spec.out.join("summary.json");
+    // Exit 4 = a fault latched; the run still wrote its summary (hfpc run).
+    let faulted = status.code() == Some(4) && summary_path.exists();
+    if !status.success() && !faulted {
         let tail = std::fs::read_to_string(&log_path).unwrap_or_default();
         let tail: Vec<&str> = tail.lines().rev().take(8).collect();
         return Err(BenchError::Child(format!(
@@ -235,7 +241,12 @@ pub fn run(spec: &DeploySpec) -> Result<DeployResult, BenchError> {
             tail.into_iter().rev().collect::<Vec<_>>().join("\n")
         )));
     }
-    let summary = read_json(&spec.out.join("summary.json"))?;
+    let summary = read_json(&summary_path)?;
+    let fault = faulted.then(|| {
+        summary["fault"]
+            .as_str()
+            .map_or_else(|| format!("{status}"), str::to_string)
+    });
     let cycling_s = match (running_ns, finished_ns) {
         (Some(a), Some(b)) if b > a => Some((b - a) as f64 * 1e-9),
         _ => None,
@@ -268,6 +279,7 @@ pub fn run(spec: &DeploySpec) -> Result<DeployResult, BenchError> {
         cycling_s,
         cpu,
         probe,
+        fault,
     })
 }
 

@@ -169,7 +169,14 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
             }),
         );
     }
+    let faulted: Vec<String> = deploys.iter().filter_map(|d| d.fault.clone()).collect();
     let ctrl = &services["controller"];
+    // Like for like: the command's latency from the scheduled instant t_k (the plant's timer
+    // wakeup, its physics, the hop, the control cycle) against the probe's timer latency.
+    let ctrl_s2c_r99 = ratio(
+        ctrl["sample_to_command_ns"]["p99"].as_f64().unwrap_or(0.0),
+        probe_p99,
+    );
     let ctrl_r99 = ctrl["ratio_p99_to_probe"].as_f64();
     let ctrl_rate = ctrl["deadline_misses_per_1e5"].as_f64().unwrap_or(f64::NAN);
     const GOAL: f64 = 1.2;
@@ -195,6 +202,9 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
         "services": services,
         "limits": deploys.iter().map(|d| d.summary["limits"].clone()).collect::<Vec<_>>(),
         "ratio_p99_controller": ctrl_r99,
+        "ratio_p99_sample_to_command_to_probe": ctrl_s2c_r99,
+        "faulted_runs": faulted.len(),
+        "faults": faulted,
         "ratio_p99_plant": services["plant"]["ratio_p99_to_probe"],
         "goal_ratio_max": GOAL,
         "meets_goal_ratio": ctrl_r99.map(|r| r <= GOAL),
@@ -244,6 +254,16 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
         us(s2c),
         hfpc_rt::s_to_ns(cfg.controller.period_s) / 1000,
         machine.line()
+    ));
+    t.push_str(&format!(
+        "  like for like: controller sample→command p99 (from the scheduled t_k) ÷ probe p99 = {}\n  faulted runs (counted, not aborted): {} of {runs}{}\n",
+        fmt_ratio(ctrl_s2c_r99),
+        faulted.len(),
+        if faulted.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", faulted.join("; "))
+        }
     ));
     t.push_str(&format!(
         "  safety limits relaxed for the measurement (a host stall must not end it): {}\n",

@@ -122,6 +122,8 @@ pub fn run(c: &Common, spec: &RealtimeSpec) -> Result<Report, BenchError> {
     let est = service_run(&rt.summary, Role::Estimator)?;
     let pw = probe.wakeup_latency_ns;
     let r99 = ratio(ctrl.wakeup[1] as f64, pw.p99 as f64);
+    // Like for like: from the scheduled instant t_k, against the probe's timer latency.
+    let s2c_r99 = ratio(ctrl.sample_to_command[1] as f64, pw.p99 as f64);
     let r50 = ratio(ctrl.wakeup[0] as f64, pw.p50 as f64);
     let plant_r99 = ratio(plant.wakeup[1] as f64, pw.p99 as f64);
     let probe_rate = per_1e5(probe.misses, probe.cycles);
@@ -180,6 +182,14 @@ pub fn run(c: &Common, spec: &RealtimeSpec) -> Result<Report, BenchError> {
         "ratio_p50": r50,
         "ratio_p99": r99,
         "ratio_p99_plant": plant_r99,
+        "ratio_p99_sample_to_command_to_probe": s2c_r99,
+        "fault": rt.fault,
+        "host_stalls": {
+            "plant": rt.summary["timing"]["plant"]["host_stalls"],
+            "controller": rt.summary["timing"]["controller"]["host_stalls"],
+            "estimator": rt.summary["timing"]["estimator"]["host_stalls"],
+            "longest_ns": rt.summary["timing"]["plant"]["longest_host_stall_ns"],
+        },
         "cpu": cpu,
         "tracking": {"realtime": tr_rt, "lockstep": tr_lock, "ratio": tr_ratio},
         "limits": rt.summary["limits"],
@@ -226,6 +236,17 @@ pub fn run(c: &Common, spec: &RealtimeSpec) -> Result<Report, BenchError> {
         fmt_ratio(r99),
         fmt_ratio(plant_r99),
         us(ctrl.sample_to_command[1] as f64)
+    ));
+    t.push_str(&format!(
+        "  like for like: sample→command p99 (from the scheduled t_k) ÷ probe p99 = {}; host stalls (plant/controller/estimator) {}/{}/{}, longest {}; fault: {}\n",
+        fmt_ratio(s2c_r99),
+        rt.summary["timing"]["plant"]["host_stalls"],
+        rt.summary["timing"]["controller"]["host_stalls"],
+        rt.summary["timing"]["estimator"]["host_stalls"],
+        us(rt.summary["timing"]["plant"]["longest_host_stall_ns"]
+            .as_f64()
+            .unwrap_or(0.0)),
+        rt.fault.as_deref().unwrap_or("none")
     ));
     t.push_str(&format!(
         "  CPU over {:.1} s (share of one core): {} — services total {:.1} % (goal < {:.0} %), launcher {:.1} %\n",
