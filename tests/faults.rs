@@ -243,7 +243,7 @@ fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable
         .filter(|m| m.header.sent_ns.saturating_sub(m.header.stamp_ns) > 500_000)
         .count() as u64;
     assert!(
-        periods >= watchdog + 1 && periods <= watchdog + 1 + 2 * late,
+        (watchdog + 1..=watchdog + 1 + 2 * late).contains(&periods),
         "zeroed {periods} periods after the last command (watchdog {watchdog}, {late} late)"
     );
     // Latched: stays at 0 V.

@@ -269,7 +269,7 @@ fn the_controller_stopped_alone_is_a_dead_peer_and_trips_the_watchdog() {
          sample (watchdog = {watchdog}; plant periods served late in between: {late})"
     );
     assert!(
-        periods >= watchdog + 1 && periods <= watchdog + 1 + 2 * late,
+        (watchdog + 1..=watchdog + 1 + 2 * late).contains(&periods),
         "zeroed {periods} periods after the last command (watchdog {watchdog}, {late} late)"
     );
     // Latched: the controller is back, its commands flow, the plant stays at 0 V.
