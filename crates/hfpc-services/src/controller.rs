@@ -299,7 +299,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             if j.n_joints as usize == n {
                 // Answer it with 0 V so the drive sees a live, stopped controller.
                 cmd_seq += 1;
-                send_stop(&cmd_pub, lockstep.then_some(&cmd_notifier), &j, cmd_seq, n)?;
+                send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
             }
             continue;
         }
@@ -465,11 +465,10 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         };
         cmd.answers_seq = js.header.seq;
         publish(&cmd_pub, cmd)?;
-        if lockstep {
-            // Real time: the plant latches at t_k + d by its own timer and never waits for
-            // this event; a notification would cost a system call on the critical path.
-            notify(&cmd_notifier)?;
-        }
+        // The plant latches by its own timer in real time and does not wait for this event,
+        // but tools do (`hfpc replay --lockstep` against a real-time controller); not sending
+        // it measured no faster (docs/performance.md).
+        notify(&cmd_notifier)?;
         // A sample of a host stall (published or answered more than T late) is answered, but
         // its command cannot be latched in time: the plant holds the one in force, so the
         // law's assumption that its command acts from t_k + d does not hold for it, and the
@@ -548,10 +547,10 @@ fn us(p: hfpc_bus::Percentiles) -> (f64, f64) {
     (p.p50_ns as f64 * 1e-3, p.p99_ns as f64 * 1e-3)
 }
 
-/// Answer sample `j` with a stopped command (0 V, `enable = 0`); notify in lockstep only.
+/// Answer sample `j` with a stopped command (0 V, `enable = 0`).
 fn send_stop(
     cmd_pub: &Pub<MotorCommand>,
-    notifier: Option<&Notifier>,
+    notifier: &Notifier,
     j: &JointState,
     cmd_seq: u64,
     n: usize,
@@ -566,9 +565,7 @@ fn send_stop(
     c.answers_seq = j.header.seq;
     c.n_joints = n as u32;
     publish(cmd_pub, c)?;
-    if let Some(n) = notifier {
-        notify(n)?;
-    }
+    notify(notifier)?;
     Ok(())
 }
 
