@@ -12,7 +12,8 @@
 //! sample→command latency percentiles, deadline misses, stale and refused inputs),
 //! `DIR/telemetry.csv` (recorded by the controller) and the figures.
 //!
-//! Exit codes: 0 done, 1 a service failed or timed out, 2 bad arguments or configuration,
+//! Exit codes: 0 done, 1 a service failed or timed out, or interrupted (SIGINT/SIGTERM: the
+//! summary of the part that ran is written, `"interrupted": true`), 2 bad arguments or configuration,
 //! 3 a service of this deployment is already running, 4 a fault was latched during the run.
 
 use hfpc_bus::*;
@@ -225,6 +226,7 @@ fn spawn(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
         .try_clone()
         .map_err(|e| RunError::Output(format!("{}: {e}", log_path.display())))?;
     cmd.stdout(Stdio::from(log)).stderr(Stdio::from(log_err));
+    die_with_launcher(&mut cmd);
     let child = cmd
         .spawn()
         .map_err(|e| RunError::Service(format!("cannot start {}: {e}", exe.display())))?;
@@ -235,6 +237,35 @@ fn spawn(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
         service,
         latest: None,
     })
+}
+
+/// A service started here stops when the launcher dies, however it dies (`kill -9` included):
+/// the kernel sends it SIGTERM (`PR_SET_PDEATHSIG`), on which every service leaves its loop
+/// with the drives disabled (0 V) and exits 0. Services started by systemd (`deploy/`) are not
+/// children of a launcher and stay independent.
+fn die_with_launcher(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt as _;
+    let launcher = std::process::id() as libc::pid_t;
+    // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid).
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(
+                libc::PR_SET_PDEATHSIG,
+                libc::SIGTERM as libc::c_ulong,
+                0,
+                0,
+                0,
+            ) != 0
+            {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The launcher may have died between fork and prctl: then the signal never comes.
+            if libc::getppid() != launcher {
+                return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+            }
+            Ok(())
+        });
+    }
 }
 
 /// Log file of one service in the output directory.
@@ -450,7 +481,13 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     if let Some(r) = recorder {
         crate::cli::record::finish_for_run(r, &out, a.quiet).map_err(RunError::Output)?;
     }
-    if let Err(e) = result {
+    // Ctrl-C (or SIGTERM) mid-run: the services stopped cleanly and the controller wrote the
+    // telemetry of the part that ran; its summary and figures are written, marked interrupted.
+    let interrupted = matches!(result, Err(RunError::Interrupted));
+    if let Err(e) = result.or_else(|e| match e {
+        RunError::Interrupted => Ok(()),
+        other => Err(other),
+    }) {
         let tails: String = exits
             .iter()
             .map(|(role, _)| log_tail(&out, *role, 8))
@@ -486,15 +523,28 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         })
         .collect::<Vec<_>>();
     let fault = (!fault.is_empty()).then(|| fault.join("; "));
-    let report =
-        crate::cli::run_summary::write(&cfg, a.duration, a.mode, &out, &telemetry, timing, fault)
-            .map_err(RunError::Output)?;
+    let written = (telemetry.is_file() || !interrupted).then(|| {
+        let end = crate::cli::run_summary::End { fault, interrupted };
+        crate::cli::run_summary::write(&cfg, a.duration, a.mode, &out, &telemetry, timing, end)
+    });
+    let report = match written {
+        Some(r) => r.map_err(RunError::Output)?,
+        // Interrupted before the controller ran: there is nothing to summarise.
+        None => return Err(RunError::Interrupted),
+    };
     if !a.quiet {
         println!("{report}");
         println!(
             "wrote summary.json, telemetry.csv, figures and logs/ to {}",
             out.display()
         );
+    }
+    if interrupted {
+        eprintln!(
+            "hfpc run: interrupted; summary.json (\"interrupted\": true) and the figures cover \
+             the part that ran"
+        );
+        return Err(RunError::Interrupted);
     }
     Ok(if faulted {
         hfpc_services::EXIT_FAULT

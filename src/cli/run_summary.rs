@@ -32,6 +32,14 @@ pub fn run_info(cfg: &Config, duration_s: f64, fault: Option<String>) -> Result<
     })
 }
 
+/// How a run ended, beside its metrics.
+pub struct End {
+    /// The latched faults, if any (`role: names; …`).
+    pub fault: Option<String>,
+    /// Stopped by SIGINT/SIGTERM before its end: the metrics cover the part that ran.
+    pub interrupted: bool,
+}
+
 /// Read `telemetry`, write `dir/summary.json` and the figures; returns the summary text.
 pub fn write(
     cfg: &Config,
@@ -40,8 +48,9 @@ pub fn write(
     dir: &Path,
     telemetry: &Path,
     timing: serde_json::Value,
-    fault: Option<String>,
+    end: End,
 ) -> Result<String, String> {
+    let End { fault, interrupted } = end;
     let duration_s = run_duration_s(cfg, duration_arg).map_err(|e| e.to_string())?;
     let t = Telemetry::read_csv(telemetry).map_err(|e| e.to_string())?;
     let info = run_info(cfg, duration_s, fault)?;
@@ -49,6 +58,7 @@ pub fn write(
     let mut v = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
     if let serde_json::Value::Object(o) = &mut v {
         o.insert("mode".into(), mode.name().into());
+        o.insert("interrupted".into(), interrupted.into());
         // d of the run's timing contract (plant latch and controller compensation).
         o.insert(
             "actuation_delay_s".into(),

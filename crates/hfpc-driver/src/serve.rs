@@ -104,6 +104,8 @@ struct Plant {
     plan: RunPlan,
     limits: Limits,
     watchdog: u64,
+    /// Header of the last sample published.
+    last_sample: Header,
     _node: IoxNode,
 }
 
@@ -186,6 +188,7 @@ pub fn serve(
         plan,
         limits,
         watchdog: u64::from(settings.timing.watchdog_missed_commands),
+        last_sample: Header::default(),
         _node: node,
     };
 
@@ -214,6 +217,7 @@ pub fn serve(
     }
     let end_s = outcome.sim_time_s;
     if outcome.terminated {
+        publish_released(&p, n)?;
         return stop(&mut p, &mon, end_s);
     }
     let faulted = p.diag.msg.fault_bits & FAULTS_FATAL != 0;
@@ -277,6 +281,7 @@ fn publish_sample(
     };
     js.header = h;
     fs.header = h;
+    p.last_sample = h;
     publish(&p.ports.fs_pub, *fs)?;
     publish(&p.ports.js_pub, *js)?;
     notify(&p.ports.sample_notifier)?;
@@ -401,6 +406,21 @@ fn publish_applied(
         m.voltage_v = *driver.applied_v();
         m.voltage_v[n..].fill(0.0);
     }
+    publish(&p.ports.applied_pub, m)?;
+    Ok(())
+}
+
+/// Stopped by SIGTERM mid-run (an operator, systemd, the death of `hfpc run`): the drives were
+/// disabled; one last `<root>/applied_voltage` (0 V, `enable` 0, the seq after the last
+/// sample's) tells whoever watches them.
+fn publish_released(p: &Plant, n: usize) -> Result<(), ServeError> {
+    let mut m = MotorCommand::zeroed();
+    m.header = Header {
+        seq: p.last_sample.seq.saturating_add(1),
+        sent_ns: monotonic_ns(),
+        ..p.last_sample
+    };
+    m.n_joints = n as u32;
     publish(&p.ports.applied_pub, m)?;
     Ok(())
 }
