@@ -235,8 +235,9 @@ fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
     let mut run_summary = read_json(&dir.join("run/summary.json"));
     if let serde_json::Value::Object(o) = &mut run_summary {
         // Keys only a run knows (its mode, the services' timing, the effective delay, the
-        // safety limits it ran with).
+        // safety limits it ran with, whether it was interrupted).
         o.remove("mode");
+        o.remove("interrupted");
         o.remove("timing");
         o.remove("actuation_delay_s");
         o.remove("limits");

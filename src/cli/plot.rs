@@ -73,6 +73,9 @@ fn plot(a: &PlotArgs) -> Result<Vec<PathBuf>, (u8, String)> {
     let bad = |e: String| (2_u8, e);
     let out_err = |e: String| (1_u8, e);
     let rec = Recording::read(&a.file).map_err(|e| bad(e.to_string()))?;
+    if let Some(t) = &rec.torn {
+        eprintln!("hfpc plot: warning: {}: {t}", a.file.display());
+    }
     let cfg = recorded_config(&rec, a.config.as_deref(), &a.set).map_err(bad)?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| out_err(format!("output directory {}: {e}", a.out.display())))?;
@@ -106,6 +109,11 @@ fn plot(a: &PlotArgs) -> Result<Vec<PathBuf>, (u8, String)> {
                 "table": table,
                 "recorder": recorder,
                 "sample_to_command_cycles": lat.sample_to_command_ns.len(),
+                "torn": rec.torn.as_ref().map(|t| serde_json::json!({
+                    "readable_bytes": t.readable_bytes,
+                    "lost_bytes": t.lost_bytes,
+                    "reason": t.reason,
+                })),
             }),
         );
     }

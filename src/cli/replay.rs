@@ -52,7 +52,12 @@ pub fn run(a: &ReplayArgs) -> ExitCode {
         return ExitCode::from(2);
     }
     let rec = match Recording::read(&a.file) {
-        Ok(r) => r,
+        Ok(r) => {
+            if let Some(t) = &r.torn {
+                eprintln!("hfpc replay: warning: {}: {t}", a.file.display());
+            }
+            r
+        }
         Err(e) => {
             eprintln!("hfpc replay: {e}");
             return ExitCode::from(2);

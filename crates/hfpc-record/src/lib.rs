@@ -17,7 +17,7 @@ pub mod recorder;
 pub mod replay;
 
 pub use codec::{BusMessage, CodecError, MessageKind};
-pub use reader::{ChannelInfo, Recording, Stamped};
+pub use reader::{ChannelInfo, Recording, Stamped, TornTail};
 pub use recorder::{
     channels, ChannelSpec, ChannelStats, RecordError, RecordReport, Recorder, RecorderOptions,
     META_CONFIG, META_RECORDING, META_SUMMARY,

@@ -630,6 +630,10 @@ fn receive_loop(
     result
 }
 
+/// Longest time a chunk stays open (ns): what a recording whose writer was killed (or whose
+/// disk filled) loses at most, besides its summary.
+pub const CHUNK_INTERVAL_NS: u64 = 500_000_000;
+
 fn write_loop<W: std::io::Write + std::io::Seek>(
     mut writer: mcap::Writer<W>,
     channel_ids: &[u16],
@@ -641,6 +645,7 @@ fn write_loop<W: std::io::Write + std::io::Seek>(
     let mut first_log = 0_u64;
     let mut last_log = 0_u64;
     let mut stats = Vec::new();
+    let mut chunk_start_ns = monotonic_ns();
     for msg in rx.iter() {
         match msg {
             ToWriter::Batch(mut entries) => {
@@ -666,6 +671,13 @@ fn write_loop<W: std::io::Write + std::io::Seek>(
                         first_log = e.recv_ns;
                     }
                     last_log = last_log.max(e.recv_ns);
+                }
+                // Close the chunk and hand it to the kernel at a bounded interval: a writer
+                // killed now loses at most the messages of the open chunk.
+                let now = monotonic_ns();
+                if now.saturating_sub(chunk_start_ns) >= CHUNK_INTERVAL_NS {
+                    writer.flush().map_err(mcap_err(&path))?;
+                    chunk_start_ns = now;
                 }
             }
             ToWriter::Done(s) => {
