@@ -276,3 +276,105 @@ fn an_unwritable_output_directory_is_refused_before_anything_starts() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Starts the motors cannot hold (spec §4: at rest u = R i(0), and a drive saturates at its
+/// supply): refused by the commands and the plant, naming the key and the limit.
+#[test]
+fn a_start_the_motors_cannot_hold_is_refused_naming_the_key_and_the_limit() {
+    let cases: [(&str, &[&str]); 3] = [
+        (
+            "task.desired_force_n=1e308",
+            &[
+                "task.desired_force_n",
+                "1e308 N",
+                "beyond its supply ±48 V",
+                "N at this start",
+            ],
+        ),
+        (
+            "task.desired_force_n=5000",
+            &[
+                "task.desired_force_n",
+                "the supplies hold",
+                "N at this start",
+            ],
+        ),
+        (
+            "motors[0].supply_voltage_v=1",
+            &[
+                "motors[0].supply_voltage_v",
+                "supply / resistance = 8.6957e-2 A",
+            ],
+        ),
+    ];
+    let programs: [(&str, Vec<&str>, bool); 3] = [
+        (hfpc(), vec!["run", "--mode", "lockstep", "--quiet"], true),
+        (hfpc(), vec!["simulate"], true),
+        (exe(Role::Plant), vec!["--mode", "lockstep"], false),
+    ];
+    for (set, needles) in cases {
+        for (program, args, out_dir) in &programs {
+            let prefix = unique_prefix("bcm");
+            let out = std::env::temp_dir().join(format!("{prefix}out"));
+            let mut cmd = Command::new(program);
+            cmd.args(args)
+                .args(["--config", CONFIG, "--set", set, "--set"]);
+            cmd.arg(format!("runtime.iceoryx2_prefix={prefix}"));
+            if *out_dir {
+                cmd.arg("--out").arg(&out);
+            }
+            let r = cmd.output().unwrap();
+            let err = String::from_utf8_lossy(&r.stderr);
+            assert_eq!(r.status.code(), Some(2), "{program} {set}: {err}");
+            for n in needles {
+                assert!(err.contains(n), "{program} {set}: `{n}` not in: {err}");
+            }
+            assert!(!out.exists(), "{program} {set}: {} created", out.display());
+            let files = prefix_files(&prefix);
+            assert!(
+                files.is_empty(),
+                "{program} {set} opened the bus: {files:?}"
+            );
+        }
+    }
+}
+
+/// A run that stops on a fault (here the rigid contact's Baumgarte stabilisation far too stiff
+/// for the plant step: the physics diverges at once) writes its outputs and exits 4, as
+/// `hfpc run` does.
+#[test]
+fn hfpc_simulate_exits_4_when_the_run_stops_on_a_fault() {
+    let dir = tmp_dir("bcf");
+    let r = Command::new(hfpc())
+        .args(["simulate", "--config", CONFIG])
+        .args(["--set", "contact.baumgarte_omega_rad_s=1e7"])
+        .args(["--set", "experiment.duration_s=0.2", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(4), "{err}");
+    assert!(err.contains("stopped on a fault"), "{err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert!(
+        s["fault"]
+            .as_str()
+            .is_some_and(|f| f.contains("plant stopped")),
+        "{s}"
+    );
+    assert_eq!(s["stable"], false);
+    // A run that does not stop on a fault exits 0, whatever its metrics.
+    let ok = Command::new(hfpc())
+        .args(["simulate", "--config", CONFIG])
+        .args(["--set", "experiment.duration_s=0.05", "--out"])
+        .arg(dir.join("ok"))
+        .output()
+        .unwrap();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -9,7 +9,8 @@
 //! `DIR/compare.json`, `DIR/compare.png` and one sub-directory per controller.
 //!
 //! Exit codes: 0 done (whatever the metrics say), 1 output or run failure, 2 bad arguments or
-//! configuration (the message names the key; nothing is written).
+//! configuration (the message names the key; nothing is written), 4 a run stopped on a fault
+//! before its end (as `hfpc run`; the outputs of the part that ran are written).
 
 use hfpc_config::{Config, ContactModel, ControllerKind};
 use hfpc_experiment::{prepare_output_dir, Comparison, Experiment, ExperimentError};
@@ -122,6 +123,18 @@ fn fail(e: &ExperimentError) -> ExitCode {
     }
 }
 
+/// Exit code of a run that wrote its outputs: 0, or 4 (as `hfpc run`) when it stopped on a
+/// fault before its end (summary.json `fault`, `stable`: false).
+fn stopped_on_fault(fault: Option<&str>) -> ExitCode {
+    match fault {
+        None => ExitCode::SUCCESS,
+        Some(f) => {
+            eprintln!("hfpc simulate: the run stopped on a fault: {f}");
+            ExitCode::from(hfpc_services::EXIT_FAULT)
+        }
+    }
+}
+
 /// Run `hfpc simulate`.
 pub fn run(args: &SimulateArgs) -> ExitCode {
     let cfg = match Config::load(&args.config, &overrides(args)) {
@@ -142,7 +155,15 @@ pub fn run(args: &SimulateArgs) -> ExitCode {
         match done.write(&args.out) {
             Ok(files) => {
                 println!("wrote {} files to {}", files.len(), args.out.display());
-                ExitCode::SUCCESS
+                let faults: Vec<String> = done
+                    .runs
+                    .iter()
+                    .filter_map(|r| {
+                        let f = r.summary.fault.as_ref()?;
+                        Some(format!("{}: {f}", r.summary.controller))
+                    })
+                    .collect();
+                stopped_on_fault((!faults.is_empty()).then(|| faults.join("; ")).as_deref())
             }
             Err(e) => fail(&e),
         }
@@ -159,7 +180,7 @@ pub fn run(args: &SimulateArgs) -> ExitCode {
         match out.write(&args.out) {
             Ok(files) => {
                 println!("wrote {} files to {}", files.len(), args.out.display());
-                ExitCode::SUCCESS
+                stopped_on_fault(out.summary.fault.as_deref())
             }
             Err(e) => fail(&e),
         }

@@ -101,6 +101,67 @@ fn task_error(e: TaskError) -> PlantError {
     }
 }
 
+/// The start must be one the motors can hold: at rest u_j = R_j i_j(0) (eq. 4 with q̇ = 0), and
+/// a drive saturates at ±supply, so |R_j i_j(0)| ≤ supply_j, i.e. |i_j(0)| ≤ supply_j / R_j.
+/// Beyond it the plant cannot stay at the start (the arm falls off the surface or the
+/// solver diverges). When the contact force is what pushes a drive beyond its supply the
+/// refusal names `task.desired_force_n` and the largest force the supplies hold at this start
+/// (u_j(f) = R_j (g_j − (J_vᵀn)_j f)/(N_j K_T,j), affine in f); otherwise the motor's supply.
+fn check_supply(
+    motors: &[Motor],
+    g: &DVector<f64>,
+    jv: &DMatrix<f64>,
+    normal: &Vector3<f64>,
+    force: f64,
+    voltages: &DVector<f64>,
+) -> Result<(), PlantError> {
+    let Some((j, m)) = motors
+        .iter()
+        .enumerate()
+        .find(|(j, m)| !(voltages[*j].abs() <= m.supply_voltage_v))
+    else {
+        return Ok(());
+    };
+    let current = voltages[j] / m.resistance_ohm;
+    let held_without_force = motors.iter().enumerate().all(|(k, mk)| {
+        (mk.resistance_ohm * mk.current_for_torque(g[k])).abs() <= mk.supply_voltage_v
+    });
+    if force > 0.0 && held_without_force {
+        // The interval of f every drive holds: |a_k − b_k f| ≤ S_k.
+        let (mut lo, mut hi) = (0.0_f64, f64::INFINITY);
+        for (k, mk) in motors.iter().enumerate() {
+            let jn = jv[(0, k)] * normal.x + jv[(1, k)] * normal.y + jv[(2, k)] * normal.z;
+            let a = mk.resistance_ohm * mk.current_for_torque(g[k]);
+            let b = mk.resistance_ohm * mk.current_for_torque(jn);
+            let s = mk.supply_voltage_v;
+            if b != 0.0 {
+                let (x, y) = ((a - s) / b, (a + s) / b);
+                lo = lo.max(x.min(y));
+                hi = hi.min(x.max(y));
+            }
+        }
+        return Err(PlantError::config(
+            "task.desired_force_n",
+            format!(
+                "{force:e} N needs i(0) = {current:.4e} A on motors[{j}], {:.4e} V at rest beyond its \
+                 supply ±{} V (motors[{j}].supply_voltage_v); the supplies hold {lo:.4}..{hi:.4} N \
+                 at this start",
+                voltages[j], m.supply_voltage_v
+            ),
+        ));
+    }
+    Err(PlantError::config(
+        format!("motors[{j}].supply_voltage_v"),
+        format!(
+            "the start needs i(0) = {current:.4e} A on motors[{j}], {:.4e} V at rest (R i(0)), beyond \
+             its supply ±{} V: |i(0)| must be <= supply / resistance = {:.4e} A",
+            voltages[j],
+            m.supply_voltage_v,
+            m.supply_voltage_v / m.resistance_ohm
+        ),
+    ))
+}
+
 /// An IK seed has one finite value per active joint.
 fn check_seed(seed: &[f64], n: usize) -> Result<(), PlantError> {
     if seed.len() != n {
@@ -306,6 +367,7 @@ pub fn initial_state(
         current[j] = m.current_for_torque(g[j] - jn * force);
         voltages[j] = m.steady_state_voltage(current[j], 0.0);
     }
+    check_supply(motors, &g, &jv, &normal, force, &voltages)?;
     Ok(InitialState {
         q: ik.q,
         qd,
