@@ -304,6 +304,38 @@ fn child(cmd: &BenchCommand) -> Option<Result<(), BenchError>> {
     }
 }
 
+/// The iceoryx2 prefix and owner pid of a bench file name: `hfpcb_<tag>_<pid>_<n>_<t>_…`
+/// (`hfpc_bench::unique_prefix`).
+fn bench_prefix(file_name: &str) -> Option<(String, u32)> {
+    let fields: Vec<&str> = file_name.split('_').collect();
+    // The tag may hold '_': the pid is the first number after it, n and t follow.
+    let at = (2..fields.len()).find(|&i| fields[i].parse::<u32>().is_ok())?;
+    let pid = fields[at].parse().ok()?;
+    let end = at + 3;
+    (fields.len() > end && fields[at + 1..end].iter().all(|f| f.parse::<u64>().is_ok()))
+        .then(|| format!("{}_", fields[..end].join("_")))
+        .map(|p| (p, pid))
+}
+
+/// Release the bench domains whose run is over: those of a dead bench process (a crash), or
+/// of `finished` (this process, after its runs). Each run has its own prefix, so nothing else
+/// uses them (`hfpc_bus::release_domain`).
+fn release_bench_domains(finished: Option<u32>) {
+    for prefix in hfpc_bus::abandoned_domains("hfpcb_", bench_prefix, finished) {
+        match hfpc_bus::release_domain(&prefix) {
+            Ok(r) if r.live_nodes > 0 => {
+                tracing::warn!(
+                    prefix,
+                    live = r.live_nodes,
+                    "bench domain still in use; kept"
+                )
+            }
+            Ok(_) => {}
+            Err(e) => tracing::warn!(prefix, "bench domain not released: {e}"),
+        }
+    }
+}
+
 /// Run `hfpc bench`.
 pub fn run(args: &BenchArgs) -> ExitCode {
     if let Some(r) = child(&args.command) {
@@ -315,7 +347,12 @@ pub fn run(args: &BenchArgs) -> ExitCode {
             }
         };
     }
-    match run_bench(&args.command) {
+    // A bench run that crashed left its domains behind: release them before this one starts,
+    // and this run's own once it is over.
+    release_bench_domains(None);
+    let result = run_bench(&args.command);
+    release_bench_domains(Some(std::process::id()));
+    match result {
         Ok((report, a, c, temporary)) => {
             if a.json {
                 match serde_json::to_string_pretty(&report.json) {

@@ -4,10 +4,12 @@
 //! Re-exports the contract ([`hfpc_msgs`]) so a service needs one import for messages and ports.
 
 pub mod diagnostics;
+pub mod domain;
 pub mod ports;
 pub mod safety;
 
 pub use diagnostics::{service_node, Diagnostics};
+pub use domain::{abandoned_domains, release_domain, DomainRelease};
 pub use hfpc_msgs::*;
 pub use ports::{
     cleanup_dead_nodes, create_listener, create_node, create_notifier, create_publisher,

@@ -53,7 +53,7 @@ pub enum BusError {
 }
 
 impl BusError {
-    fn iox(op: &'static str, service: &str, e: impl Debug) -> Self {
+    pub(crate) fn iox(op: &'static str, service: &str, e: impl Debug) -> Self {
         BusError::Iceoryx {
             op,
             service: service.to_string(),
