@@ -147,6 +147,29 @@ pub enum ModelError {
         /// Principal moments (ascending).
         moments: [f64; 3],
     },
+    /// A revolute or prismatic joint without `<limit>` (URDF requires one; Pinocchio refuses
+    /// the file).
+    #[error("joint '{joint}' ({kind}) has no <limit>: URDF requires lower, upper, effort and velocity for revolute and prismatic joints (an unlimited revolute joint is type \"continuous\")")]
+    MissingLimit {
+        /// Joint name.
+        joint: String,
+        /// `revolute` or `prismatic`.
+        kind: &'static str,
+    },
+    /// A joint coupled to another by `<mimic>`: not modelled (it would be silently free).
+    #[error("joint '{joint}' mimics joint '{mimicked}' (<mimic>): coupled joints are not supported; lock it (robot.locked_joints) or remove the coupling")]
+    Mimic {
+        /// Joint name.
+        joint: String,
+        /// The joint it follows.
+        mimicked: String,
+    },
+    /// The file declares no `<link>`.
+    #[error("the robot '{robot}' has no <link> element")]
+    NoLinks {
+        /// Robot name.
+        robot: String,
+    },
     /// Every joint is fixed or locked.
     #[error("the model has no moving joint")]
     NoActiveJoints,

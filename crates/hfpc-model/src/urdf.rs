@@ -1,5 +1,8 @@
 //! URDF → [`Model`] (spec §1): serial chains of revolute, continuous, prismatic and fixed
-//! joints; locked joints become fixed; fixed children are merged into their parent body.
+//! joints; locked joints become fixed; fixed children are merged into their parent body (links
+//! welded to the world load nothing), as Pinocchio reads the file: point masses and massless
+//! links with a rotational inertia load; a revolute/prismatic joint without `<limit>`, a
+//! `<mimic>` joint and a file without links are refused, naming the element.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -98,20 +101,18 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, ModelError> {
             reason: "mass is negative",
         });
     }
-    if mass == 0.0 {
-        if i_local.iter().any(|&v| v != 0.0) {
-            return Err(ModelError::InvalidMass {
-                link: name.clone(),
-                mass,
-                reason: "a massless link must have zero inertia",
-            });
-        }
+    if mass == 0.0 && i_local.iter().all(|&v| v == 0.0) {
         return Ok(Inertia::ZERO);
     }
+    // Pinocchio reads any inertia: a point mass (I = 0, sensor and tool links), a massless link
+    // carrying a rotational inertia (robot bases, welded to the world, whose inertia then
+    // loads nothing). Refused: a tensor with a negative principal moment, or one that violates
+    // the triangle inequality (no physical body has it).
     let eig = SymmetricEigen::new(i_local);
     let mut m = [eig.eigenvalues[0], eig.eigenvalues[1], eig.eigenvalues[2]];
     m.sort_by(|a, b| a.total_cmp(b));
-    if m[0] <= 0.0 {
+    let scale = m[2].abs().max(f64::MIN_POSITIVE);
+    if m[0] < -1e-12 * scale {
         return Err(ModelError::InertiaNotPositiveDefinite {
             link: name.clone(),
             moments: m,
@@ -148,6 +149,20 @@ fn pending_joint(j: &urdf_rs::Joint, locks: &[JointLock]) -> Result<Pending, Mod
         || format!("joint '{name}' <origin>"),
         &[o.xyz[0], o.xyz[1], o.xyz[2], o.rpy[0], o.rpy[1], o.rpy[2]],
     )?;
+    if let Some(m) = &j.mimic {
+        return Err(ModelError::Mimic {
+            joint: name,
+            mimicked: m.joint.clone(),
+        });
+    }
+    // urdf-rs fills an absent <limit> with its default (all zero); a present one has a velocity
+    // and effort (required attributes), so the default stands for "no <limit>".
+    if matches!(urdf_type, "revolute" | "prismatic") && j.limit == urdf_rs::JointLimit::default() {
+        return Err(ModelError::MissingLimit {
+            joint: name,
+            kind: urdf_type,
+        });
+    }
     let axis = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
     finite(|| format!("joint '{name}' <axis>"), axis.as_slice())?;
     let (mut lower, mut upper) = (j.limit.lower, j.limit.upper);
@@ -218,6 +233,11 @@ fn pending_joint(j: &urdf_rs::Joint, locks: &[JointLock]) -> Result<Pending, Mod
 }
 
 fn build(robot: &urdf_rs::Robot, locks: &[JointLock]) -> Result<Model, ModelError> {
+    if robot.links.is_empty() {
+        return Err(ModelError::NoLinks {
+            robot: robot.name.clone(),
+        });
+    }
     // Names: unique links and joints, locks refer to existing joints.
     let mut link_idx: HashMap<&str, usize> = HashMap::new();
     for (i, l) in robot.links.iter().enumerate() {
