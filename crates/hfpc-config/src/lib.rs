@@ -461,7 +461,7 @@ impl Config {
                 return Err(ConfigError::key(
                     "plant.step_s",
                     format!(
-                        "{} s does not resolve motor {i}'s electrical time constant L/R = {tau_e:.3e} s (need step <= L/(2R))",
+                        "{} s does not resolve motor {i}'s electrical time constant L/R = {tau_e:.3e} s (motors[{i}].inductance_h / motors[{i}].resistance_ohm; need step <= L/(2R))",
                         p.step_s
                     ),
                 ));

@@ -91,6 +91,45 @@ pub fn base_dir(path: &Path) -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("."))
 }
 
+/// A key is `name(.name|[index])*`, names of letters, digits, `_` and `-`: `a..b`, `.a`, `]a`,
+/// `a[x]` name nothing.
+fn well_formed(key: &str) -> bool {
+    let name = |s: &str| {
+        !s.is_empty()
+            && s.bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+    };
+    let mut rest = key;
+    let mut first = true;
+    while !rest.is_empty() {
+        if let Some(r) = rest.strip_prefix('[') {
+            let Some(end) = r.find(']') else {
+                return false;
+            };
+            if first || end == 0 || !r[..end].bytes().all(|b| b.is_ascii_digit()) {
+                return false;
+            }
+            rest = &r[end + 1..];
+        } else {
+            let r = if first {
+                rest
+            } else {
+                match rest.strip_prefix('.') {
+                    Some(r) => r,
+                    None => return false,
+                }
+            };
+            let end = r.find(['.', '[']).unwrap_or(r.len());
+            if !name(&r[..end]) {
+                return false;
+            }
+            rest = &r[end..];
+        }
+        first = false;
+    }
+    !first
+}
+
 /// Apply one `dotted.key=value` override to a TOML tree. The value is parsed as a TOML value
 /// (`1e-3`, `true`, `[1, 2]`, `"text"`); a bare word that is not valid TOML is taken as a string.
 /// Array elements are addressed as `key[i]` or `key.i`.
@@ -99,7 +138,7 @@ pub fn apply_override(root: &mut toml::Value, spec: &str) -> Result<(), ConfigEr
         .split_once('=')
         .ok_or_else(|| ConfigError::Override(spec.to_string()))?;
     let key = key.trim();
-    if key.is_empty() {
+    if !well_formed(key) {
         return Err(ConfigError::Override(spec.to_string()));
     }
     let raw = raw.trim();
