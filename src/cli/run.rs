@@ -478,8 +478,15 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     let finals: Vec<(Role, Option<NodeDiagnostics>)> =
         daemons.iter().map(|d| (d.role, d.latest)).collect();
     let exits = stop_all(&mut daemons);
+    // A recording that failed (a full disk) costs the recording, not the run: the file is
+    // readable up to its last complete chunk and the run's own outputs are still written.
     if let Some(r) = recorder {
-        crate::cli::record::finish_for_run(r, &out, a.quiet).map_err(RunError::Output)?;
+        if let Err(e) = crate::cli::record::finish_for_run(r, &out, a.quiet) {
+            eprintln!(
+                "hfpc run: the recording failed ({e}); the run went on, the file is readable up \
+                 to its last complete chunk"
+            );
+        }
     }
     // Ctrl-C (or SIGTERM) mid-run: the services stopped cleanly and the controller wrote the
     // telemetry of the part that ran; its summary and figures are written, marked interrupted.

@@ -594,7 +594,11 @@ fn realtime(
         // At the wakeup for t_k the physics of [t_{k−1}, t_k) is computed; every command sent
         // before the latch t_{k−1} + d is in by now.
         if let Some(c) = newest_command(p, mon)? {
-            if c.answers_seq > last_answered {
+            // Samples 1..=k are out: a command answering a later one is not an answer (taken
+            // as the newest, it would shadow every valid command after it).
+            if c.answers_seq > k {
+                mon.stale();
+            } else if c.answers_seq > last_answered {
                 if c.answers_seq < k {
                     mon.stale();
                 }
@@ -655,7 +659,7 @@ fn realtime(
     timer.wait();
     let last_ns = timer.deadline_ns(p.plan.periods);
     if let Some(c) = newest_command(p, mon)? {
-        if c.answers_seq > last_answered {
+        if c.answers_seq > last_answered && c.answers_seq <= p.plan.periods + 1 {
             mon.sample_to_command(c.header.sent_ns.saturating_sub(c.header.stamp_ns));
             newest = Some(c);
         }

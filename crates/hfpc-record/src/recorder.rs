@@ -96,9 +96,18 @@ pub enum RecordError {
 }
 
 fn mcap_err(path: &Path) -> impl Fn(mcap::McapError) -> RecordError + '_ {
-    move |e| RecordError::Mcap {
-        path: path.to_path_buf(),
-        message: e.to_string(),
+    move |e| {
+        // The cause too (the I/O error under "I/O error from writing": a full disk).
+        let mut message = e.to_string();
+        let mut source = std::error::Error::source(&e);
+        while let Some(s) = source {
+            message.push_str(&format!(": {s}"));
+            source = s.source();
+        }
+        RecordError::Mcap {
+            path: path.to_path_buf(),
+            message,
+        }
     }
 }
 
@@ -539,6 +548,10 @@ impl Recorder {
         self.stop.store(true, Ordering::SeqCst);
         let rx = self.receiver.take().map(|h| h.join());
         let wr = self.writer.take().map(|h| h.join());
+        // The writer's own failure (a full disk) is the cause of the receiver's "ended early".
+        if let Some(Ok(Err(e))) = wr {
+            return Err(e);
+        }
         match rx {
             Some(Ok(Ok(()))) | None => {}
             Some(Ok(Err(e))) => return Err(e),

@@ -1,0 +1,67 @@
+//! A small version of the fault campaign (`tools/fault_campaign.py`, which produces the table of
+//! docs/reliability.md): a real `hfpc-plant` in real time against a rogue commander played by
+//! the Python contract package — every command field NaN/±inf/huge/negative, wrong counts and
+//! flags, seq 0, time stamps in the future and near overflow, answers to past and future
+//! samples, a second publisher, a wrong type name, a burst of 10⁵ messages, a subscriber that
+//! never reads, kill -9 and restart of the plant. Asserted: no panic, no invalid value ever
+//! applied, every refusal counted in the diagnostics, the safe state (0 V) reached and the
+//! re-enable recovery path working, on every try.
+
+mod common;
+
+use common::*;
+use std::process::Command;
+
+#[test]
+fn every_fault_of_the_campaign_is_survived_refused_and_counted() {
+    let _host = realtime_host();
+    if !python_has(
+        "fault campaign",
+        "iceoryx2, hfpc_contract",
+        &format!("pip install iceoryx2==0.10.0; {PIP_CONTRACT}"),
+    ) {
+        return;
+    }
+    let bin_dir = std::path::Path::new(exe(hfpc_bus::Role::Plant))
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let dir = tmp_dir("fcamp");
+    let json = dir.join("campaign.json");
+    let out = Command::new("python3")
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tools/fault_campaign.py"
+        ))
+        .arg("--bin-dir")
+        .arg(&bin_dir)
+        .args(["--config", CONFIG, "--tries", "2", "--seed", "7", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("{text}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect(&text)).unwrap();
+    assert_eq!(v["panicked"], false, "{text}");
+    let faults = v["faults"].as_array().unwrap();
+    assert!(faults.len() >= 19, "{text}");
+    for f in faults {
+        let name = f["fault"].as_str().unwrap();
+        assert_eq!(f["invalid_applied"], 0, "{name}: {text}");
+        assert_eq!(f["met"], f["tries"], "{name}: {text}");
+        assert_eq!(f["survived"], f["tries"], "{name}: {text}");
+        match f["expect"].as_str().unwrap() {
+            "refuse" => assert!(f["refused"].as_u64().unwrap() > 0, "{name}: {text}"),
+            "ignore" => assert!(f["missed"].as_u64().unwrap() > 0, "{name}: {text}"),
+            _ => {}
+        }
+    }
+    assert_eq!(v["all_met"], true, "{text}");
+    assert!(out.status.success(), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
