@@ -198,7 +198,7 @@ proptest! {
                     _ => None,
                 };
                 // The row blocks report the index within their row: accept either row.
-                let ok = claim_holds(&r, &value, &h) || match r {
+                let ok = claim_holds(&r, value, &h) || match r {
                     Refusal::NonFinite { field: f @ ("neg_h11inv_w2" | "neg_h11inv_w3"), index } => {
                         let w = if f == "neg_h11inv_w2" { &w2 } else { &w3 };
                         !w[index].is_finite() || !w[index + MAX_BASE_PARAMS].is_finite()

@@ -118,7 +118,7 @@ fn check_supply(
     let Some((j, m)) = motors
         .iter()
         .enumerate()
-        .find(|(j, m)| !(voltages[*j].abs() <= m.supply_voltage_v))
+        .find(|(j, m)| voltages[*j].is_nan() || voltages[*j].abs() > m.supply_voltage_v)
     else {
         return Ok(());
     };
