@@ -279,6 +279,22 @@ def recover(rogue, drive_s=5 * PERIOD_S):
     pump(0.1)
 
 
+def release_prefix(prefix):
+    """Remove what iceoryx2 keeps of this campaign's own prefix once its processes ended (the
+    plant was stopped or killed and reaped, the rogue's node is gone with this process's
+    objects): its management segment and a killed plant's leftovers."""
+    import gc
+    gc.collect()
+    for root in ("/dev/shm", "/tmp/iceoryx2"):
+        for dirpath, _dirs, files in os.walk(root):
+            for f in files:
+                if f.startswith(prefix):
+                    try:
+                        os.remove(os.path.join(dirpath, f))
+                    except OSError:
+                        pass
+
+
 def start_plant(a, prefix, log):
     return subprocess.Popen(
         [os.path.join(a.bin_dir, "hfpc-plant"), "--config", a.config, "--mode", "realtime",
@@ -351,6 +367,7 @@ def main():
     watchdog = WATCHDOG
     proc = start_plant(a, prefix, log)
     results = []
+    rogue = None
     try:
         rogue = Rogue(prefix)
         if not wait_ready(rogue, proc):
@@ -468,6 +485,8 @@ def main():
             except subprocess.TimeoutExpired:
                 proc.kill()
         log.close()
+        rogue = None  # its node closes here (iceoryx2 removes its own files)
+        release_prefix(prefix)
     text = open(os.path.join(logdir, "hfpc-plant.log"), "rb").read().decode(errors="replace")
     panicked = "panicked" in text
     all_met = all(x["met"] == x["tries"] for x in results) and not panicked
