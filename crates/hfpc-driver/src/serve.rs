@@ -107,6 +107,8 @@ struct Plant {
     plan: RunPlan,
     limits: Limits,
     watchdog: u64,
+    /// Header of the last sample published.
+    last_sample: Header,
     _node: IoxNode,
 }
 
@@ -196,6 +198,7 @@ pub fn serve(
         plan,
         limits,
         watchdog: u64::from(settings.timing.watchdog_missed_commands),
+        last_sample: Header::default(),
         _node: node,
     };
 
@@ -224,6 +227,7 @@ pub fn serve(
     }
     let end_s = outcome.sim_time_s;
     if outcome.terminated {
+        publish_released(&p, n)?;
         return stop(&mut p, &mon, end_s);
     }
     let faulted = p.diag.msg.fault_bits & FAULTS_FATAL != 0;
@@ -287,6 +291,7 @@ fn publish_sample(
     };
     js.header = h;
     fs.header = h;
+    p.last_sample = h;
     publish(&p.ports.fs_pub, *fs)?;
     publish(&p.ports.js_pub, *js)?;
     notify(&p.ports.sample_notifier)?;
@@ -411,6 +416,21 @@ fn publish_applied(
         m.voltage_v = *driver.applied_v();
         m.voltage_v[n..].fill(0.0);
     }
+    publish(&p.ports.applied_pub, m)?;
+    Ok(())
+}
+
+/// Stopped by SIGTERM mid-run (an operator, systemd, the death of `hfpc run`): the drives were
+/// disabled; one last `<root>/applied_voltage` (0 V, `enable` 0, the seq after the last
+/// sample's) tells whoever watches them.
+fn publish_released(p: &Plant, n: usize) -> Result<(), ServeError> {
+    let mut m = MotorCommand::zeroed();
+    m.header = Header {
+        seq: p.last_sample.seq.saturating_add(1),
+        sent_ns: monotonic_ns(),
+        ..p.last_sample
+    };
+    m.n_joints = n as u32;
     publish(&p.ports.applied_pub, m)?;
     Ok(())
 }
@@ -597,7 +617,11 @@ fn realtime(
         // At the wakeup for t_k the physics of [t_{k−1}, t_k) is computed; every command sent
         // before the latch t_{k−1} + d is in by now.
         if let Some(c) = newest_command(p, mon)? {
-            if c.answers_seq > last_answered {
+            // Samples 1..=k are out: a command answering a later one is not an answer (taken
+            // as the newest, it would shadow every valid command after it).
+            if c.answers_seq > k {
+                mon.stale();
+            } else if c.answers_seq > last_answered {
                 if c.answers_seq < k {
                     mon.stale();
                 }
@@ -659,7 +683,7 @@ fn realtime(
     let excused = published_late.excused() || mon.stalls.observe(tick.latency_ns()).excused();
     let last_ns = timer.deadline_ns(p.plan.periods);
     if let Some(c) = newest_command(p, mon)? {
-        if c.answers_seq > last_answered {
+        if c.answers_seq > last_answered && c.answers_seq <= p.plan.periods + 1 {
             mon.sample_to_command(c.header.sent_ns.saturating_sub(c.header.stamp_ns));
             newest = Some(c);
         }

@@ -96,9 +96,18 @@ pub enum RecordError {
 }
 
 fn mcap_err(path: &Path) -> impl Fn(mcap::McapError) -> RecordError + '_ {
-    move |e| RecordError::Mcap {
-        path: path.to_path_buf(),
-        message: e.to_string(),
+    move |e| {
+        // The cause too (the I/O error under "I/O error from writing": a full disk).
+        let mut message = e.to_string();
+        let mut source = std::error::Error::source(&e);
+        while let Some(s) = source {
+            message.push_str(&format!(": {s}"));
+            source = s.source();
+        }
+        RecordError::Mcap {
+            path: path.to_path_buf(),
+            message,
+        }
     }
 }
 
@@ -539,6 +548,10 @@ impl Recorder {
         self.stop.store(true, Ordering::SeqCst);
         let rx = self.receiver.take().map(|h| h.join());
         let wr = self.writer.take().map(|h| h.join());
+        // The writer's own failure (a full disk) is the cause of the receiver's "ended early".
+        if let Some(Ok(Err(e))) = wr {
+            return Err(e);
+        }
         match rx {
             Some(Ok(Ok(()))) | None => {}
             Some(Ok(Err(e))) => return Err(e),
@@ -630,6 +643,10 @@ fn receive_loop(
     result
 }
 
+/// Longest time a chunk stays open (ns): what a recording whose writer was killed (or whose
+/// disk filled) loses at most, besides its summary.
+pub const CHUNK_INTERVAL_NS: u64 = 500_000_000;
+
 fn write_loop<W: std::io::Write + std::io::Seek>(
     mut writer: mcap::Writer<W>,
     channel_ids: &[u16],
@@ -641,6 +658,7 @@ fn write_loop<W: std::io::Write + std::io::Seek>(
     let mut first_log = 0_u64;
     let mut last_log = 0_u64;
     let mut stats = Vec::new();
+    let mut chunk_start_ns = monotonic_ns();
     for msg in rx.iter() {
         match msg {
             ToWriter::Batch(mut entries) => {
@@ -666,6 +684,13 @@ fn write_loop<W: std::io::Write + std::io::Seek>(
                         first_log = e.recv_ns;
                     }
                     last_log = last_log.max(e.recv_ns);
+                }
+                // Close the chunk and hand it to the kernel at a bounded interval: a writer
+                // killed now loses at most the messages of the open chunk.
+                let now = monotonic_ns();
+                if now.saturating_sub(chunk_start_ns) >= CHUNK_INTERVAL_NS {
+                    writer.flush().map_err(mcap_err(&path))?;
+                    chunk_start_ns = now;
                 }
             }
             ToWriter::Done(s) => {
