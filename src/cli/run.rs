@@ -35,6 +35,9 @@ pub struct RunArgs {
     /// Override a config value, passed on to every service (repeatable).
     #[arg(long = "set", value_name = "DOTTED.KEY=VALUE")]
     pub set: Vec<String>,
+    /// Scenario (`--set scenario.kind=...`, passed on to every service like any override).
+    #[arg(long, value_enum)]
+    pub scenario: Option<crate::cli::simulate::ScenarioArg>,
     /// lockstep (simulated time, deterministic) | realtime.
     #[arg(long, default_value = "realtime")]
     pub mode: Mode,
@@ -367,6 +370,11 @@ fn wait_external(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
 pub fn run(a: &RunArgs) -> ExitCode {
     let _ = signals::install();
     hfpc_rt::process::init_logging(hfpc_config::LogFormat::Human);
+    let mut a = a.clone();
+    if let Some(s) = a.scenario {
+        a.set.push(s.set());
+    }
+    let a = &a;
     match run_inner(a) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {

@@ -6,7 +6,7 @@ use hfpc_config::Config;
 use hfpc_dynamics::ArmDynamics;
 use hfpc_experiment::{contact_name, controller_name};
 use hfpc_nodes::metrics::{summarize, RunInfo};
-use hfpc_nodes::nodes::load_arm;
+use hfpc_nodes::nodes::{load_arm, scenario_info};
 use hfpc_nodes::telemetry::Telemetry;
 use hfpc_plots::write_run_plots;
 use hfpc_services::{run_duration_s, run_periods, Mode};
@@ -15,7 +15,8 @@ use std::path::Path;
 
 /// The run description `hfpc simulate` uses, for `cfg` and `duration_s`.
 pub fn run_info(cfg: &Config, duration_s: f64, fault: Option<String>) -> Result<RunInfo, String> {
-    let arm = load_arm(cfg).map_err(|e| e.to_string())?;
+    let mut arm = load_arm(cfg).map_err(|e| e.to_string())?;
+    let scenario = scenario_info(cfg, &mut arm).map_err(|e| e.to_string())?;
     let reference = Reference::from_config(&cfg.task).map_err(|e| format!("task: {e}"))?;
     let periods = run_periods(duration_s, cfg.controller.period_s) as usize;
     Ok(RunInfo {
@@ -29,6 +30,7 @@ pub fn run_info(cfg: &Config, duration_s: f64, fault: Option<String>) -> Result<
         params_true: arm.base_params().to_vec(),
         expected_samples: periods + 1,
         fault,
+        scenario,
     })
 }
 

@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! hfpc simulate --config config/paper.toml [--controller adaptive|known|fixed|hybrid]
-//!               [--contact rigid|compliant|none] [--set dotted.key=value]... [--compare] --out DIR
+//!               [--contact rigid|compliant|none] [--scenario none|payload|tilted_plane]
+//!               [--set dotted.key=value]... [--compare] --out DIR
 //! ```
 //! Writes `DIR/summary.json`, `DIR/telemetry.csv` and the PNG figures, and prints the metrics;
 //! `--compare` runs the four controllers on the same plant and writes `DIR/compare.md`,
@@ -61,6 +62,30 @@ impl From<ContactArg> for ContactModel {
     }
 }
 
+/// Scenarios selectable on the command line (`scenario.kind`, docs/improvements.md §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScenarioArg {
+    /// The paper's experiment: nothing changes.
+    None,
+    /// A point mass attached at the tool at `scenario.payload_time_s`.
+    Payload,
+    /// The real plane tilted by `scenario.tilt_angle_deg` about `scenario.tilt_axis`.
+    #[value(name = "tilted_plane")]
+    TiltedPlane,
+}
+
+impl ScenarioArg {
+    /// The override this flag stands for.
+    pub fn set(self) -> String {
+        let name = match self {
+            ScenarioArg::None => "none",
+            ScenarioArg::Payload => "payload",
+            ScenarioArg::TiltedPlane => "tilted_plane",
+        };
+        format!("scenario.kind={name}")
+    }
+}
+
 /// Arguments of `hfpc simulate`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct SimulateArgs {
@@ -73,6 +98,9 @@ pub struct SimulateArgs {
     /// Contact model of the plant (overrides `contact.model`).
     #[arg(long, value_enum)]
     pub contact: Option<ContactArg>,
+    /// Scenario (overrides `scenario.kind`): a payload picked up, or a tilted real plane.
+    #[arg(long, value_enum)]
+    pub scenario: Option<ScenarioArg>,
     /// Override a config value, e.g. `--set adaptation.gamma=0.1` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.KEY=VALUE")]
     pub set: Vec<String>,
@@ -101,9 +129,12 @@ fn contact_name(c: ContactModel) -> &'static str {
     }
 }
 
-/// The overrides the flags stand for (`--controller`/`--contact` win over `--set`).
+/// The overrides the flags stand for (`--controller`/`--contact`/`--scenario` win over `--set`).
 pub fn overrides(args: &SimulateArgs) -> Vec<String> {
     let mut o = args.set.clone();
+    if let Some(s) = args.scenario {
+        o.push(s.set());
+    }
     if let Some(c) = args.controller {
         o.push(format!("controller.kind={}", controller_name(c.into())));
     }

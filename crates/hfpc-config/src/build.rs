@@ -7,8 +7,10 @@ use crate::Config;
 use hfpc_control::estimator::prior_params;
 use hfpc_control::{AdaptiveController, ControlError, DelayTarget, HybridController};
 use hfpc_dynamics::ArmDynamics;
-use hfpc_sim::{Contact, ContactModel, InitialStateOptions, Motor, Plant, PlantError};
-use hfpc_task::{ComplianceFrame, Plane};
+use hfpc_sim::{
+    Contact, ContactModel, InitialStateOptions, Motor, Plant, PlantError, ScenarioKind,
+};
+use hfpc_task::{ComplianceFrame, Plane, Triangle};
 use nalgebra::Vector3;
 
 /// The compliance frame of the task section: R_c rows (t1, t2, n), origin C0 (spec §4).
@@ -76,8 +78,42 @@ pub fn plant_with_contact(
         .enumerate()
         .map(|(i, m)| Motor::from_config(i, m))
         .collect::<Result<Vec<_>, _>>()?;
-    let contact = Contact::with_model(contact_model, &cfg.contact, &cfg.task)?;
+    let mut contact = Contact::with_model(contact_model, &cfg.contact, &cfg.task)?;
+    if cfg.scenario.kind == ScenarioKind::TiltedPlane {
+        contact.plane = tilted_plane(cfg)?;
+    }
     Plant::new(model, motors, contact, cfg.plant.step_s, &cfg.plant.sensors)
+}
+
+/// The real plane of the `tilted_plane` scenario: the `task` plane rotated by
+/// `scenario.tilt_angle_deg` about the line through the start contact point (vertex A of the
+/// triangle) along the in-plane part of `scenario.tilt_axis` ([`Plane::tilted`]). The
+/// controller keeps the nominal plane of `task` ([`compliance_frame`]).
+pub fn tilted_plane(cfg: &Config) -> Result<Plane, PlantError> {
+    let t = &cfg.task;
+    let bad = |key: &str, message: String| PlantError::Config {
+        key: key.into(),
+        message,
+    };
+    let nominal = Plane::new(t.plane_normal, t.plane_offset)
+        .ok_or_else(|| bad("task.plane_normal", "must be finite and non-zero".into()))?;
+    let triangle = Triangle::from_config(t).map_err(|e| bad("task", e.to_string()))?;
+    let s = &cfg.scenario;
+    nominal
+        .tilted(
+            Vector3::from(s.tilt_axis),
+            triangle.vertex_world(0),
+            s.tilt_angle_deg.to_radians(),
+        )
+        .ok_or_else(|| {
+            bad(
+                "scenario.tilt_axis",
+                format!(
+                    "must be finite and not parallel to the plane normal {:?}, got {:?}",
+                    t.plane_normal, s.tilt_axis
+                ),
+            )
+        })
 }
 
 /// Start-state options of a config: `plant.ik_seed`.

@@ -16,12 +16,16 @@ pub mod build;
 
 pub use hfpc_settings::{apply_override, ConfigError};
 
-pub use hfpc_control::params::{AdaptationConfig, ControllerConfig, ControllerKind, HybridConfig};
+pub use hfpc_control::params::{
+    AdaptationConfig, ControllerConfig, ControllerKind, HybridConfig, NormalEstimateConfig,
+};
 pub use hfpc_model::motor::MotorConfig;
 use hfpc_msgs::Limits;
 pub use hfpc_rt::process::LogFormat;
 pub use hfpc_rt::sched::SchedConfig;
-pub use hfpc_sim::params::{ContactConfig, ContactModel, SensorConfig};
+pub use hfpc_sim::params::{
+    ContactConfig, ContactModel, ScenarioConfig, ScenarioKind, SensorConfig,
+};
 pub use hfpc_task::params::{Profile, TaskConfig};
 
 /// The whole deployment.
@@ -46,6 +50,13 @@ pub struct Config {
     /// Gains of the classic hybrid force/position baseline (spec §8c).
     #[serde(default)]
     pub hybrid: HybridConfig,
+    /// Online contact-normal estimate of the paper's law (opt-in, docs/improvements.md §7).
+    #[serde(default)]
+    pub normal_estimate: NormalEstimateConfig,
+    /// A change of the real plant the controller is not told of: a payload picked up, a
+    /// tilted plane (docs/improvements.md §7); `none` by default.
+    #[serde(default)]
+    pub scenario: ScenarioConfig,
     /// Experiment length and outputs.
     #[serde(default)]
     pub experiment: ExperimentConfig,
@@ -594,6 +605,69 @@ impl Config {
             ));
         }
 
+        let ne = &self.normal_estimate;
+        non_negative("normal_estimate.gain_per_s", ne.gain_per_s)?;
+        if ne.gain_per_s * k.period_s >= 1.0 {
+            return Err(ConfigError::key(
+                "normal_estimate.gain_per_s",
+                format!(
+                    "{} 1/s violates γ_n·T < 1 with controller.period_s = {} s (the Euler step \
+                     of the normal would overshoot)",
+                    ne.gain_per_s, k.period_s
+                ),
+            ));
+        }
+        positive("normal_estimate.min_speed_mps", ne.min_speed_mps)?;
+        positive("normal_estimate.max_tilt_deg", ne.max_tilt_deg)?;
+        if ne.max_tilt_deg >= 90.0 {
+            return Err(ConfigError::key(
+                "normal_estimate.max_tilt_deg",
+                format!(
+                    "must be < 90 (the frame [t1; t2; n̂] must stay invertible), got {}",
+                    ne.max_tilt_deg
+                ),
+            ));
+        }
+
+        let sc = &self.scenario;
+        non_negative("scenario.payload_time_s", sc.payload_time_s)?;
+        let periods = sc.payload_time_s / k.period_s;
+        if (periods - periods.round()).abs() > 1e-6 {
+            return Err(ConfigError::key(
+                "scenario.payload_time_s",
+                format!(
+                    "must be a whole multiple of controller.period_s = {} s (the plant changes \
+                     at a sample instant), got {} s",
+                    k.period_s, sc.payload_time_s
+                ),
+            ));
+        }
+        positive("scenario.payload_mass_kg", sc.payload_mass_kg)?;
+        positive("scenario.recovery_threshold_m", sc.recovery_threshold_m)?;
+        finite("scenario.tilt_angle_deg", sc.tilt_angle_deg)?;
+        if sc.tilt_angle_deg.abs() >= 90.0 {
+            return Err(ConfigError::key(
+                "scenario.tilt_angle_deg",
+                format!("must be in (−90, 90), got {}", sc.tilt_angle_deg),
+            ));
+        }
+        for (i, v) in sc.tilt_axis.iter().enumerate() {
+            finite(&format!("scenario.tilt_axis[{i}]"), *v)?;
+        }
+        let axis = nalgebra::Vector3::from(sc.tilt_axis);
+        let normal = nalgebra::Vector3::from(t.plane_normal) / nn;
+        let in_plane = (axis - normal * normal.dot(&axis)).norm();
+        if !(in_plane > 1e-6 * axis.norm()) {
+            return Err(ConfigError::key(
+                "scenario.tilt_axis",
+                format!(
+                    "must not be zero or parallel to task.plane_normal (the tilt axis lies in \
+                     the plane), got {:?}",
+                    sc.tilt_axis
+                ),
+            ));
+        }
+
         let h = &self.hybrid;
         non_negative("hybrid.kp_n_per_m", h.kp_n_per_m)?;
         non_negative("hybrid.kd_n_s_per_m", h.kd_n_s_per_m)?;
@@ -770,6 +844,40 @@ mod tests {
     fn centroid_off_plane_is_refused() {
         let e = load(&["task.triangle_centroid_m=[0.0, 0.0, 0.0]"]).unwrap_err();
         assert!(e.to_string().contains("task.triangle_centroid_m"), "{e}");
+    }
+
+    #[test]
+    fn scenario_defaults_and_bad_values_name_the_key() {
+        let c = load(&[]).unwrap();
+        assert_eq!(c.scenario.kind, ScenarioKind::None);
+        assert_eq!(c.scenario.payload_time_s, 3.1);
+        assert_eq!(c.scenario.payload_mass_kg, 0.5);
+        assert_eq!(c.scenario.tilt_angle_deg, 5.0);
+        assert!(!c.normal_estimate.enabled);
+        let c = load(&["scenario.kind=\"payload\""]).unwrap();
+        assert_eq!(c.scenario.kind, ScenarioKind::Payload);
+        let c = load(&["scenario.kind=\"tilted_plane\""]).unwrap();
+        assert_eq!(c.scenario.kind, ScenarioKind::TiltedPlane);
+        for (set, key) in [
+            ("scenario.kind=\"wobble\"", "scenario.kind"),
+            ("scenario.payload_time_s=-1", "scenario.payload_time_s"),
+            ("scenario.payload_time_s=3.1005", "scenario.payload_time_s"),
+            ("scenario.payload_mass_kg=0", "scenario.payload_mass_kg"),
+            ("scenario.payload_mass_kg=nan", "scenario.payload_mass_kg"),
+            ("scenario.recovery_threshold_m=0", "scenario.recovery_threshold_m"),
+            ("scenario.tilt_angle_deg=90", "scenario.tilt_angle_deg"),
+            ("scenario.tilt_axis=[2.0, 1.0, 1.0]", "scenario.tilt_axis"),
+            ("scenario.tilt_axis=[0.0, 0.0, 0.0]", "scenario.tilt_axis"),
+            ("scenario.tilt_axis=[1.0, inf, 0.0]", "scenario.tilt_axis[1]"),
+            ("scenario.mass=1", "mass"),
+            ("normal_estimate.gain_per_s=1000", "normal_estimate.gain_per_s"),
+            ("normal_estimate.gain_per_s=-1", "normal_estimate.gain_per_s"),
+            ("normal_estimate.min_speed_mps=0", "normal_estimate.min_speed_mps"),
+            ("normal_estimate.max_tilt_deg=90", "normal_estimate.max_tilt_deg"),
+        ] {
+            let e = load(&[set]).unwrap_err();
+            assert!(e.to_string().contains(key), "{set}: {e}");
+        }
     }
 
     #[test]

@@ -128,3 +128,46 @@ impl Default for HybridConfig {
         }
     }
 }
+
+/// Online estimate of the contact normal (`[normal_estimate]`, opt-in; `crate::normal_estimate`
+/// has the equations). Off (default): the compliance frame is the nominal plane's (spec §4).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NormalEstimateConfig {
+    /// Estimate the normal online and use it as the third row of the compliance frame.
+    #[serde(default)]
+    pub enabled: bool,
+    /// Gain γ_n (1/s) of the normalised gradient that turns n̂ orthogonal to the tool
+    /// velocity; the angular error decays at up to γ_n while the tool slides. γ_n·T < 1.
+    #[serde(default = "default_normal_gain")]
+    pub gain_per_s: f64,
+    /// Speed v0 (m/s) of the normalisation ‖v‖² + v0²: slower motion (the holds, the corners)
+    /// moves n̂ proportionally less, so noise at rest does not turn it.
+    #[serde(default = "default_normal_speed")]
+    pub min_speed_mps: f64,
+    /// n̂ is kept within this angle of the nominal normal (deg), in (0, 90): the frame
+    /// [t1; t2; n̂] stays invertible and a wrong update cannot turn the force direction away.
+    #[serde(default = "default_normal_cone")]
+    pub max_tilt_deg: f64,
+}
+
+fn default_normal_gain() -> f64 {
+    20.0
+}
+fn default_normal_speed() -> f64 {
+    0.05
+}
+fn default_normal_cone() -> f64 {
+    20.0
+}
+
+impl Default for NormalEstimateConfig {
+    fn default() -> Self {
+        NormalEstimateConfig {
+            enabled: false,
+            gain_per_s: default_normal_gain(),
+            min_speed_mps: default_normal_speed(),
+            max_tilt_deg: default_normal_cone(),
+        }
+    }
+}

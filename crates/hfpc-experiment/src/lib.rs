@@ -9,7 +9,7 @@ use hfpc_dynamics::ArmDynamics;
 use hfpc_model::JointKind;
 use hfpc_nodes::metrics::{summarize, RunInfo, Summary};
 use hfpc_nodes::nodes::{
-    frame_from_config, load_arm, ControllerNode, EstimatorNode, NodeError, PlantNode,
+    frame_from_config, load_arm, scenario_info, ControllerNode, EstimatorNode, NodeError, PlantNode,
 };
 use hfpc_nodes::telemetry::{
     Telemetry, TelemetryError, TelemetryLayout, TelemetrySample, FAULT_CONTACT_LOST,
@@ -112,7 +112,8 @@ pub struct RunOutput {
 impl Experiment {
     /// Build the nodes of `cfg` (refusing, with the key, anything that cannot be built).
     pub fn from_config(cfg: &Config) -> Result<Experiment, ExperimentError> {
-        let arm = load_arm(cfg)?;
+        let mut arm = load_arm(cfg)?;
+        let scenario = scenario_info(cfg, &mut arm)?;
         let params_true = arm.base_params().to_vec();
         let param_names = arm.base_param_names();
         let prismatic = arm
@@ -146,6 +147,7 @@ impl Experiment {
             params_true,
             expected_samples: periods + 1,
             fault: None,
+            scenario,
         };
         Ok(Experiment {
             telemetry: Telemetry::with_capacity(layout, periods + 1),

@@ -55,6 +55,21 @@ pub struct RunInfo {
     pub expected_samples: usize,
     /// Why the run stopped early, if it did.
     pub fault: Option<String>,
+    /// The scenario of the run (`[scenario]`), none for the paper's experiment.
+    pub scenario: Option<ScenarioInfo>,
+}
+
+/// What the metrics need of a run's scenario (`[scenario]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioInfo {
+    /// `payload` or `tilted_plane`.
+    pub name: String,
+    /// Instant the plant changed (payload), s.
+    pub change_time_s: Option<f64>,
+    /// An in-plane error below this counts as recovered (m).
+    pub recovery_threshold_m: f64,
+    /// The true base parameters after the change, in the basis of `params_true`.
+    pub params_true_after_change: Option<Vec<f64>>,
 }
 
 /// The metrics of one run (spec §9), serialised to `summary.json`.
@@ -136,6 +151,24 @@ pub struct Summary {
     pub transient_window_s: f64,
     /// Corner times of the reference (s).
     pub corner_times_s: Vec<f64>,
+    /// The scenario (`payload`, `tilted_plane`); absent for the paper's experiment.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<String>,
+    /// Payload: time from the change until the in-plane error stays below
+    /// `scenario.recovery_threshold_m` to the end of the run (s): the first sample instant
+    /// after the last one at or above it, minus the change instant; 0 if it never reached it,
+    /// null if it is above it at the last sample.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recovery_time_s: Option<f64>,
+    /// Payload: max in-plane error from the change to the end of the run (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_error_max_after_change_m: Option<f64>,
+    /// Payload: the true base parameters after the change (the robot with the point mass).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub params_true_after_change: Option<Vec<f64>>,
+    /// Payload: π̂_final / π after the change, element-wise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub params_ratio_after_change: Option<Vec<f64>>,
 }
 
 fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
@@ -280,7 +313,54 @@ pub fn summarize(telemetry: &Telemetry, info: &RunInfo) -> Summary {
         (duration_s / info.period_s).round() as usize + 1
     };
     let samples_skipped = instants_covered.saturating_sub(count);
+    let mut recovery_time_s = None;
+    let mut error_max_after_change = None;
+    if let Some(ScenarioInfo {
+        change_time_s: Some(t_c),
+        recovery_threshold_m,
+        ..
+    }) = &info.scenario
+    {
+        // Samples from the change instant on (half a period of rounding tolerance).
+        let mut e_max = f64::NAN;
+        let mut last_above: Option<f64> = None;
+        let mut last_t = f64::NAN;
+        for r in telemetry.rows() {
+            if r.t_s() < t_c - 0.5 * info.period_s {
+                continue;
+            }
+            let e = r.error_norm_m();
+            e_max = if e_max.is_nan() { e } else { nan_max(e_max, e) };
+            if e.is_nan() || e >= *recovery_threshold_m {
+                last_above = Some(r.t_s());
+            }
+            last_t = r.t_s();
+        }
+        error_max_after_change = Some(e_max);
+        recovery_time_s = Some(match last_above {
+            None if last_t.is_nan() => f64::NAN,
+            None => 0.0,
+            Some(t) if t >= last_t => f64::NAN,
+            Some(t) => t + info.period_s - t_c,
+        });
+    }
+    let after = info
+        .scenario
+        .as_ref()
+        .and_then(|s| s.params_true_after_change.clone());
+    let ratio_after = after.as_ref().map(|a| {
+        params_final
+            .iter()
+            .zip(a)
+            .map(|(x, y)| x / y)
+            .collect::<Vec<f64>>()
+    });
     Summary {
+        scenario: info.scenario.as_ref().map(|s| s.name.clone()),
+        recovery_time_s,
+        position_error_max_after_change_m: error_max_after_change,
+        params_true_after_change: after,
+        params_ratio_after_change: ratio_after,
         controller: info.controller.clone(),
         contact: info.contact.clone(),
         duration_s,
@@ -413,6 +493,7 @@ mod tests {
             params_true: vec![2.0, 4.0],
             expected_samples: expected,
             fault: None,
+            scenario: None,
         }
     }
 

@@ -14,16 +14,16 @@
 //!    the new one latched at t_k + d (the timing contract of docs/bus.md in simulated time);
 //! 4. [`EstimatorNode::update`] consumes signals_k → π̂_{k+1}, used at period k + 1.
 
-use hfpc_config::{Config, ControllerKind};
+use hfpc_config::{Config, ControllerKind, ScenarioKind};
 use hfpc_control::{
     baseline_params, AdaptationSignals, AdaptiveController, ControlError, Estimator,
     HybridController, Measurement,
 };
 use hfpc_dynamics::{Arm, ArmDynamics};
-use hfpc_model::JointLock;
+use hfpc_model::{Inertia, JointLock};
 use hfpc_sim::{Plant, PlantError, SensorReading};
 use hfpc_task::{ComplianceFrame, Plane, Reference, ReferenceSample};
-use nalgebra::Vector3;
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// A node could not be built from the configuration; names the config key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -77,6 +77,114 @@ pub fn load_arm(cfg: &Config) -> Result<Arm, NodeError> {
     })
 }
 
+/// The arm of the `robot` section carrying a point mass `mass_kg` at the tool point (the
+/// payload scenario's plant after the change): the tool frame's body gets the point mass's
+/// inertia about the body origin, I_O += m(‖c‖²E − ccᵀ), first moment h += m c, mass += m
+/// (c = the tool point in the body frame), so every dynamics algorithm (D, Coriolis, g, the
+/// contact's J_n D⁻¹ J_nᵀ) sees it. The model keeps the URDF's numeric base parameters
+/// (the plant uses the dynamics only); [`base_params_in`] gives the payload's π in the named
+/// basis of the nominal arm.
+pub fn payload_arm(cfg: &Config, mass_kg: f64) -> Result<Arm, NodeError> {
+    let r = &cfg.robot;
+    let locks: Vec<JointLock> = r
+        .locked_joints
+        .iter()
+        .map(|(joint, value)| JointLock {
+            joint: joint.clone(),
+            value: *value,
+        })
+        .collect();
+    let urdf = cfg.resolve(&r.urdf);
+    let urdf_err = |e: hfpc_model::ModelError| {
+        NodeError::new("robot.urdf", format!("{}: {e}", urdf.display()))
+    };
+    let mut model = hfpc_model::load_urdf(&urdf, &locks).map_err(urdf_err)?;
+    let tool = model
+        .frame_id(&r.tool_frame)
+        .map_err(|e| NodeError::new("robot.tool_frame", e))?;
+    let frame = &model.frames[tool];
+    let body = frame.body.ok_or_else(|| {
+        NodeError::new(
+            "scenario.kind",
+            "the payload needs a tool frame on a moving body, the tool frame is on the base",
+        )
+    })?;
+    let c = frame.placement.trans;
+    let point = Inertia::from_com(mass_kg, c, Matrix3::zeros());
+    let b = &mut model.inertias[body];
+    b.mass += point.mass;
+    b.h += point.h;
+    b.i_o += point.i_o;
+    Arm::new(model, Some(&r.tool_frame), None).map_err(urdf_err)
+}
+
+/// The base parameters π' of `other` in the (named) basis of `arm`, by least squares of
+/// `other`'s inverse dynamics D'(q)q̈ + h'(q, q̇) on `arm`'s regressor Y_b(q, q̇, q̈) over 16
+/// fixed states around `q0`; returns π' and the largest residual (N·m or N), which is at
+/// rounding level when `other` has the structure of `arm` (a point mass on the tool does).
+pub fn base_params_in(arm: &mut Arm, other: &mut Arm, q0: &[f64]) -> (Vec<f64>, f64) {
+    let n = arm.dof();
+    let p = arm.num_base_params();
+    let samples = 16;
+    let mut y_all = DMatrix::zeros(n * samples, p);
+    let mut tau_all = DVector::zeros(n * samples);
+    let mut y = DMatrix::zeros(n, p);
+    let mut d = DMatrix::zeros(n, n);
+    let mut h = DVector::zeros(n);
+    for k in 0..samples {
+        // Deterministic, well spread states: offsets of ±0.3 around q0, mixed velocities
+        // and accelerations (the identity holds at every state).
+        let f = k as f64;
+        let q = DVector::from_fn(n, |j, _| {
+            q0.get(j).copied().unwrap_or(0.0) + 0.3 * (1.7 * f + j as f64).sin()
+        });
+        let qd = DVector::from_fn(n, |j, _| (0.9 * f + 2.0 * j as f64).cos());
+        let qdd = DVector::from_fn(n, |j, _| 3.0 * (1.3 * f - j as f64).sin());
+        arm.base_regressor(&q, &qd, &qdd, &mut y);
+        other.mass_matrix(&q, &mut d);
+        other.nonlinear_effects(&q, &qd, &mut h);
+        let tau = &d * &qdd + &h;
+        y_all.rows_mut(k * n, n).copy_from(&y);
+        tau_all.rows_mut(k * n, n).copy_from(&tau);
+    }
+    let svd = y_all.clone().svd(true, true);
+    let pi = svd
+        .solve(&tau_all, 1e-12)
+        .unwrap_or_else(|_| DVector::from_element(p, f64::NAN));
+    let residual = (&y_all * &pi - &tau_all).amax();
+    (pi.as_slice().to_vec(), residual)
+}
+
+/// The scenario's description for the metrics ([`crate::metrics::summarize`]): none for the
+/// paper's experiment; for the payload, its instant and the true π after it (in the basis of
+/// `arm`, [`base_params_in`], about `plant.ik_seed`).
+pub fn scenario_info(
+    cfg: &Config,
+    arm: &mut Arm,
+) -> Result<Option<crate::metrics::ScenarioInfo>, NodeError> {
+    let s = &cfg.scenario;
+    Ok(match s.kind {
+        ScenarioKind::None => None,
+        ScenarioKind::TiltedPlane => Some(crate::metrics::ScenarioInfo {
+            name: s.name().into(),
+            change_time_s: None,
+            recovery_threshold_m: s.recovery_threshold_m,
+            params_true_after_change: None,
+        }),
+        ScenarioKind::Payload => {
+            let mut other = payload_arm(cfg, s.payload_mass_kg)?;
+            let q0 = cfg.plant.ik_seed.clone().unwrap_or_default();
+            let (pi, _) = base_params_in(arm, &mut other, &q0);
+            Some(crate::metrics::ScenarioInfo {
+                name: s.name().into(),
+                change_time_s: Some(s.payload_time_s),
+                recovery_threshold_m: s.recovery_threshold_m,
+                params_true_after_change: Some(pi),
+            })
+        }
+    })
+}
+
 /// The compliance frame of the task section (spec §4).
 pub fn frame_from_config(cfg: &Config) -> Result<(Plane, ComplianceFrame), NodeError> {
     let t = &cfg.task;
@@ -110,6 +218,10 @@ pub struct PlantNode {
     supply_v: Vec<f64>,
     saturated: bool,
     plane: Plane,
+    /// The payload scenario's change: (instant, the plant's model after it).
+    pending: Option<(f64, Box<dyn ArmDynamics + Send>)>,
+    /// The model replaced by the change, kept so that it is not dropped inside a cycle.
+    retired: Option<Box<dyn ArmDynamics + Send>>,
 }
 
 /// Ground truth of the plant at a sample time (for telemetry and metrics; the controller
@@ -142,7 +254,19 @@ impl PlantNode {
         let mut reading = SensorReading::zeros(n);
         plant.read_sensors(&mut reading);
         let latched_v = holding_voltages(cfg, plant.current_a(), plant.qd(), &supply_v);
+        let pending = match cfg.scenario.kind {
+            ScenarioKind::Payload => {
+                let arm = payload_arm(cfg, cfg.scenario.payload_mass_kg)?;
+                Some((
+                    cfg.scenario.payload_time_s,
+                    Box::new(arm) as Box<dyn ArmDynamics + Send>,
+                ))
+            }
+            ScenarioKind::None | ScenarioKind::TiltedPlane => None,
+        };
         Ok(PlantNode {
+            pending,
+            retired: None,
             plant,
             period_s: cfg.controller.period_s,
             delay_s: cfg.plant.actuation_delay_s,
@@ -224,6 +348,7 @@ impl PlantNode {
     /// previously latched voltages over [t_k, t_k + d), then this period's command, latched at
     /// t_k + d (d = 0: the command over the whole period, as spec §6).
     pub fn advance_period(&mut self) -> Result<(), PlantError> {
+        self.apply_scheduled_change()?;
         if self.delay_s == 0.0 {
             self.latched_v.copy_from_slice(&self.applied_v);
             return self.plant.advance(&self.applied_v, self.period_s);
@@ -235,6 +360,31 @@ impl PlantNode {
             self.plant.advance(&self.latched_v, rest_s)?;
         }
         Ok(())
+    }
+
+    /// The scenario's change of the plant (`scenario.kind = "payload"`): at the first call at
+    /// or after `scenario.payload_time_s` (a sample instant, within half a plant step) the
+    /// plant's model becomes the arm carrying the payload ([`payload_arm`]). Called by
+    /// [`PlantNode::advance_period`] and by a driver stepping the plant itself; true when the
+    /// change happened in this call. No allocation (the models were built in
+    /// [`PlantNode::from_config`]; the replaced one is kept).
+    pub fn apply_scheduled_change(&mut self) -> Result<bool, PlantError> {
+        let due = match &self.pending {
+            Some((at_s, _)) => self.plant.t_s() >= at_s - 0.5 * self.plant.step_s(),
+            None => false,
+        };
+        if !due {
+            return Ok(false);
+        }
+        if let Some((_, model)) = self.pending.take() {
+            self.retired = Some(self.plant.replace_model(model)?);
+        }
+        Ok(true)
+    }
+
+    /// True once the scenario's change has been applied to the plant.
+    pub fn changed(&self) -> bool {
+        self.retired.is_some()
     }
 
     /// Ground truth at the current time: tool point, φ and λ from the true state.

@@ -949,6 +949,7 @@ mod tests {
             params_true: vec![16.566, 2.37, 0.8477, 0.5529, 0.6545],
             expected_samples: 3000,
             fault: None,
+            scenario: None,
         }
     }
 

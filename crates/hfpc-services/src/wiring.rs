@@ -154,6 +154,8 @@ impl Driver for SimDriver {
     }
     fn write(&mut self, _time: CycleTime, voltages_v: &JointArray) -> Result<(), DriverError> {
         let n = self.node.dof();
+        // The scenario's plant change (`[scenario]`) at its instant, as `advance_period` does.
+        self.node.apply_scheduled_change().map_err(computation)?;
         self.node.apply(&voltages_v[..n]);
         self.sync_applied();
         let applied = self.applied_v;

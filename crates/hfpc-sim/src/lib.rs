@@ -26,7 +26,7 @@ pub mod sensors;
 pub use actuator::{DriveState, Motor, COULOMB_SMOOTHING_VELOCITY};
 pub use contact::{Contact, ContactEval, ContactLaw};
 pub use initial_state::{initial_state, solve_ik, IkSolution, InitialState, InitialStateOptions};
-pub use params::{ContactConfig, ContactModel, SensorConfig};
+pub use params::{ContactConfig, ContactModel, ScenarioConfig, ScenarioKind, SensorConfig};
 pub use sensors::{SensorModel, SensorReading};
 
 use hfpc_dynamics::ArmDynamics;
@@ -441,6 +441,31 @@ impl Plant {
     /// The arm model (e.g. for forward kinematics).
     pub fn model_mut(&mut self) -> &mut (dyn ArmDynamics + Send) {
         &mut *self.sys.model
+    }
+
+    /// Replace the arm's dynamics at the current instant (a payload picked up: the state
+    /// (q, q̇, i) is kept, so the load is attached moving with the tool, without impact) and
+    /// return the previous model, so that the caller decides when it is dropped (not inside a
+    /// real-time cycle). The contact and the sensors are re-evaluated with the new model. A
+    /// model with another number of joints is refused and the plant is left unchanged.
+    pub fn replace_model(
+        &mut self,
+        model: Box<dyn ArmDynamics + Send>,
+    ) -> Result<Box<dyn ArmDynamics + Send>, PlantError> {
+        if model.dof() != self.sys.n {
+            return Err(PlantError::MotorCount {
+                model: model.dof(),
+                motors: self.sys.n,
+            });
+        }
+        let old = std::mem::replace(&mut self.sys.model, model);
+        if let Err(e) = self.refresh() {
+            let new = std::mem::replace(&mut self.sys.model, old);
+            drop(new);
+            let _ = self.refresh();
+            return Err(e);
+        }
+        Ok(old)
     }
 
     /// Counters.

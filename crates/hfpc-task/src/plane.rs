@@ -31,6 +31,29 @@ impl Plane {
     pub fn signed_distance(&self, p: &Vector3<f64>) -> f64 {
         self.normal.dot(p) + self.offset_m
     }
+
+    /// This plane rotated by `angle_rad` about the line through `point` along `axis`.
+    /// Only the component of `axis` in the plane counts (a = normalise(axis − n(n·axis)));
+    /// Rodrigues' formula with a ⟂ n gives n' = n cos θ + (a × n) sin θ, and the offset puts
+    /// `point` on the rotated plane: d' = −n'·point. `None` when `axis` is (nearly) parallel
+    /// to n or anything is not finite.
+    pub fn tilted(&self, axis: Vector3<f64>, point: Vector3<f64>, angle_rad: f64) -> Option<Plane> {
+        let n = self.normal;
+        let a = axis - n * n.dot(&axis);
+        let norm = a.norm();
+        if !(norm.is_finite() && norm > 1e-9 * axis.norm()) || norm == 0.0 {
+            return None;
+        }
+        if !(angle_rad.is_finite() && point.iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        let a = a / norm;
+        let normal = n * angle_rad.cos() + a.cross(&n) * angle_rad.sin();
+        Some(Plane {
+            normal,
+            offset_m: -normal.dot(&point),
+        })
+    }
 }
 
 /// Compliance frame: rows R_c = [t1; t2; n] and the in-plane origin C0 (spec §4).
@@ -104,6 +127,29 @@ mod tests {
         let a = Vector3::new(-0.30216, -0.15108, -0.24459);
         let xp = f.in_plane(&a);
         assert!((xp - Vector2::new(0.0, -0.2 / 3f64.sqrt())).norm() < 2e-5);
+    }
+
+    #[test]
+    fn tilted_plane_keeps_the_axis_and_turns_the_normal_by_the_angle() {
+        let plane = Plane::new([2.0, 1.0, 1.0], 1.0).unwrap();
+        let f = ComplianceFrame::new(&plane, Vector3::new(-0.26, -0.13, -0.35));
+        let a = f.to_world(&Vector2::new(0.0, -0.2 / 3f64.sqrt()));
+        let angle = 5f64.to_radians();
+        // The axis may have a normal component: only its in-plane part counts.
+        let t = plane
+            .tilted(f.t1() * 2.0 + f.normal() * 0.3, a, angle)
+            .unwrap();
+        assert!((t.normal.norm() - 1.0).abs() < 1e-15);
+        assert!((t.normal.dot(&plane.normal) - angle.cos()).abs() < 1e-15);
+        // Points on the axis lie on both planes; a point off the axis by s along t2 is
+        // s·sin θ from the tilted plane.
+        for s in [-0.1, 0.05, 0.2] {
+            assert!(t.signed_distance(&(a + f.t1() * s)).abs() < 1e-15);
+            let off = a + f.t2() * s;
+            assert!((t.signed_distance(&off).abs() - s.abs() * angle.sin()).abs() < 1e-15);
+        }
+        assert!(plane.tilted(plane.normal, a, angle).is_none());
+        assert!(plane.tilted(f.t1(), a, f64::NAN).is_none());
     }
 
     #[test]
