@@ -39,7 +39,8 @@ pub fn adaptive_controller(
         &config.motors,
         config.task.desired_force_n,
     )?;
-    c.with_actuation_delay(config.plant.actuation_delay_s, DelayTarget::default())
+    c.with_actuation_delay(config.plant.actuation_delay_s, DelayTarget::default())?
+        .with_normal_estimate(&config.normal_estimate)
 }
 
 /// [`HybridController::new`] from a whole config; the prior is π ∘ `adaptation.prior_scale`.

@@ -606,18 +606,28 @@ impl Config {
         }
 
         let ne = &self.normal_estimate;
-        non_negative("normal_estimate.gain_per_s", ne.gain_per_s)?;
-        if ne.gain_per_s * k.period_s >= 1.0 {
+        positive("normal_estimate.memory_s", ne.memory_s)?;
+        if ne.memory_s < k.period_s {
             return Err(ConfigError::key(
-                "normal_estimate.gain_per_s",
+                "normal_estimate.memory_s",
                 format!(
-                    "{} 1/s violates γ_n·T < 1 with controller.period_s = {} s (the Euler step \
-                     of the normal would overshoot)",
-                    ne.gain_per_s, k.period_s
+                    "must be >= controller.period_s = {} s, got {}",
+                    k.period_s, ne.memory_s
+                ),
+            ));
+        }
+        positive("normal_estimate.bandwidth_per_s", ne.bandwidth_per_s)?;
+        if ne.bandwidth_per_s * k.period_s >= 1.0 {
+            return Err(ConfigError::key(
+                "normal_estimate.bandwidth_per_s",
+                format!(
+                    "{} 1/s violates ω_n·T < 1 with controller.period_s = {} s",
+                    ne.bandwidth_per_s, k.period_s
                 ),
             ));
         }
         positive("normal_estimate.min_speed_mps", ne.min_speed_mps)?;
+        positive("normal_estimate.prior_weight", ne.prior_weight)?;
         positive("normal_estimate.max_tilt_deg", ne.max_tilt_deg)?;
         if ne.max_tilt_deg >= 90.0 {
             return Err(ConfigError::key(
@@ -870,8 +880,10 @@ mod tests {
             ("scenario.tilt_axis=[0.0, 0.0, 0.0]", "scenario.tilt_axis"),
             ("scenario.tilt_axis=[1.0, inf, 0.0]", "scenario.tilt_axis[1]"),
             ("scenario.mass=1", "mass"),
-            ("normal_estimate.gain_per_s=1000", "normal_estimate.gain_per_s"),
-            ("normal_estimate.gain_per_s=-1", "normal_estimate.gain_per_s"),
+            ("normal_estimate.memory_s=1e-4", "normal_estimate.memory_s"),
+            ("normal_estimate.bandwidth_per_s=1000", "normal_estimate.bandwidth_per_s"),
+            ("normal_estimate.bandwidth_per_s=-1", "normal_estimate.bandwidth_per_s"),
+            ("normal_estimate.prior_weight=0", "normal_estimate.prior_weight"),
             ("normal_estimate.min_speed_mps=0", "normal_estimate.min_speed_mps"),
             ("normal_estimate.max_tilt_deg=90", "normal_estimate.max_tilt_deg"),
         ] {

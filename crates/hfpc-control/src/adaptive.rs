@@ -33,10 +33,11 @@ use super::compliance_model::{ComplianceModel, ComplianceState};
 use super::delay::{DelayCompensation, DelayTarget};
 use super::force_law::ForceLaw;
 use super::motor_inversion::MotorInversion;
+use super::normal_estimate::NormalEstimator;
 use super::{
     check_finite, AdaptationSignals, ControlError, Measurement, CONTROLLED_JOINTS, MAX_JOINTS,
 };
-use crate::params::ControllerConfig;
+use crate::params::{ControllerConfig, NormalEstimateConfig};
 use hfpc_dynamics::ArmDynamics;
 use hfpc_model::MotorConfig;
 use hfpc_task::{ComplianceFrame, ReferenceSample};
@@ -117,6 +118,8 @@ pub struct AdaptiveController {
     delta_s: f64,
     /// Actuation-delay compensation (d > 0 only; None = spec §7.4 as written).
     delay: Option<DelayCompensation>,
+    /// Online contact-normal estimate feeding the frame (None = the nominal plane, spec §4).
+    normal: Option<NormalEstimator>,
     // Scratch (preallocated).
     center: ComplianceState,
     plus: ComplianceState,
@@ -164,6 +167,7 @@ impl AdaptiveController {
             period_s: controller.period_s,
             delta_s: delta,
             delay: None,
+            normal: None,
             center: ComplianceState::default(),
             plus: ComplianceState::default(),
             minus: ComplianceState::default(),
@@ -185,6 +189,30 @@ impl AdaptiveController {
             Some(DelayCompensation::new(&self.motors, delay_s, target)?)
         };
         Ok(self)
+    }
+
+    /// Estimate the contact normal online ([`crate::normal_estimate`]) and use it as the
+    /// frame's third row from the next period on (`cfg.enabled = false`: the nominal plane).
+    /// The estimate is the only other state the controller then keeps between periods.
+    pub fn with_normal_estimate(
+        mut self,
+        cfg: &NormalEstimateConfig,
+    ) -> Result<AdaptiveController, ControlError> {
+        self.normal = if cfg.enabled {
+            Some(NormalEstimator::new(
+                cfg,
+                self.model.frame().normal(),
+                self.period_s,
+            )?)
+        } else {
+            None
+        };
+        Ok(self)
+    }
+
+    /// The contact-normal estimate, when enabled.
+    pub fn normal_estimate(&self) -> Option<&NormalEstimator> {
+        self.normal.as_ref()
     }
 
     /// The actuation-delay compensation, when d > 0.
@@ -238,6 +266,13 @@ impl AdaptiveController {
             c.start(&self.motors, &m.current_a[..n], &m.qd[..n]);
         }
         let out = self.compute(m, r, params);
+        if let (Some(est), Ok(_)) = (&mut self.normal, &out) {
+            // The measured tool velocity of this period (J_v q̇, kinematics only) and λ: n̂ for
+            // the next period's frame.
+            if est.update(&self.center.tool_velocity_mps, m.normal_force_n) {
+                self.model.set_normal(&est.normal());
+            }
+        }
         if let Some(c) = &mut self.delay {
             match &out {
                 Ok(o) => c.hold(o.voltages()),

@@ -25,6 +25,8 @@ pub struct ComplianceState {
     pub x_c: Vector3<f64>,
     /// ẋ_c = J_c q̇.
     pub xd_c: Vector3<f64>,
+    /// Tool velocity in the world frame v = J_v q̇ (m/s).
+    pub tool_velocity_mps: Vector3<f64>,
     /// J_c = R_c J_v.
     pub jc: Matrix3<f64>,
     /// J_c⁻¹.
@@ -46,6 +48,7 @@ impl Default for ComplianceState {
         ComplianceState {
             x_c: Vector3::zeros(),
             xd_c: Vector3::zeros(),
+            tool_velocity_mps: Vector3::zeros(),
             jc: Matrix3::zeros(),
             jc_inv: Matrix3::zeros(),
             jc_dot_qd: Vector3::zeros(),
@@ -130,6 +133,14 @@ impl ComplianceModel {
         &self.frame
     }
 
+    /// Make `normal` (unit) the third row of R_c, keeping the nominal tangents t1, t2 and the
+    /// origin C0: the frame [t1; t2; n̂] of an estimated contact normal
+    /// ([`crate::normal_estimate`]); J_c = R_c J_v stays invertible while n̂ is not in the span
+    /// of t1, t2.
+    pub fn set_normal(&mut self, normal: &Vector3<f64>) {
+        self.frame.rotation.set_row(2, &normal.transpose());
+    }
+
     /// The true base parameters of the wrapped model (for the known-parameter baseline and the
     /// prior π ∘ scale).
     pub fn true_params(&self) -> &[f64] {
@@ -177,6 +188,7 @@ impl ComplianceModel {
         out.x_c = rc * (self.p - self.frame.origin);
         let qd = Vector3::new(self.qd[0], self.qd[1], self.qd[2]);
         out.xd_c = out.jc * qd;
+        out.tool_velocity_mps = jv * qd;
         let scale = out.jc.column(0).norm() * out.jc.column(1).norm() * out.jc.column(2).norm();
         let det = out.jc.determinant();
         if !(det.is_finite() && scale.is_finite() && det.abs() > MIN_RELATIVE_DET * scale) {

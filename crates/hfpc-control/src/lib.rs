@@ -28,6 +28,7 @@ pub mod delay;
 pub mod estimator;
 pub mod force_law;
 pub mod motor_inversion;
+pub mod normal_estimate;
 pub mod params;
 pub mod projection;
 pub mod signals;
@@ -39,7 +40,10 @@ pub use adaptive::{AdaptiveController, ControlDiagnostics, ControlOutput};
 pub use baselines::{baseline_params, HybridController};
 pub use delay::{DelayCompensation, DelayTarget};
 pub use estimator::Estimator;
-pub use params::{AdaptationConfig, ControllerConfig, ControllerKind, HybridConfig};
+pub use normal_estimate::NormalEstimator;
+pub use params::{
+    AdaptationConfig, ControllerConfig, ControllerKind, HybridConfig, NormalEstimateConfig,
+};
 pub use signals::AdaptationSignals;
 
 /// Largest number of active joints any control message carries.

@@ -137,25 +137,44 @@ pub struct NormalEstimateConfig {
     /// Estimate the normal online and use it as the third row of the compliance frame.
     #[serde(default)]
     pub enabled: bool,
-    /// Gain γ_n (1/s) of the normalised gradient that turns n̂ orthogonal to the tool
-    /// velocity; the angular error decays at up to γ_n while the tool slides. γ_n·T < 1.
-    #[serde(default = "default_normal_gain")]
-    pub gain_per_s: f64,
-    /// Speed v0 (m/s) of the normalisation ‖v‖² + v0²: slower motion (the holds, the corners)
-    /// moves n̂ proportionally less, so noise at rest does not turn it.
+    /// Memory τ (s) of the low-passed velocity information matrix S: new directions of motion
+    /// replace old ones with this time constant (forgetting only as fast as information
+    /// arrives, so S is held at rest). Longer than one edge (0.9 s) so that two edge
+    /// directions are remembered together. τ ≥ controller.period_s.
+    #[serde(default = "default_normal_memory")]
+    pub memory_s: f64,
+    /// Bandwidth ω_n (1/s) of the first-order filter between the instantaneous
+    /// least-squares normal and the n̂ the controller uses (the frame then turns smoothly
+    /// and slowly against the 40 1/s position loop; its rate is neglected in J̇_c).
+    /// ω_n·T < 1.
+    #[serde(default = "default_normal_bandwidth")]
+    pub bandwidth_per_s: f64,
+    /// Speed v0 (m/s) of the normalisation vvᵀ/(‖v‖² + v0²): slower motion (the holds, the
+    /// corners) weighs proportionally less, so noise at rest carries no direction.
     #[serde(default = "default_normal_speed")]
     pub min_speed_mps: f64,
+    /// Weight μ of the prior μ(1 − (n̂ᵀn_0)²) that pulls n̂ to the nominal normal n_0 in the
+    /// directions the motion has not yet excited (dimensionless, relative to S whose
+    /// eigenvalues are ≤ 1); the bias it leaves is ≈ μ/s_min of the tilt.
+    #[serde(default = "default_normal_prior")]
+    pub prior_weight: f64,
     /// n̂ is kept within this angle of the nominal normal (deg), in (0, 90): the frame
-    /// [t1; t2; n̂] stays invertible and a wrong update cannot turn the force direction away.
+    /// [t1; t2; n̂] stays invertible and a wrong estimate cannot turn the force direction away.
     #[serde(default = "default_normal_cone")]
     pub max_tilt_deg: f64,
 }
 
-fn default_normal_gain() -> f64 {
-    20.0
+fn default_normal_memory() -> f64 {
+    1.0
+}
+fn default_normal_bandwidth() -> f64 {
+    10.0
 }
 fn default_normal_speed() -> f64 {
     0.05
+}
+fn default_normal_prior() -> f64 {
+    1e-3
 }
 fn default_normal_cone() -> f64 {
     20.0
@@ -165,8 +184,10 @@ impl Default for NormalEstimateConfig {
     fn default() -> Self {
         NormalEstimateConfig {
             enabled: false,
-            gain_per_s: default_normal_gain(),
+            memory_s: default_normal_memory(),
+            bandwidth_per_s: default_normal_bandwidth(),
             min_speed_mps: default_normal_speed(),
+            prior_weight: default_normal_prior(),
             max_tilt_deg: default_normal_cone(),
         }
     }
