@@ -58,7 +58,8 @@ pub fn hybrid_controller(
         config.controller.period_s,
         config.task.desired_force_n,
         &prior,
-    )
+    )?
+    .with_normal_estimate(&config.normal_estimate)
 }
 
 /// Plant of a config (motors, contact of `contact.model`, `plant.step_s`, sensors), at rest

@@ -13,7 +13,8 @@ use super::motor_inversion::MotorInversion;
 use super::{
     check_finite, AdaptationSignals, ControlError, Measurement, CONTROLLED_JOINTS, MAX_JOINTS,
 };
-use crate::params::{AdaptationConfig, ControllerKind, HybridConfig};
+use super::normal_estimate::NormalEstimator;
+use crate::params::{AdaptationConfig, ControllerKind, HybridConfig, NormalEstimateConfig};
 use hfpc_dynamics::ArmDynamics;
 use hfpc_model::MotorConfig;
 use hfpc_task::{ComplianceFrame, ReferenceSample};
@@ -52,6 +53,8 @@ pub struct HybridController {
     force_integral: f64,
     /// ∫(i_ref − i) dt per joint (A·s).
     current_integral: [f64; CONTROLLED_JOINTS],
+    /// Online contact-normal estimate feeding the frame (None = the nominal plane).
+    normal: Option<NormalEstimator>,
 }
 
 impl HybridController {
@@ -119,7 +122,27 @@ impl HybridController {
             state: ComplianceState::default(),
             force_integral: 0.0,
             current_integral: [0.0; CONTROLLED_JOINTS],
+            normal: None,
         })
+    }
+
+    /// Estimate the contact normal online and use it as the frame's third row from the next
+    /// period on, as the paper's law does ([`crate::normal_estimate`]); `cfg.enabled = false`:
+    /// the nominal plane.
+    pub fn with_normal_estimate(
+        mut self,
+        cfg: &NormalEstimateConfig,
+    ) -> Result<HybridController, ControlError> {
+        self.normal = if cfg.enabled {
+            Some(NormalEstimator::new(
+                cfg,
+                self.model.frame().normal(),
+                self.period_s,
+            )?)
+        } else {
+            None
+        };
+        Ok(self)
     }
 
     /// Zero the integrators.
@@ -188,6 +211,11 @@ impl HybridController {
         dg.target_current_a[..CONTROLLED_JOINTS].copy_from_slice(&i_ref);
         dg.motor_force_n = f_ce.into();
         dg.f2_command_n = f_n;
+        if let Some(est) = &mut self.normal {
+            if est.update(&c.tool_velocity_mps, lambda) {
+                self.model.set_normal(&est.normal());
+            }
+        }
         Ok(out)
     }
 }
