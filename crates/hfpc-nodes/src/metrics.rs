@@ -535,6 +535,45 @@ mod tests {
         t
     }
 
+    /// recovery_time_s: from the change to the first instant after the last sample at or
+    /// above the threshold; null when the last sample is above; absent without a scenario.
+    #[test]
+    fn recovery_time_counts_from_the_change_to_staying_below_the_threshold() {
+        let n = 8;
+        let f = vec![10.0; n];
+        let u = vec![[1.0, 1.0]; n];
+        let i = vec![[0.1, 0.1]; n];
+        let with = |after: Option<Vec<f64>>| {
+            let mut inf = info(n);
+            inf.scenario = Some(ScenarioInfo {
+                name: "payload".into(),
+                change_time_s: Some(0.2),
+                recovery_threshold_m: 0.5,
+                params_true_after_change: after,
+            });
+            inf
+        };
+        // A larger error before the change does not count.
+        let e = [2.0, 0.1, 0.1, 0.9, 0.6, 0.3, 0.2, 0.1];
+        let s = summarize(&table(&e, &f, &u, &i), &with(Some(vec![4.0, 8.0])));
+        assert_eq!(s.scenario.as_deref(), Some("payload"));
+        assert!((s.recovery_time_s.unwrap() - 0.3).abs() < 1e-12, "{s:?}");
+        assert_eq!(s.position_error_max_after_change_m, Some(0.9));
+        // π̂_final = (1 + 7, 4) against π after the change (4, 8).
+        assert_eq!(s.params_ratio_after_change, Some(vec![2.0, 0.5]));
+        let never = [2.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1];
+        let s = summarize(&table(&never, &f, &u, &i), &with(None));
+        assert_eq!(s.recovery_time_s, Some(0.0));
+        let still = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.7];
+        let s = summarize(&table(&still, &f, &u, &i), &with(None));
+        assert!(s.recovery_time_s.unwrap().is_nan());
+        assert!(s.to_json().contains("\"recovery_time_s\": null"));
+        let plain = summarize(&table(&e, &f, &u, &i), &info(n));
+        assert_eq!(plain.recovery_time_s, None);
+        assert!(!plain.to_json().contains("recovery_time_s"));
+        assert!(!plain.to_json().contains("scenario"));
+    }
+
     #[test]
     fn a_few_skipped_samples_keep_a_run_complete_but_many_or_stopping_early_do_not() {
         let all: Vec<usize> = (0..100).collect();

@@ -608,3 +608,134 @@ impl EstimatorNode {
         self.rejected
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn config(sets: &[&str]) -> Config {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Config::load(
+            Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/paper.toml")),
+            &sets,
+        )
+        .unwrap()
+    }
+
+    /// Joint speed after holding `current_a` (voltages R i at rest) for 10 ms from rest at q.
+    fn speed_after_hold(node: &mut PlantNode, q: &[f64], current_a: &[f64]) -> f64 {
+        let r: Vec<f64> = node
+            .plant()
+            .motors()
+            .iter()
+            .zip(current_a)
+            .map(|(m, i)| m.resistance_ohm * i)
+            .collect();
+        let plant = node.plant_mut();
+        plant.set_state(q, &[0.0; 3], current_a).unwrap();
+        plant.advance(&r, 0.01).unwrap();
+        plant.qd().iter().fold(0.0f64, |a, v| a.max(v.abs()))
+    }
+
+    /// The payload is real physics of the plant: at the change the torque that holds the arm
+    /// at rest grows by the point mass's weight mapped through the tool Jacobian, J_vᵀ(0, 0,
+    /// m g0); the currents that held the arm before let it sag after, the new ones hold it.
+    #[test]
+    fn payload_changes_the_static_torque_by_the_point_mass_weight() {
+        let cfg = config(&[
+            "scenario.kind=\"payload\"",
+            "scenario.payload_time_s=0.002",
+            "contact.model=\"none\"",
+        ]);
+        let mut node = PlantNode::from_config(&cfg).unwrap();
+        let q0 = node.plant().q().to_vec();
+        let i0 = node.plant().current_a().to_vec();
+        let q = DVector::from_column_slice(&q0);
+        let mut g_before = DVector::zeros(3);
+        node.plant_mut().model_mut().gravity(&q, &mut g_before);
+        // Two periods before the change: the start state is an equilibrium.
+        let u = node.latched_v().to_vec();
+        for _ in 0..2 {
+            assert!(node.apply(&u));
+            node.advance_period().unwrap();
+            assert!(!node.changed());
+        }
+        let still = node.plant().qd().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        assert!(still < 1e-9, "{still}");
+        assert!(node.apply(&u));
+        node.advance_period().unwrap();
+        assert!(node.changed());
+        assert!(!node.apply_scheduled_change().unwrap(), "the change happens once");
+
+        let mut g_after = DVector::zeros(3);
+        node.plant_mut().model_mut().gravity(&q, &mut g_after);
+        let (mut p, mut jv, mut jdq) = (Vector3::zeros(), DMatrix::zeros(3, 3), Vector3::zeros());
+        node.plant_mut()
+            .model_mut()
+            .tool_point(&q, &DVector::zeros(3), &mut p, &mut jv, &mut jdq);
+        let weight = Vector3::new(0.0, 0.0, cfg.scenario.payload_mass_kg * 9.81);
+        let expected = jv.transpose() * weight;
+        let delta = &g_after - &g_before;
+        assert!(
+            (&delta - &expected).amax() < 1e-9,
+            "Δg = {delta:?}, J_vᵀ m g0 = {expected:?}"
+        );
+        assert!(expected.amax() > 0.5, "a load the joints feel: {expected:?}");
+
+        // Measured on the plant: the old holding currents let it sag, the new ones hold it.
+        let sag = speed_after_hold(&mut node, &q0, &i0);
+        let i1: Vec<f64> = (0..3)
+            .map(|j| i0[j] + delta[j] / node.plant().motors()[j].joint_torque(1.0))
+            .collect();
+        let held = speed_after_hold(&mut node, &q0, &i1);
+        assert!(sag > 1e-3, "{sag}");
+        assert!(held < 1e-9, "{held}");
+    }
+
+    /// π after the change, in the spec's named basis: the point mass at the tool (l3 + 0.10
+    /// from joint 3, l2 from joint 2's axis) adds m to π1, m(l3 + 0.1) to π2,
+    /// m(l2² + (l3 + 0.1)²) to π3 and m(l3 + 0.1)² to π4 and π5 (spec §3 with m4 → m4 + m).
+    #[test]
+    fn payload_params_in_the_named_basis_match_the_spec_formulas() {
+        let cfg = config(&["scenario.kind=\"payload\""]);
+        let mut arm = load_arm(&cfg).unwrap();
+        let before = arm.base_params().to_vec();
+        let m = cfg.scenario.payload_mass_kg;
+        let mut other = payload_arm(&cfg, m).unwrap();
+        let (pi, residual) = base_params_in(&mut arm, &mut other, &[0.35, -2.7, 0.6]);
+        assert!(residual < 1e-9, "{residual}");
+        let (l2, d) = (0.11229, 0.1769 + 0.10);
+        let delta = [m, m * d, m * (l2 * l2 + d * d), m * d * d, m * d * d];
+        for j in 0..5 {
+            assert!(
+                (pi[j] - before[j] - delta[j]).abs() < 1e-9,
+                "π{}: {} vs {} + {}",
+                j + 1,
+                pi[j],
+                before[j],
+                delta[j]
+            );
+        }
+        let info = scenario_info(&cfg, &mut arm).unwrap().unwrap();
+        assert_eq!(info.change_time_s, Some(3.1));
+        assert_eq!(info.params_true_after_change.as_deref(), Some(&pi[..]));
+    }
+
+    /// The tilted plane: the plant's contact plane is the nominal one turned by the angle
+    /// about the axis through vertex A; the controller's frame keeps the nominal plane.
+    #[test]
+    fn tilted_plane_turns_the_plants_plane_only() {
+        let cfg = config(&["scenario.kind=\"tilted_plane\""]);
+        let mut node = PlantNode::from_config(&cfg).unwrap();
+        let real = node.plant().contact().plane;
+        let (nominal, _) = frame_from_config(&cfg).unwrap();
+        let angle = real.normal.dot(&nominal.normal).acos();
+        assert!((angle - 5f64.to_radians()).abs() < 1e-12, "{angle}");
+        let p = node.plant_mut().tool_point_m();
+        assert!(real.signed_distance(&p).abs() < 1e-9);
+        assert!(nominal.signed_distance(&p).abs() < 1e-9);
+        let none = PlantNode::from_config(&config(&[])).unwrap();
+        assert_eq!(none.plant().contact().plane, nominal);
+    }
+}
