@@ -170,6 +170,94 @@ fn the_full_experiment_in_lockstep_equals_simulate_for_every_controller_complian
     full_experiment_lockstep_equals_simulate("compliant");
 }
 
+/// The payload scenario through the `--scenario` flag of both commands: the plant service
+/// takes it from the config (`scenario.kind` passed on like any override), changes at the same
+/// sample as `hfpc simulate` does, and the three processes compute the same run; a second
+/// lockstep run is identical (deterministic).
+#[test]
+fn lockstep_payload_scenario_equals_simulate() {
+    let _host = busy_host();
+    let tag = "lockpay";
+    let dir = tmp_dir(tag);
+    let sim = dir.join("simulate");
+    // The change at 0.2 s (during the hold) inside a 0.6 s run.
+    let sets = ["experiment.duration_s=0.6", "scenario.payload_time_s=0.2"];
+    let s = Command::new(hfpc())
+        .args(["simulate", "--config", CONFIG, "--scenario", "payload"])
+        .args(sets.iter().flat_map(|s| ["--set", s]))
+        .arg("--out")
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let mut first: Option<String> = None;
+    for round in ["run1", "run2"] {
+        let prefix = unique_prefix(tag);
+        let run = dir.join(round);
+        let r = Command::new(hfpc())
+            .args(["run", "--config", CONFIG, "--mode", "lockstep", "--quiet"])
+            .args(["--scenario", "payload"])
+            .args(sets.iter().flat_map(|s| ["--set", s]))
+            .arg("--set")
+            .arg(format!("runtime.iceoryx2_prefix={prefix}"))
+            .arg("--out")
+            .arg(&run)
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        same_as_simulate(&run, &sim, 601, tag);
+        let a = read_json(&run.join("summary.json"));
+        assert_eq!(a["scenario"], "payload");
+        assert!(a["position_error_max_after_change_m"].as_f64().unwrap() > 0.0);
+        assert!(a["recovery_time_s"].is_number() || a["recovery_time_s"].is_null());
+        let after = a["params_true_after_change"].as_array().unwrap();
+        let before = a["params_true"].as_array().unwrap();
+        let dm = after[0].as_f64().unwrap() - before[0].as_f64().unwrap();
+        assert!((dm - 0.5).abs() < 1e-9, "π1 grows by the 0.5 kg payload: {dm}");
+        let t = std::fs::read_to_string(run.join("telemetry.csv")).unwrap();
+        match &first {
+            None => first = Some(t),
+            Some(f) => assert!(*f == t, "two lockstep runs differ"),
+        }
+        let (services, nodes) = leftovers(&prefix);
+        assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");
+        assert_only_global_mgmt_left(&prefix);
+        remove_prefix_files(&prefix);
+    }
+    // The payload is felt: the same 0.6 s without it is another run.
+    let plain = dir.join("plain");
+    let s = Command::new(hfpc())
+        .args(["simulate", "--config", CONFIG])
+        .args(sets.iter().flat_map(|s| ["--set", s]))
+        .arg("--out")
+        .arg(&plain)
+        .output()
+        .unwrap();
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let p = read_json(&plain.join("summary.json"));
+    let a = read_json(&sim.join("summary.json"));
+    let (fp, fa) = (
+        p["force_error_rms_n"].as_f64().unwrap(),
+        a["force_error_rms_n"].as_f64().unwrap(),
+    );
+    assert!((fp - fa).abs() > 1e-3, "force error rms {fp} vs {fa} with the payload");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The tilted plane with the normal estimate on, across processes: equal to `hfpc simulate`
+/// (the estimate is state of the controller process, the tilt the plant's).
+#[test]
+fn lockstep_tilted_plane_with_normal_estimate_equals_simulate() {
+    lockstep_equals_simulate(
+        "locktilt",
+        &[
+            "scenario.kind=tilted_plane",
+            "normal_estimate.enabled=true",
+            "task.hold_start_s=0.1",
+        ],
+    );
+}
+
 #[test]
 fn lockstep_run_across_processes_equals_simulate() {
     lockstep_equals_simulate("lock", &[]);
