@@ -107,6 +107,10 @@ pub struct SimulateArgs {
     /// Run all four controllers on the same plant and write a comparison.
     #[arg(long)]
     pub compare: bool,
+    /// Also analyse which base parameters the run excites (Gramian of the adaptation's
+    /// stacked regressor, per lap): `DIR/identifiability.json` and `.md` (adaptive law).
+    #[arg(long, conflicts_with = "compare")]
+    pub identifiability: bool,
     /// Output directory (created if missing).
     #[arg(long)]
     pub out: PathBuf,
@@ -178,7 +182,13 @@ pub fn run(args: &SimulateArgs) -> ExitCode {
             Err(e) => fail(&e),
         }
     } else {
-        let exp = match Experiment::from_config(&cfg) {
+        let exp = match Experiment::from_config(&cfg).and_then(|x| {
+            if args.identifiability {
+                x.with_identifiability(&cfg)
+            } else {
+                Ok(x)
+            }
+        }) {
             Ok(x) => x,
             Err(e) => return fail(&e),
         };
@@ -187,6 +197,9 @@ pub fn run(args: &SimulateArgs) -> ExitCode {
         }
         let out = exp.run();
         print!("{}", out.summary.table());
+        if let Some(id) = &out.identifiability {
+            print!("\n{}", id.markdown());
+        }
         match out.write(&args.out) {
             Ok(files) => {
                 println!("wrote {} files to {}", files.len(), args.out.display());

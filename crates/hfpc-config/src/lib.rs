@@ -434,6 +434,11 @@ impl Config {
         non_negative("task.hold_end_s", t.hold_end_s)?;
         positive("task.rounded_filter_tau_s", t.rounded_filter_tau_s)?;
         positive("task.desired_force_n", t.desired_force_n)?;
+        let ex = &t.excitation;
+        non_negative("task.excitation.amplitude_m", ex.amplitude_m)?;
+        positive("task.excitation.frequency_hz", ex.frequency_hz)?;
+        finite("task.excitation.direction_deg", ex.direction_deg)?;
+        positive("task.excitation.ramp_s", ex.ramp_s)?;
 
         let c = &self.contact;
         positive("contact.baumgarte_omega_rad_s", c.baumgarte_omega_rad_s)?;
@@ -880,6 +885,9 @@ mod tests {
             ("scenario.tilt_axis=[0.0, 0.0, 0.0]", "scenario.tilt_axis"),
             ("scenario.tilt_axis=[1.0, inf, 0.0]", "scenario.tilt_axis[1]"),
             ("scenario.mass=1", "mass"),
+            ("task.excitation.amplitude_m=-1", "task.excitation.amplitude_m"),
+            ("task.excitation.frequency_hz=0", "task.excitation.frequency_hz"),
+            ("task.excitation.ramp_s=0", "task.excitation.ramp_s"),
             ("normal_estimate.memory_s=1e-4", "normal_estimate.memory_s"),
             ("normal_estimate.bandwidth_per_s=1000", "normal_estimate.bandwidth_per_s"),
             ("normal_estimate.bandwidth_per_s=-1", "normal_estimate.bandwidth_per_s"),

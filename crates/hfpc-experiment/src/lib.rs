@@ -19,6 +19,7 @@ use hfpc_plots::{write_compare_plot, write_run_plots, CompareRun, PlotError};
 use hfpc_sim::SensorReading;
 use hfpc_task::ComplianceFrame;
 use std::path::{Path, PathBuf};
+use hfpc_nodes::identifiability::{Identifiability, IdentifiabilityReport};
 
 /// Why an experiment could not be set up, run or written.
 #[derive(Debug, thiserror::Error)]
@@ -98,6 +99,7 @@ pub struct Experiment {
     next: usize,
     info: RunInfo,
     telemetry: Telemetry,
+    identifiability: Option<Identifiability>,
 }
 
 /// Result of a run.
@@ -107,6 +109,8 @@ pub struct RunOutput {
     pub summary: Summary,
     /// One row per control period.
     pub telemetry: Telemetry,
+    /// The excitation analysis, when asked for ([`Experiment::with_identifiability`]).
+    pub identifiability: Option<IdentifiabilityReport>,
 }
 
 impl Experiment {
@@ -160,7 +164,23 @@ impl Experiment {
             periods,
             next: 0,
             info,
+            identifiability: None,
         })
+    }
+
+    /// Also accumulate the Gramian of the adaptation's stacked regressor along the run
+    /// ([`identifiability`]), per segment of the reference (start hold, each lap, end), with
+    /// the column scale π̂(0) = π ∘ `adaptation.prior_scale` and the force-row weight
+    /// γ_f/(1 + k_F) of `cfg`. Only periods with adaptation signals count (the adaptive law).
+    pub fn with_identifiability(mut self, cfg: &Config) -> Result<Experiment, ExperimentError> {
+        let end_s = self.periods as f64 * self.info.period_s + self.info.period_s;
+        self.identifiability = Some(Identifiability::from_config(
+            cfg,
+            &self.info.params_true,
+            &self.info.corner_times_s,
+            end_s,
+        )?);
+        Ok(self)
     }
 
     /// Replace the controller node (before the first period), e.g. one built from a config
@@ -236,6 +256,9 @@ impl Experiment {
         }
         // The estimator consumes signals_k → π̂_{k+1} (spec §7.5 order).
         if let Some(signals) = step.signals {
+            if let Some(id) = &mut self.identifiability {
+                id.add(self.reading.t_s, signals);
+            }
             self.estimator.update(signals);
         }
         if k == self.periods {
@@ -261,9 +284,14 @@ impl Experiment {
     pub fn run(mut self) -> RunOutput {
         while self.step_period() {}
         let summary = summarize(&self.telemetry, &self.info);
+        let identifiability = self
+            .identifiability
+            .as_ref()
+            .map(|id| id.report(&self.info.param_names));
         RunOutput {
             summary,
             telemetry: self.telemetry,
+            identifiability,
         }
     }
 }
@@ -277,6 +305,14 @@ impl RunOutput {
         let csv = dir.join("telemetry.csv");
         self.telemetry.write_csv(&csv)?;
         let mut files = vec![summary, csv];
+        if let Some(id) = &self.identifiability {
+            let js = dir.join("identifiability.json");
+            let text = serde_json::to_string_pretty(id).unwrap_or_default();
+            std::fs::write(&js, text + "\n").map_err(|e| output_err(&js, e))?;
+            let md = dir.join("identifiability.md");
+            std::fs::write(&md, id.markdown()).map_err(|e| output_err(&md, e))?;
+            files.extend([js, md]);
+        }
         if !self.telemetry.is_empty() {
             files.extend(write_run_plots(&self.telemetry, &self.summary, dir)?);
         }

@@ -3,6 +3,7 @@
 //! same numbers: the plant, controller and estimator node cores, the telemetry table (one row
 //! per control period) and the metrics of spec §9 computed from it.
 
+pub mod identifiability;
 pub mod metrics;
 pub mod nodes;
 pub mod telemetry;

@@ -6,7 +6,7 @@ mod plane;
 mod reference;
 mod triangle;
 
-pub use params::{Profile, TaskConfig};
+pub use params::{ExcitationConfig, Profile, TaskConfig};
 pub use plane::{ComplianceFrame, Plane};
 pub use reference::{Reference, ReferenceSample};
 pub use triangle::Triangle;

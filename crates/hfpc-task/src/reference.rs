@@ -75,6 +75,8 @@ pub struct Reference {
     corner_times_s: Vec<f64>,
     duration_s: f64,
     knots: Vec<Knot>,
+    /// The excitation (a·d, ω = 2πf, ramp), when `task.excitation.amplitude_m` > 0.
+    excitation: Option<(Vector2<f64>, f64, f64)>,
 }
 
 /// S(u) = 10u³ − 15u⁴ + 6u⁵ and its first two derivatives; P(u) = ∫S = 2.5u⁴ − 3u⁵ + u⁶.
@@ -159,7 +161,29 @@ impl Reference {
             }
         }
 
+        let ex = &task.excitation;
+        let amplitude = non_negative("task.excitation.amplitude_m", ex.amplitude_m)?;
+        let excitation = if amplitude > 0.0 {
+            let f = positive("task.excitation.frequency_hz", ex.frequency_hz)?;
+            let ramp = positive("task.excitation.ramp_s", ex.ramp_s)?;
+            if !ex.direction_deg.is_finite() {
+                return Err(TaskError::invalid(
+                    "task.excitation.direction_deg",
+                    format!("must be finite, got {}", ex.direction_deg),
+                ));
+            }
+            let a = ex.direction_deg.to_radians();
+            Some((
+                Vector2::new(a.cos(), a.sin()) * amplitude,
+                2.0 * std::f64::consts::PI * f,
+                ramp,
+            ))
+        } else {
+            None
+        };
+
         Ok(Reference {
+            excitation,
             triangle,
             profile: task.profile,
             speed_mps: speed,
@@ -203,10 +227,35 @@ impl Reference {
     /// The reference at time `t_s` (held at A before the start and after the end; a NaN time
     /// gives the initial point). No allocation.
     pub fn sample(&self, t_s: f64) -> ReferenceSample {
-        match self.profile {
+        let mut r = match self.profile {
             Profile::StopAndGo => self.sample_stop_and_go(t_s),
             Profile::Rounded => self.sample_rounded(t_s),
+        };
+        if let Some((ad, w, ramp)) = self.excitation {
+            if t_s > 0.0 {
+                // x_e = a d e(t) sin ωt with the quintic envelope e and its derivatives
+                // (product rule up to the jerk).
+                let u = (t_s / ramp).min(1.0);
+                let (e, e1, e2, e3) = if u < 1.0 {
+                    let u2 = u * u;
+                    (
+                        u2 * u * (10.0 - 15.0 * u + 6.0 * u2),
+                        30.0 * u2 * (1.0 - u) * (1.0 - u) / ramp,
+                        60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (ramp * ramp),
+                        60.0 * (1.0 - 6.0 * u + 6.0 * u2) / (ramp * ramp * ramp),
+                    )
+                } else {
+                    (1.0, 0.0, 0.0, 0.0)
+                };
+                let (sn, cs) = (w * t_s).sin_cos();
+                r.position_m += ad * (e * sn);
+                r.velocity_mps += ad * (e1 * sn + e * w * cs);
+                r.acceleration_mps2 += ad * (e2 * sn + 2.0 * e1 * w * cs - e * w * w * sn);
+                r.jerk_mps3 += ad
+                    * (e3 * sn + 3.0 * e2 * w * cs - 3.0 * e1 * w * w * sn - e * w * w * w * cs);
+            }
         }
+        r
     }
 
     /// Arc length along an edge and its three derivatives at time τ ∈ [0, T_e] into the edge.
@@ -299,7 +348,39 @@ mod tests {
             laps: 2,
             rounded_filter_tau_s: 0.01,
             desired_force_n: 10.0,
+            excitation: Default::default(),
         }
+    }
+
+    /// The excitation's derivatives are those of its position (central differences), and it
+    /// starts from rest.
+    #[test]
+    fn excitation_derivatives_are_consistent() {
+        let mut task = paper_task(Profile::StopAndGo);
+        task.excitation.amplitude_m = 0.002;
+        let r = Reference::from_config(&task).unwrap();
+        let plain = Reference::from_config(&paper_task(Profile::StopAndGo)).unwrap();
+        let s0 = r.sample(1e-9);
+        assert!(s0.velocity_mps.norm() < 1e-9 && s0.acceleration_mps2.norm() < 1e-6);
+        let h = 1e-6;
+        for t in [0.1, 0.3, 0.7, 2.0] {
+            let (a, b, c) = (r.sample(t - h), r.sample(t), r.sample(t + h));
+            let d1 = (c.position_m - a.position_m) / (2.0 * h);
+            let d2 = (c.velocity_mps - a.velocity_mps) / (2.0 * h);
+            let d3 = (c.acceleration_mps2 - a.acceleration_mps2) / (2.0 * h);
+            assert!((d1 - b.velocity_mps).norm() < 1e-6, "{t}");
+            assert!((d2 - b.acceleration_mps2).norm() < 1e-4, "{t}");
+            assert!((d3 - b.jerk_mps3).norm() < 1e-2, "{t}");
+        }
+        // Off: the spec's reference, bit for bit.
+        assert_eq!(plain.sample(1.0), Reference::from_config(&paper_task(Profile::StopAndGo)).unwrap().sample(1.0));
+        let mut bad = paper_task(Profile::StopAndGo);
+        bad.excitation.amplitude_m = 0.001;
+        bad.excitation.frequency_hz = 0.0;
+        assert!(Reference::from_config(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("task.excitation.frequency_hz"));
     }
 
     fn peaks(r: &Reference, dt: f64) -> (f64, f64, f64) {
