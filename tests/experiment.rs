@@ -350,3 +350,77 @@ fn cli_short_run_writes_summary_and_prints_the_table() {
     assert!(dir.join("overview.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+fn run_with_identifiability(overrides: &[&str]) -> RunOutput {
+    let cfg = config(overrides);
+    Experiment::from_config(&cfg)
+        .and_then(|x| x.with_identifiability(&cfg))
+        .expect("experiment builds")
+        .run()
+}
+
+/// The triangle hardly excites π5 (spec §10: weakly excited): its own e-folds over the run
+/// are the smallest of the five and π̂5 ends ~23 % low. The excitation option
+/// (`task.excitation`, 2 mm at 8 Hz along t2) multiplies π5's excitation and brings every
+/// π̂_j within 5 % of π_j (measured: 0.953 the worst, docs/improvements.md §8).
+#[test]
+fn the_excitation_option_makes_all_five_parameters_converge() {
+    let plain = run_with_identifiability(&[]);
+    let excited = run_with_identifiability(&[
+        "task.excitation.amplitude_m=0.002",
+        "task.excitation.frequency_hz=8",
+    ]);
+    let whole = |r: &RunOutput| {
+        r.identifiability
+            .as_ref()
+            .expect("analysis requested")
+            .segments
+            .last()
+            .expect("whole run")
+            .clone()
+    };
+    let (p, e) = (whole(&plain), whole(&excited));
+    assert_eq!(p.segment, "whole run");
+    assert_eq!(p.samples, 6201);
+    let least = (0..5)
+        .min_by(|&a, &b| p.excitation[a].total_cmp(&p.excitation[b]))
+        .unwrap();
+    assert_eq!(least, 4, "π5 is the least excited column: {:?}", p.excitation);
+    assert!(
+        e.excitation[4] > 5.0 * p.excitation[4],
+        "{} vs {}",
+        e.excitation[4],
+        p.excitation[4]
+    );
+    let r5 = plain.summary.params_ratio[4];
+    assert!(r5 < 0.8, "π̂5/π5 = {r5} without the excitation");
+    for (j, r) in excited.summary.params_ratio.iter().enumerate() {
+        assert!((r - 1.0).abs() < 0.05, "π̂{}/π{} = {r}", j + 1, j + 1);
+    }
+    assert!(excited.summary.stable && excited.summary.contact_kept);
+    // The analysis is written next to the summary.
+    let dir = tmp_dir("ident");
+    std::fs::create_dir_all(&dir).unwrap();
+    let files = excited.write(&dir).unwrap();
+    assert!(files.iter().any(|f| f.ends_with("identifiability.json")));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The payload scenario in one process: the adaptive law stays under 0.2 mm after the change
+/// (recovery_time_s = 0) while the known-parameter law (pre-change parameters) does not
+/// recover; π̂1 converges to the new total mass.
+#[test]
+fn payload_scenario_adaptive_recovers_known_does_not() {
+    let adaptive = run(&["scenario.kind=payload"]).summary;
+    let known = run(&["scenario.kind=payload", "controller.kind=known"]).summary;
+    assert_eq!(adaptive.scenario.as_deref(), Some("payload"));
+    let ea = adaptive.position_error_max_after_change_m.unwrap();
+    let ek = known.position_error_max_after_change_m.unwrap();
+    assert!(ea < 2e-4, "adaptive after the change: {ea}");
+    assert!(ek > 2.0 * ea, "known after the change: {ek} vs adaptive {ea}");
+    assert!(adaptive.recovery_time_s.unwrap() < 0.5);
+    assert!(known.recovery_time_s.unwrap().is_nan(), "{:?}", known.recovery_time_s);
+    let r = adaptive.params_ratio_after_change.unwrap();
+    assert!((r[0] - 1.0).abs() < 0.01, "π̂1 / (π1 + m) = {}", r[0]);
+    assert!(adaptive.stable && adaptive.contact_kept);
+}
