@@ -28,8 +28,12 @@
 //! n̂_{k+1} = cone(normalise(n̂_k + ω_n T (n* − n̂_k)))         (first-order filter, ω_n T < 1)
 //! ```
 //!
-//! S forgets only as fast as new information arrives (w_k → 0 at rest), so the holds and the
-//! corners keep what the edges taught; with memory τ longer than one edge the directions of
+//! Samples slower than v0 are not used at all (‖v_k‖ < v0: no update): at rest and in the
+//! corners the velocity is the position loop's transient and, on a compliant contact, the
+//! normal motion of the indentation (measured: without this gate the start transient of the
+//! 30 %-wrong prior on the compliant contact turned n̂ to the cone's edge within 0.25 s and the
+//! adaptive run diverged). S forgets only as fast as new information arrives, so the holds and
+//! the corners keep what the edges taught; with memory τ longer than one edge the directions of
 //! two edges are remembered together and span the plane, and then n* = n up to the prior's
 //! bias ≈ (μ/s_min)·tilt (s_min the smaller in-plane eigenvalue of S). Along one straight edge
 //! only the tilt about the axis across the edge is observable; n* then is the normal closest to
@@ -157,6 +161,11 @@ impl NormalEstimator {
             return false;
         }
         let v = tool_velocity_mps;
+        // Below v0 the velocity is the controller's transient (and, on a compliant contact,
+        // the normal motion of the indentation), not sliding along the surface: no update.
+        if v.norm_squared() < self.v0_sq {
+            return false;
+        }
         let denom = v.norm_squared() + self.v0_sq;
         let w = v.norm_squared() / denom;
         let info = self.info * (1.0 - self.alpha * w) + (v * v.transpose()) * (self.alpha / denom);
@@ -251,9 +260,9 @@ mod tests {
         assert!(!est.update(&v, 0.0));
         assert!(!est.update(&Vector3::new(f64::NAN, 0.0, 0.0), 10.0));
         assert_eq!(est.normal(), n0);
-        // At rest the sample carries (nearly) no information.
-        est.update(&Vector3::new(1e-6, 0.0, 1e-7), 10.0);
-        assert!(est.tilt_rad() < 1e-6, "{}", est.tilt_rad());
+        // Slower than v0 (the transients, the indentation of a compliant contact): held.
+        assert!(!est.update(&Vector3::new(0.01, 0.0, 0.02), 10.0));
+        assert_eq!(est.normal(), n0);
     }
 
     #[test]

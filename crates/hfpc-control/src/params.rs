@@ -149,8 +149,10 @@ pub struct NormalEstimateConfig {
     /// ω_n·T < 1.
     #[serde(default = "default_normal_bandwidth")]
     pub bandwidth_per_s: f64,
-    /// Speed v0 (m/s) of the normalisation vvᵀ/(‖v‖² + v0²): slower motion (the holds, the
-    /// corners) weighs proportionally less, so noise at rest carries no direction.
+    /// Speed v0 (m/s): samples slower than v0 are not used (at rest and in the corners the
+    /// velocity is the loop's transient or a compliant contact's indentation, not sliding),
+    /// and faster ones are weighted by vvᵀ/(‖v‖² + v0²). Default 0.05 m/s (a fifth of the
+    /// cruise speed).
     #[serde(default = "default_normal_speed")]
     pub min_speed_mps: f64,
     /// Weight μ of the prior μ(1 − (n̂ᵀn_0)²) that pulls n̂ to the nominal normal n_0 in the
