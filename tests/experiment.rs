@@ -385,7 +385,11 @@ fn the_excitation_option_makes_all_five_parameters_converge() {
     let least = (0..5)
         .min_by(|&a, &b| p.excitation[a].total_cmp(&p.excitation[b]))
         .unwrap();
-    assert_eq!(least, 4, "π5 is the least excited column: {:?}", p.excitation);
+    assert_eq!(
+        least, 4,
+        "π5 is the least excited column: {:?}",
+        p.excitation
+    );
     assert!(
         e.excitation[4] > 5.0 * p.excitation[4],
         "{} vs {}",
@@ -417,10 +421,49 @@ fn payload_scenario_adaptive_recovers_known_does_not() {
     let ea = adaptive.position_error_max_after_change_m.unwrap();
     let ek = known.position_error_max_after_change_m.unwrap();
     assert!(ea < 2e-4, "adaptive after the change: {ea}");
-    assert!(ek > 2.0 * ea, "known after the change: {ek} vs adaptive {ea}");
+    assert!(
+        ek > 2.0 * ea,
+        "known after the change: {ek} vs adaptive {ea}"
+    );
     assert!(adaptive.recovery_time_s.unwrap() < 0.5);
-    assert!(known.recovery_time_s.unwrap().is_nan(), "{:?}", known.recovery_time_s);
+    assert!(
+        known.recovery_time_s.unwrap().is_nan(),
+        "{:?}",
+        known.recovery_time_s
+    );
     let r = adaptive.params_ratio_after_change.unwrap();
     assert!((r[0] - 1.0).abs() < 0.01, "π̂1 / (π1 + m) = {}", r[0]);
     assert!(adaptive.stable && adaptive.contact_kept);
+}
+
+/// The tilted plane (5°): contact kept; with the online normal estimate the known-parameter
+/// law's force error after transients falls to the nominal plane's level and the adaptive
+/// law's below its figure without the estimate (rigid and compliant contact).
+#[test]
+fn tilted_plane_normal_estimate_restores_the_force_channel() {
+    for contact in ["contact.model=rigid", "contact.model=compliant"] {
+        let f = |sets: &[&str]| {
+            let mut all = vec!["scenario.kind=tilted_plane", contact];
+            all.extend_from_slice(sets);
+            run(&all).summary
+        };
+        let known = f(&["controller.kind=known"]);
+        let known_ne = f(&["controller.kind=known", "normal_estimate.enabled=true"]);
+        let adaptive = f(&[]);
+        let adaptive_ne = f(&["normal_estimate.enabled=true"]);
+        for s in [&known, &known_ne, &adaptive, &adaptive_ne] {
+            assert!(s.stable && s.contact_kept, "{contact}: {s:?}");
+            assert_eq!(s.scenario.as_deref(), Some("tilted_plane"));
+        }
+        let (k0, k1) = (
+            known.force_error_rms_after_transients_n,
+            known_ne.force_error_rms_after_transients_n,
+        );
+        assert!(k0 > 0.3 && k1 < 0.05, "{contact}: known {k0} → {k1} N");
+        let (a0, a1) = (
+            adaptive.force_error_rms_after_transients_n,
+            adaptive_ne.force_error_rms_after_transients_n,
+        );
+        assert!(a1 < 0.85 * a0, "{contact}: adaptive {a0} → {a1} N");
+    }
 }

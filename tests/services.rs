@@ -213,7 +213,10 @@ fn lockstep_payload_scenario_equals_simulate() {
         let after = a["params_true_after_change"].as_array().unwrap();
         let before = a["params_true"].as_array().unwrap();
         let dm = after[0].as_f64().unwrap() - before[0].as_f64().unwrap();
-        assert!((dm - 0.5).abs() < 1e-9, "π1 grows by the 0.5 kg payload: {dm}");
+        assert!(
+            (dm - 0.5).abs() < 1e-9,
+            "π1 grows by the 0.5 kg payload: {dm}"
+        );
         let t = std::fs::read_to_string(run.join("telemetry.csv")).unwrap();
         match &first {
             None => first = Some(t),
@@ -240,7 +243,10 @@ fn lockstep_payload_scenario_equals_simulate() {
         p["force_error_rms_n"].as_f64().unwrap(),
         a["force_error_rms_n"].as_f64().unwrap(),
     );
-    assert!((fp - fa).abs() > 1e-3, "force error rms {fp} vs {fa} with the payload");
+    assert!(
+        (fp - fa).abs() > 1e-3,
+        "force error rms {fp} vs {fa} with the payload"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -879,21 +879,48 @@ mod tests {
             ("scenario.payload_time_s=3.1005", "scenario.payload_time_s"),
             ("scenario.payload_mass_kg=0", "scenario.payload_mass_kg"),
             ("scenario.payload_mass_kg=nan", "scenario.payload_mass_kg"),
-            ("scenario.recovery_threshold_m=0", "scenario.recovery_threshold_m"),
+            (
+                "scenario.recovery_threshold_m=0",
+                "scenario.recovery_threshold_m",
+            ),
             ("scenario.tilt_angle_deg=90", "scenario.tilt_angle_deg"),
             ("scenario.tilt_axis=[2.0, 1.0, 1.0]", "scenario.tilt_axis"),
             ("scenario.tilt_axis=[0.0, 0.0, 0.0]", "scenario.tilt_axis"),
-            ("scenario.tilt_axis=[1.0, inf, 0.0]", "scenario.tilt_axis[1]"),
+            (
+                "scenario.tilt_axis=[1.0, inf, 0.0]",
+                "scenario.tilt_axis[1]",
+            ),
             ("scenario.mass=1", "mass"),
-            ("task.excitation.amplitude_m=-1", "task.excitation.amplitude_m"),
-            ("task.excitation.frequency_hz=0", "task.excitation.frequency_hz"),
+            (
+                "task.excitation.amplitude_m=-1",
+                "task.excitation.amplitude_m",
+            ),
+            (
+                "task.excitation.frequency_hz=0",
+                "task.excitation.frequency_hz",
+            ),
             ("task.excitation.ramp_s=0", "task.excitation.ramp_s"),
             ("normal_estimate.memory_s=1e-4", "normal_estimate.memory_s"),
-            ("normal_estimate.bandwidth_per_s=1000", "normal_estimate.bandwidth_per_s"),
-            ("normal_estimate.bandwidth_per_s=-1", "normal_estimate.bandwidth_per_s"),
-            ("normal_estimate.prior_weight=0", "normal_estimate.prior_weight"),
-            ("normal_estimate.min_speed_mps=0", "normal_estimate.min_speed_mps"),
-            ("normal_estimate.max_tilt_deg=90", "normal_estimate.max_tilt_deg"),
+            (
+                "normal_estimate.bandwidth_per_s=1000",
+                "normal_estimate.bandwidth_per_s",
+            ),
+            (
+                "normal_estimate.bandwidth_per_s=-1",
+                "normal_estimate.bandwidth_per_s",
+            ),
+            (
+                "normal_estimate.prior_weight=0",
+                "normal_estimate.prior_weight",
+            ),
+            (
+                "normal_estimate.min_speed_mps=0",
+                "normal_estimate.min_speed_mps",
+            ),
+            (
+                "normal_estimate.max_tilt_deg=90",
+                "normal_estimate.max_tilt_deg",
+            ),
         ] {
             let e = load(&[set]).unwrap_err();
             assert!(e.to_string().contains(key), "{set}: {e}");

@@ -10,10 +10,10 @@ use super::adaptive::{check_reference, ControlDiagnostics, ControlOutput};
 use super::compliance_model::{ComplianceModel, ComplianceState};
 use super::estimator::prior_params;
 use super::motor_inversion::MotorInversion;
+use super::normal_estimate::NormalEstimator;
 use super::{
     check_finite, AdaptationSignals, ControlError, Measurement, CONTROLLED_JOINTS, MAX_JOINTS,
 };
-use super::normal_estimate::NormalEstimator;
 use crate::params::{AdaptationConfig, ControllerKind, HybridConfig, NormalEstimateConfig};
 use hfpc_dynamics::ArmDynamics;
 use hfpc_model::MotorConfig;

@@ -82,7 +82,10 @@ impl NormalEstimator {
         if !(cfg.memory_s.is_finite() && cfg.memory_s >= period_s) {
             return bad(
                 "normal_estimate.memory_s",
-                format!("must be finite and >= T = {period_s} s, got {}", cfg.memory_s),
+                format!(
+                    "must be finite and >= T = {period_s} s, got {}",
+                    cfg.memory_s
+                ),
             );
         }
         let beta = cfg.bandwidth_per_s * period_s;

@@ -7,6 +7,7 @@
 use hfpc_config::{Config, ConfigError, ContactModel, ControllerKind};
 use hfpc_dynamics::ArmDynamics;
 use hfpc_model::JointKind;
+use hfpc_nodes::identifiability::{Identifiability, IdentifiabilityReport};
 use hfpc_nodes::metrics::{summarize, RunInfo, Summary};
 use hfpc_nodes::nodes::{
     frame_from_config, load_arm, scenario_info, ControllerNode, EstimatorNode, NodeError, PlantNode,
@@ -19,7 +20,6 @@ use hfpc_plots::{write_compare_plot, write_run_plots, CompareRun, PlotError};
 use hfpc_sim::SensorReading;
 use hfpc_task::ComplianceFrame;
 use std::path::{Path, PathBuf};
-use hfpc_nodes::identifiability::{Identifiability, IdentifiabilityReport};
 
 /// Why an experiment could not be set up, run or written.
 #[derive(Debug, thiserror::Error)]

@@ -106,12 +106,13 @@ impl Identifiability {
         corner_times_s: &[f64],
         end_s: f64,
     ) -> Result<Identifiability, crate::nodes::NodeError> {
-        let scale = hfpc_control::estimator::prior_params(params_true, &cfg.adaptation).map_err(
-            |e| crate::nodes::NodeError {
-                key: "adaptation.prior_scale".into(),
-                message: e.to_string(),
-            },
-        )?;
+        let scale =
+            hfpc_control::estimator::prior_params(params_true, &cfg.adaptation).map_err(|e| {
+                crate::nodes::NodeError {
+                    key: "adaptation.prior_scale".into(),
+                    message: e.to_string(),
+                }
+            })?;
         let weight = cfg.adaptation.gamma_force / (1.0 + cfg.controller.force_gain).powi(2);
         let k = &cfg.controller;
         let a = nalgebra::Matrix3::new(
@@ -222,7 +223,8 @@ impl Identifiability {
             for i in 0..p {
                 for j in 0..p {
                     let v = if axis < 2 {
-                        let (a2, a3, b2, b3) = (self.row2[i], self.row3[i], self.row2[j], self.row3[j]);
+                        let (a2, a3, b2, b3) =
+                            (self.row2[i], self.row3[i], self.row2[j], self.row3[j]);
                         s22 * a2 * b2 + s23 * (a2 * b3 + a3 * b2) + s33 * a3 * b3
                     } else {
                         self.force_weight * self.row[i] * self.row[j]
@@ -250,12 +252,18 @@ impl Identifiability {
             .unwrap_or(0);
         let mut dir: Vec<f64> = (0..p).map(|i| eig.eigenvectors[(i, kmin)]).collect();
         // Sign: largest component positive.
-        let big = dir.iter().copied().fold(0.0f64, |a, v| if v.abs() > a.abs() { v } else { a });
+        let big = dir
+            .iter()
+            .copied()
+            .fold(0.0f64, |a, v| if v.abs() > a.abs() { v } else { a });
         if big < 0.0 {
             dir.iter_mut().for_each(|v| *v = -*v);
         }
         ev.sort_by(|a, b| a.total_cmp(b));
-        let (lo, hi) = (ev.first().copied().unwrap_or(0.0), ev.last().copied().unwrap_or(0.0));
+        let (lo, hi) = (
+            ev.first().copied().unwrap_or(0.0),
+            ev.last().copied().unwrap_or(0.0),
+        );
         let cond = if lo > 0.0 { hi / lo } else { f64::INFINITY };
         let excitation: Vec<f64> = (0..p).map(|j| g[(j, j)]).collect();
         let independent: Vec<f64> = match g.clone().try_inverse() {
@@ -382,7 +390,8 @@ mod tests {
         assert!(w.independent_fraction[0] < 1e-6 && w.independent_fraction[1] < 1e-6);
         assert!(r.markdown().contains("| c |"));
         // The force row enters with its weight.
-        let mut f = Identifiability::new(&[1.0], 0.25, [1.0, 0.0, 1.0], 1.0, &[0.0, 1.0], &names[..1]);
+        let mut f =
+            Identifiability::new(&[1.0], 0.25, [1.0, 0.0, 1.0], 1.0, &[0.0, 1.0], &names[..1]);
         let mut s1 = AdaptationSignals {
             num_params: 1,
             period_s: 1.0,

@@ -617,7 +617,10 @@ mod tests {
     fn config(sets: &[&str]) -> Config {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         Config::load(
-            Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/paper.toml")),
+            Path::new(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../config/paper.toml"
+            )),
             &sets,
         )
         .unwrap()
@@ -666,7 +669,10 @@ mod tests {
         assert!(node.apply(&u));
         node.advance_period().unwrap();
         assert!(node.changed());
-        assert!(!node.apply_scheduled_change().unwrap(), "the change happens once");
+        assert!(
+            !node.apply_scheduled_change().unwrap(),
+            "the change happens once"
+        );
 
         let mut g_after = DVector::zeros(3);
         node.plant_mut().model_mut().gravity(&q, &mut g_after);
@@ -681,7 +687,10 @@ mod tests {
             (&delta - &expected).amax() < 1e-9,
             "Δg = {delta:?}, J_vᵀ m g0 = {expected:?}"
         );
-        assert!(expected.amax() > 0.5, "a load the joints feel: {expected:?}");
+        assert!(
+            expected.amax() > 0.5,
+            "a load the joints feel: {expected:?}"
+        );
 
         // Measured on the plant: the old holding currents let it sag, the new ones hold it.
         let sag = speed_after_hold(&mut node, &q0, &i0);

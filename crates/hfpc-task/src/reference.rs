@@ -251,8 +251,8 @@ impl Reference {
                 r.position_m += ad * (e * sn);
                 r.velocity_mps += ad * (e1 * sn + e * w * cs);
                 r.acceleration_mps2 += ad * (e2 * sn + 2.0 * e1 * w * cs - e * w * w * sn);
-                r.jerk_mps3 += ad
-                    * (e3 * sn + 3.0 * e2 * w * cs - 3.0 * e1 * w * w * sn - e * w * w * w * cs);
+                r.jerk_mps3 +=
+                    ad * (e3 * sn + 3.0 * e2 * w * cs - 3.0 * e1 * w * w * sn - e * w * w * w * cs);
             }
         }
         r
@@ -373,7 +373,12 @@ mod tests {
             assert!((d3 - b.jerk_mps3).norm() < 1e-2, "{t}");
         }
         // Off: the spec's reference, bit for bit.
-        assert_eq!(plain.sample(1.0), Reference::from_config(&paper_task(Profile::StopAndGo)).unwrap().sample(1.0));
+        assert_eq!(
+            plain.sample(1.0),
+            Reference::from_config(&paper_task(Profile::StopAndGo))
+                .unwrap()
+                .sample(1.0)
+        );
         let mut bad = paper_task(Profile::StopAndGo);
         bad.excitation.amplitude_m = 0.001;
         bad.excitation.frequency_hz = 0.0;
