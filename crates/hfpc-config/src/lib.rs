@@ -672,7 +672,7 @@ impl Config {
         let axis = nalgebra::Vector3::from(sc.tilt_axis);
         let normal = nalgebra::Vector3::from(t.plane_normal) / nn;
         let in_plane = (axis - normal * normal.dot(&axis)).norm();
-        if !(in_plane > 1e-6 * axis.norm()) {
+        if in_plane <= 1e-6 * axis.norm() {
             return Err(ConfigError::key(
                 "scenario.tilt_axis",
                 format!(

@@ -189,14 +189,14 @@ impl NormalEstimator {
             return false;
         }
         self.info = info;
-        self.n_hat = self.into_cone(next / norm);
+        self.n_hat = self.project_into_cone(next / norm);
         self.updates += 1;
         true
     }
 
     /// Projection of a unit vector into the cone uᵀn_0 ≥ cos θ_max (onto its boundary along
     /// the great circle through n_0 when outside).
-    fn into_cone(&self, u: Vector3<f64>) -> Vector3<f64> {
+    fn project_into_cone(&self, u: Vector3<f64>) -> Vector3<f64> {
         let c = u.dot(&self.nominal);
         if c >= self.cos_max {
             return u;
