@@ -73,3 +73,41 @@ fn steps_do_not_allocate() {
     let after = ALLOCATIONS.load(Ordering::Relaxed);
     assert_eq!(after - before, 0, "allocations in the control hot path");
 }
+
+/// The same with the online contact-normal estimate on (its 3×3 eigenproblem is on the
+/// stack) and the excitation motion in the reference: still no allocation, and the estimate
+/// really ran (the measured tool speed is above its gate).
+#[test]
+fn steps_with_the_normal_estimate_do_not_allocate() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cfg = Config::load(
+        &root.join("config/paper.toml"),
+        &[
+            "normal_estimate.enabled=true".into(),
+            "task.excitation.amplitude_m=0.002".into(),
+        ],
+    )
+    .unwrap();
+    let mut ctl = hfpc_config::build::adaptive_controller(&cfg, arm()).unwrap();
+    let mut cfg_h = cfg.clone();
+    cfg_h.adaptation.prior_scale = vec![0.8; ctl.num_params()];
+    let mut hybrid = hfpc_config::build::hybrid_controller(&cfg_h, arm()).unwrap();
+    let prior = baseline_params(cfg.controller.kind, ctl.true_params(), &cfg_h.adaptation).unwrap();
+    let reference = Reference::from_config(&cfg.task).unwrap();
+    let m = Measurement::new(
+        &[0.342782, -2.677945, 0.618335],
+        &[0.05, -0.4, 0.3],
+        &[1.8, 0.1, -0.9],
+        9.5,
+    )
+    .unwrap();
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    for k in 0..10 {
+        let r = reference.sample(0.7 + 1e-3 * k as f64);
+        ctl.step(&m, &r, &prior).unwrap();
+        hybrid.step(&m, &r).unwrap();
+    }
+    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    assert_eq!(after - before, 0, "allocations in the control hot path");
+    assert_eq!(ctl.normal_estimate().map(|e| e.updates()), Some(10));
+}
