@@ -32,6 +32,10 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The counter is process-wide: the tests of this binary take turns so that one's setup is
+/// not counted in the other's hot path.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn arm() -> Box<dyn ArmDynamics + Send> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     Box::new(
@@ -47,6 +51,7 @@ fn arm() -> Box<dyn ArmDynamics + Send> {
 
 #[test]
 fn steps_do_not_allocate() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut cfg = Config::load(&root.join("config/paper.toml"), &[]).unwrap();
     let mut ctl = hfpc_config::build::adaptive_controller(&cfg, arm()).unwrap();
@@ -79,6 +84,7 @@ fn steps_do_not_allocate() {
 /// really ran (the measured tool speed is above its gate).
 #[test]
 fn steps_with_the_normal_estimate_do_not_allocate() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cfg = Config::load(
         &root.join("config/paper.toml"),
