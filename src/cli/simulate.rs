@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! hfpc simulate --config config/paper.toml [--controller adaptive|known|fixed|hybrid]
-//!               [--contact rigid|compliant|none] [--set dotted.key=value]... [--compare] --out DIR
+//!               [--contact rigid|compliant|none] [--scenario none|payload|tilted_plane]
+//!               [--set dotted.key=value]... [--compare] --out DIR
 //! ```
 //! Writes `DIR/summary.json`, `DIR/telemetry.csv` and the PNG figures, and prints the metrics;
 //! `--compare` runs the four controllers on the same plant and writes `DIR/compare.md`,
@@ -62,6 +63,30 @@ impl From<ContactArg> for ContactModel {
     }
 }
 
+/// Scenarios selectable on the command line (`scenario.kind`, docs/improvements.md §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScenarioArg {
+    /// The paper's experiment: nothing changes.
+    None,
+    /// A point mass attached at the tool at `scenario.payload_time_s`.
+    Payload,
+    /// The real plane tilted by `scenario.tilt_angle_deg` about `scenario.tilt_axis`.
+    #[value(name = "tilted_plane")]
+    TiltedPlane,
+}
+
+impl ScenarioArg {
+    /// The override this flag stands for.
+    pub fn set(self) -> String {
+        let name = match self {
+            ScenarioArg::None => "none",
+            ScenarioArg::Payload => "payload",
+            ScenarioArg::TiltedPlane => "tilted_plane",
+        };
+        format!("scenario.kind={name}")
+    }
+}
+
 /// Arguments of `hfpc simulate`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct SimulateArgs {
@@ -74,12 +99,19 @@ pub struct SimulateArgs {
     /// Contact model of the plant (overrides `contact.model`).
     #[arg(long, value_enum)]
     pub contact: Option<ContactArg>,
+    /// Scenario (overrides `scenario.kind`): a payload picked up, or a tilted real plane.
+    #[arg(long, value_enum)]
+    pub scenario: Option<ScenarioArg>,
     /// Override a config value, e.g. `--set adaptation.gamma=0.1` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.KEY=VALUE")]
     pub set: Vec<String>,
     /// Run all four controllers on the same plant and write a comparison.
     #[arg(long)]
     pub compare: bool,
+    /// Also analyse which base parameters the run excites (Gramian of the adaptation's
+    /// stacked regressor, per lap): `DIR/identifiability.json` and `.md` (adaptive law).
+    #[arg(long, conflicts_with = "compare")]
+    pub identifiability: bool,
     /// Output directory (created if missing).
     #[arg(long)]
     pub out: PathBuf,
@@ -102,9 +134,12 @@ fn contact_name(c: ContactModel) -> &'static str {
     }
 }
 
-/// The overrides the flags stand for (`--controller`/`--contact` win over `--set`).
+/// The overrides the flags stand for (`--controller`/`--contact`/`--scenario` win over `--set`).
 pub fn overrides(args: &SimulateArgs) -> Vec<String> {
     let mut o = args.set.clone();
+    if let Some(s) = args.scenario {
+        o.push(s.set());
+    }
     if let Some(c) = args.controller {
         o.push(format!("controller.kind={}", controller_name(c.into())));
     }
@@ -168,7 +203,13 @@ pub fn run(args: &SimulateArgs) -> ExitCode {
             Err(e) => fail(&e),
         }
     } else {
-        let exp = match Experiment::from_config(&cfg) {
+        let exp = match Experiment::from_config(&cfg).and_then(|x| {
+            if args.identifiability {
+                x.with_identifiability(&cfg)
+            } else {
+                Ok(x)
+            }
+        }) {
             Ok(x) => x,
             Err(e) => return fail(&e),
         };
@@ -177,6 +218,9 @@ pub fn run(args: &SimulateArgs) -> ExitCode {
         }
         let out = exp.run();
         print!("{}", out.summary.table());
+        if let Some(id) = &out.identifiability {
+            print!("\n{}", id.markdown());
+        }
         match out.write(&args.out) {
             Ok(files) => {
                 println!("wrote {} files to {}", files.len(), args.out.display());

@@ -128,3 +128,69 @@ impl Default for HybridConfig {
         }
     }
 }
+
+/// Online estimate of the contact normal (`[normal_estimate]`, opt-in; `crate::normal_estimate`
+/// has the equations). Off (default): the compliance frame is the nominal plane's (spec §4).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NormalEstimateConfig {
+    /// Estimate the normal online and use it as the third row of the compliance frame.
+    #[serde(default)]
+    pub enabled: bool,
+    /// Memory τ (s) of the low-passed velocity information matrix S: new directions of motion
+    /// replace old ones with this time constant (forgetting only as fast as information
+    /// arrives, so S is held at rest). Longer than one edge (0.9 s) so that two edge
+    /// directions are remembered together. τ ≥ controller.period_s.
+    #[serde(default = "default_normal_memory")]
+    pub memory_s: f64,
+    /// Bandwidth ω_n (1/s) of the first-order filter between the instantaneous
+    /// least-squares normal and the n̂ the controller uses (the frame then turns smoothly
+    /// and slowly against the 40 1/s position loop; its rate is neglected in J̇_c).
+    /// ω_n·T < 1.
+    #[serde(default = "default_normal_bandwidth")]
+    pub bandwidth_per_s: f64,
+    /// Speed v0 (m/s): samples slower than v0 are not used (at rest and in the corners the
+    /// velocity is the loop's transient or a compliant contact's indentation, not sliding),
+    /// and faster ones are weighted by vvᵀ/(‖v‖² + v0²). Default 0.05 m/s (a fifth of the
+    /// cruise speed).
+    #[serde(default = "default_normal_speed")]
+    pub min_speed_mps: f64,
+    /// Weight μ of the prior μ(1 − (n̂ᵀn_0)²) that pulls n̂ to the nominal normal n_0 in the
+    /// directions the motion has not yet excited (dimensionless, relative to S whose
+    /// eigenvalues are ≤ 1); the bias it leaves is ≈ μ/s_min of the tilt.
+    #[serde(default = "default_normal_prior")]
+    pub prior_weight: f64,
+    /// n̂ is kept within this angle of the nominal normal (deg), in (0, 90): the frame
+    /// [t1; t2; n̂] stays invertible and a wrong estimate cannot turn the force direction away.
+    #[serde(default = "default_normal_cone")]
+    pub max_tilt_deg: f64,
+}
+
+fn default_normal_memory() -> f64 {
+    1.0
+}
+fn default_normal_bandwidth() -> f64 {
+    10.0
+}
+fn default_normal_speed() -> f64 {
+    0.05
+}
+fn default_normal_prior() -> f64 {
+    1e-3
+}
+fn default_normal_cone() -> f64 {
+    20.0
+}
+
+impl Default for NormalEstimateConfig {
+    fn default() -> Self {
+        NormalEstimateConfig {
+            enabled: false,
+            memory_s: default_normal_memory(),
+            bandwidth_per_s: default_normal_bandwidth(),
+            min_speed_mps: default_normal_speed(),
+            prior_weight: default_normal_prior(),
+            max_tilt_deg: default_normal_cone(),
+        }
+    }
+}

@@ -7,9 +7,10 @@
 use hfpc_config::{Config, ConfigError, ContactModel, ControllerKind};
 use hfpc_dynamics::ArmDynamics;
 use hfpc_model::JointKind;
+use hfpc_nodes::identifiability::{Identifiability, IdentifiabilityReport};
 use hfpc_nodes::metrics::{summarize, RunInfo, Summary};
 use hfpc_nodes::nodes::{
-    frame_from_config, load_arm, ControllerNode, EstimatorNode, NodeError, PlantNode,
+    frame_from_config, load_arm, scenario_info, ControllerNode, EstimatorNode, NodeError, PlantNode,
 };
 use hfpc_nodes::telemetry::{
     Telemetry, TelemetryError, TelemetryLayout, TelemetrySample, FAULT_CONTACT_LOST,
@@ -98,6 +99,7 @@ pub struct Experiment {
     next: usize,
     info: RunInfo,
     telemetry: Telemetry,
+    identifiability: Option<Identifiability>,
 }
 
 /// Result of a run.
@@ -107,12 +109,15 @@ pub struct RunOutput {
     pub summary: Summary,
     /// One row per control period.
     pub telemetry: Telemetry,
+    /// The excitation analysis, when asked for ([`Experiment::with_identifiability`]).
+    pub identifiability: Option<IdentifiabilityReport>,
 }
 
 impl Experiment {
     /// Build the nodes of `cfg` (refusing, with the key, anything that cannot be built).
     pub fn from_config(cfg: &Config) -> Result<Experiment, ExperimentError> {
-        let arm = load_arm(cfg)?;
+        let mut arm = load_arm(cfg)?;
+        let scenario = scenario_info(cfg, &mut arm)?;
         let params_true = arm.base_params().to_vec();
         let param_names = arm.base_param_names();
         let prismatic = arm
@@ -146,6 +151,7 @@ impl Experiment {
             params_true,
             expected_samples: periods + 1,
             fault: None,
+            scenario,
         };
         Ok(Experiment {
             telemetry: Telemetry::with_capacity(layout, periods + 1),
@@ -158,7 +164,23 @@ impl Experiment {
             periods,
             next: 0,
             info,
+            identifiability: None,
         })
+    }
+
+    /// Also accumulate the Gramian of the adaptation's stacked regressor along the run
+    /// ([`identifiability`]), per segment of the reference (start hold, each lap, end), with
+    /// the column scale π̂(0) = π ∘ `adaptation.prior_scale` and the force-row weight
+    /// γ_f/(1 + k_F) of `cfg`. Only periods with adaptation signals count (the adaptive law).
+    pub fn with_identifiability(mut self, cfg: &Config) -> Result<Experiment, ExperimentError> {
+        let end_s = self.periods as f64 * self.info.period_s + self.info.period_s;
+        self.identifiability = Some(Identifiability::from_config(
+            cfg,
+            &self.info.params_true,
+            &self.info.corner_times_s,
+            end_s,
+        )?);
+        Ok(self)
     }
 
     /// Replace the controller node (before the first period), e.g. one built from a config
@@ -234,6 +256,9 @@ impl Experiment {
         }
         // The estimator consumes signals_k → π̂_{k+1} (spec §7.5 order).
         if let Some(signals) = step.signals {
+            if let Some(id) = &mut self.identifiability {
+                id.add(self.reading.t_s, signals);
+            }
             self.estimator.update(signals);
         }
         if k == self.periods {
@@ -259,9 +284,14 @@ impl Experiment {
     pub fn run(mut self) -> RunOutput {
         while self.step_period() {}
         let summary = summarize(&self.telemetry, &self.info);
+        let identifiability = self
+            .identifiability
+            .as_ref()
+            .map(|id| id.report(&self.info.param_names));
         RunOutput {
             summary,
             telemetry: self.telemetry,
+            identifiability,
         }
     }
 }
@@ -275,6 +305,14 @@ impl RunOutput {
         let csv = dir.join("telemetry.csv");
         self.telemetry.write_csv(&csv)?;
         let mut files = vec![summary, csv];
+        if let Some(id) = &self.identifiability {
+            let js = dir.join("identifiability.json");
+            let text = serde_json::to_string_pretty(id).unwrap_or_default();
+            std::fs::write(&js, text + "\n").map_err(|e| output_err(&js, e))?;
+            let md = dir.join("identifiability.md");
+            std::fs::write(&md, id.markdown()).map_err(|e| output_err(&md, e))?;
+            files.extend([js, md]);
+        }
         if !self.telemetry.is_empty() {
             files.extend(write_run_plots(&self.telemetry, &self.summary, dir)?);
         }
