@@ -27,6 +27,8 @@ enum Command {
     Stats(hfpc::cli::stats::StatsArgs),
     /// Record every message of a deployment to MCAP (Foxglove, PlotJuggler).
     Record(hfpc::cli::record::RecordArgs),
+    /// Live 3-D view of a deployment in Foxglove (WebSocket server, docs/telemetry.md).
+    View(hfpc::cli::view::ViewArgs),
     /// Figures (paper's 2-7 and timing) from an MCAP recording.
     Plot(hfpc::cli::plot::PlotArgs),
     /// Republish a recording's plant messages on the bus.
@@ -50,6 +52,7 @@ fn main() -> ExitCode {
         Command::Run(args) => return hfpc::cli::run::run(args),
         Command::Stats(args) => return hfpc::cli::stats::run(args),
         Command::Record(args) => return hfpc::cli::record::run(args),
+        Command::View(args) => return hfpc::cli::view::run(args),
         Command::Plot(args) => return hfpc::cli::plot::run(args),
         Command::Replay(args) => return hfpc::cli::replay::run(args),
         Command::Estop(args) => {

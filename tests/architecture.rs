@@ -64,6 +64,20 @@ const ALLOWED: &[(&str, &[&str])] = &[
     ),
     ("hfpc-record", &["hfpc-msgs", "hfpc-bus", "hfpc-rt"]),
     (
+        "hfpc-view",
+        &[
+            "hfpc-msgs",
+            "hfpc-rt",
+            "hfpc-bus",
+            "hfpc-record",
+            "hfpc-model",
+            "hfpc-dynamics",
+            "hfpc-task",
+            "hfpc-config",
+            "hfpc-nodes",
+        ],
+    ),
+    (
         "hfpc-services",
         &[
             "hfpc-msgs",
@@ -101,7 +115,11 @@ const CONFINED: &[(&str, &[&str])] = &[
         "plotters",
         &["hfpc", "hfpc-plots", "hfpc-experiment", "hfpc-bench"],
     ),
-    ("mcap", &["hfpc", "hfpc-record"]),
+    // The Foxglove SDK depends on mcap itself.
+    ("mcap", &["hfpc", "hfpc-record", "hfpc-view"]),
+    // The viewer's WebSocket server (and its tokio runtime): never in a real-time service.
+    ("foxglove", &["hfpc", "hfpc-view"]),
+    ("tokio", &["hfpc", "hfpc-view"]),
 ];
 
 fn metadata() -> Value {

@@ -60,10 +60,20 @@ fn data_counts(samples: u64) -> BTreeMap<String, u64> {
     m
 }
 
+fn bus_channels(rec: &Recording) -> Vec<&hfpc_record::ChannelInfo> {
+    rec.channels
+        .iter()
+        .filter(|c| !c.topic.contains("/foxglove/"))
+        .collect()
+}
+
 fn assert_complete(rec: &Recording, samples: u64) {
     // Channels and schemas.
-    assert_eq!(rec.channels.len(), 8, "{:?}", rec.channels);
-    for c in &rec.channels {
+    // The bus channels; the viewer's `<root>/foxglove/*` channels are checked by
+    // tests/viewer.rs.
+    let bus = bus_channels(rec);
+    assert_eq!(bus.len(), 8, "{:?}", rec.channels);
+    for c in &bus {
         assert_eq!(c.message_encoding, "json", "{}", c.topic);
         assert_eq!(c.schema_encoding, "jsonschema", "{}", c.topic);
         let kind = MessageKind::from_type_name(&c.schema_name)
@@ -101,7 +111,7 @@ fn assert_complete(rec: &Recording, samples: u64) {
     // The recorder's own accounting, stored in the file.
     let summary = &rec.metadata[META_SUMMARY];
     assert_eq!(summary["missing"], "0");
-    for c in &rec.channels {
+    for c in &bus {
         let s: serde_json::Value = serde_json::from_str(&summary[&c.topic]).unwrap();
         assert_eq!(s["missing"], 0, "{}", c.topic);
         assert_eq!(s["gaps"], 0, "{}", c.topic);
@@ -139,6 +149,7 @@ fn rust_view(file: &Path) -> BTreeMap<String, Vec<serde_json::Value>> {
             Some(MessageKind::AdaptationSignals) => reencode::<AdaptationSignals>(&m.data),
             Some(MessageKind::ParameterEstimate) => reencode::<ParameterEstimate>(&m.data),
             Some(MessageKind::NodeDiagnostics) => reencode::<NodeDiagnostics>(&m.data),
+            None if m.channel.topic.contains("/foxglove/") => continue,
             None => panic!("{}: no hfpc type {name}", m.channel.topic),
         };
         view.entry(m.channel.topic.clone()).or_default().push(v);
@@ -163,8 +174,7 @@ fn python_check(
     ) {
         return;
     }
-    let expect: BTreeMap<&str, u64> = rec
-        .channels
+    let expect: BTreeMap<&str, u64> = bus_channels(rec)
         .iter()
         .map(|c| (c.topic.as_str(), c.messages))
         .collect();
@@ -206,7 +216,7 @@ fn lockstep_run_is_recorded_completely_and_plots_from_the_recording() {
     assert_eq!(report["missing"], 0);
     assert_eq!(
         report["messages"].as_u64(),
-        Some(rec.channels.iter().map(|c| c.messages).sum())
+        Some(bus_channels(&rec).iter().map(|c| c.messages).sum())
     );
     python_check(
         &mcap,

@@ -6,6 +6,7 @@
 //! hfpc bench jitter   [--duration S] [--runs R]                      services vs absolute-sleep probe
 //! hfpc bench lockstep [--duration S] [--runs R]                      3 processes vs 1 process
 //! hfpc bench realtime [--duration 60]                                long real-time run
+//! hfpc bench viewer   [--duration 40] [--window 2]                   controller with/without a Foxglove viewer
 //! common: --config FILE, --set KEY=VALUE..., --quick, --json, --out DIR
 //! ```
 //! Exit codes: 0 done (whatever the figures), 1 a run failed, 2 bad arguments or configuration.
@@ -146,6 +147,22 @@ pub struct ProbeArgs {
 }
 
 /// The benchmarks.
+/// `hfpc bench viewer`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ViewerArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Length of the real-time run (s).
+    #[arg(long, default_value_t = 40.0)]
+    duration: f64,
+    /// Length of each window (s); the arms alternate A B B A.
+    #[arg(long, default_value_t = 2.0)]
+    window: f64,
+    /// Left out at the start of each window (s).
+    #[arg(long, default_value_t = 0.25)]
+    settle: f64,
+}
+
 #[derive(Debug, Clone, clap::Subcommand)]
 pub enum BenchCommand {
     /// Bus overhead: hfpc round trip vs bare iceoryx2 ping-pong (goal ≤ 1.3×).
@@ -156,6 +173,9 @@ pub enum BenchCommand {
     Lockstep(LockstepArgs),
     /// Long real-time run: controller vs concurrent probe, CPU, tracking vs lockstep.
     Realtime(RealtimeArgs),
+    /// The controller's sample→command latency with and without a connected Foxglove viewer,
+    /// one real-time run, interleaved windows.
+    Viewer(ViewerArgs),
     /// Internal: one end of a bus-benchmark run.
     #[command(hide = true)]
     Peer(PeerArgs),
@@ -267,6 +287,35 @@ fn run_bench(cmd: &BenchCommand) -> Result<(Report, CommonArgs, Common, bool), B
                 fill_laps: !a.no_fill_laps,
             };
             (bench::realtime::run(&c, &spec)?, a.common.clone(), c, tmp)
+        }
+        BenchCommand::Viewer(a) => {
+            let (c, tmp) = common(&a.common)?;
+            let spec = if a.common.quick {
+                crate::cli::bench_viewer::ViewerSpec {
+                    duration_s: 3.0,
+                    window_s: 0.5,
+                    settle_s: 0.1,
+                }
+            } else {
+                let window_s = check_duration(a.window)?;
+                if !(a.settle.is_finite() && a.settle >= 0.0 && a.settle < window_s) {
+                    return Err(BenchError::Config(format!(
+                        "--settle must be in [0, --window), got {}",
+                        a.settle
+                    )));
+                }
+                crate::cli::bench_viewer::ViewerSpec {
+                    duration_s: check_duration(a.duration)?,
+                    window_s,
+                    settle_s: a.settle,
+                }
+            };
+            (
+                crate::cli::bench_viewer::run(&c, &spec)?,
+                a.common.clone(),
+                c,
+                tmp,
+            )
         }
         BenchCommand::Peer(_) | BenchCommand::Probe(_) => {
             unreachable!("children are dispatched before")

@@ -1,6 +1,7 @@
 //! The `hfpc` command line: one module per subcommand group; `src/main.rs` only dispatches.
 
 pub mod bench;
+pub mod bench_viewer;
 pub mod model;
 pub mod plant;
 pub mod plot;
@@ -11,6 +12,7 @@ pub mod run_summary;
 pub mod safety;
 pub mod simulate;
 pub mod stats;
+pub mod view;
 
 /// An error of a subcommand: printed on stderr, exit code 2 (bad input).
 #[derive(Debug, thiserror::Error)]

@@ -76,7 +76,14 @@ pub fn run(a: &RecordArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let recorder = match Recorder::start(opts, &a.out) {
+    let scene = match crate::cli::view::recorded_scene(&cfg) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("hfpc record: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let recorder = match Recorder::start_with(opts, &a.out, Some(scene)) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("hfpc record: {e}");
@@ -134,7 +141,8 @@ pub fn start_for_run(
         ("run_duration_s", format!("{duration_s}")),
     ];
     let opts = recorder_options(cfg, config, set, &extra)?;
-    Recorder::start(opts, file).map_err(|e| e.to_string())
+    let scene = crate::cli::view::recorded_scene(cfg)?;
+    Recorder::start_with(opts, file, Some(scene)).map_err(|e| e.to_string())
 }
 
 /// `hfpc run --record FILE`: finish the recording after the services stopped; the report goes

@@ -57,6 +57,14 @@ pub struct RunArgs {
     /// `DIR/recording.json`).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// Serve the live Foxglove view of the run on this address (default 127.0.0.1:8765;
+    /// `hfpc view`, docs/telemetry.md); its report goes to `DIR/viewer.json`.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = hfpc_view::DEFAULT_ADDR)]
+    pub foxglove: Option<String>,
+    /// With `--foxglove`: wait up to this many seconds for a client to subscribe to the link
+    /// frames before starting the services (default: start at once).
+    #[arg(long, value_name = "S")]
+    pub foxglove_wait: Option<f64>,
     /// Who plays the plant: `hfpc-plant` started here, or an external driver (started
     /// separately, e.g. drivers/mujoco; docs/driver.md) that the launcher waits for.
     #[arg(long, value_enum, default_value = "internal")]
@@ -412,6 +420,8 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         ),
         None => None,
     };
+    let viewer = crate::cli::view::start_for_run(a.foxglove.as_deref(), a.foxglove_wait, a.mode, &cfg)
+        .map_err(RunError::Config)?;
     let launch = Launch {
         dir: &dir,
         args: a,
@@ -447,6 +457,9 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     let finals: Vec<(Role, Option<NodeDiagnostics>)> =
         daemons.iter().map(|d| (d.role, d.latest)).collect();
     let exits = stop_all(&mut daemons);
+    if let Some(v) = viewer {
+        crate::cli::view::finish_for_run(v, &out).map_err(RunError::Output)?;
+    }
     if let Some(r) = recorder {
         crate::cli::record::finish_for_run(r, &out, a.quiet).map_err(RunError::Output)?;
     }

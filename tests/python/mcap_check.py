@@ -64,7 +64,8 @@ def main():
         summary = reader.get_summary()
         if summary is None:
             fail("no summary section")
-        topics = {c.topic: c for c in summary.channels.values()}
+        # The viewer's `<root>/foxglove/*` channels: tests/python/foxglove_mcap_check.py.
+        topics = {c.topic: c for c in summary.channels.values() if "/foxglove/" not in c.topic}
         if set(topics) != set(expect):
             fail(f"channels {sorted(topics)} != expected {sorted(expect)}")
         for topic, ch in topics.items():
@@ -91,6 +92,8 @@ def main():
         # File order: the order the recorder wrote, which is each channel's receive order.
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             t = channel.topic
+            if t not in topics:
+                continue
             i = counts[t]
             counts[t] += 1
             body = json.loads(message.data)

@@ -4,6 +4,7 @@
 //! - [`codec`]: JSON encoding and JSON Schema of every bus message (Foxglove / PlotJuggler
 //!   read `jsonschema` + `json` channels natively), generated from the message declarations
 //!   of `hfpc_msgs` (its `codec`, re-exported).
+//! - [`derived`]: channels computed from the messages while recording (the Foxglove scene).
 //! - [`recorder`]: subscribe to every service under the root, write MCAP, count sequence gaps.
 //! - [`reader`]: read a recording back into bus messages.
 //! - [`table`]: the experiment's telemetry table (figures 2–7, spec §9 metrics) rebuilt from a
@@ -12,11 +13,13 @@
 //! - [`replay`]: republish the recorded plant messages at the recorded pace.
 
 pub mod codec;
+pub mod derived;
 pub mod reader;
 pub mod recorder;
 pub mod replay;
 
 pub use codec::{BusMessage, CodecError, MessageKind};
+pub use derived::{BusRef, Derived, DerivedChannel, DerivedMessage};
 pub use reader::{ChannelInfo, Recording, Stamped};
 pub use recorder::{
     channels, ChannelSpec, ChannelStats, RecordError, RecordReport, Recorder, RecorderOptions,

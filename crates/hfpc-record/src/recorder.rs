@@ -22,6 +22,7 @@
 //! publisher or a repeated history sample).
 
 use super::codec::{BusMessage, CodecError, MessageKind};
+use super::derived::{BusRef, Derived, DerivedMessage};
 use hfpc_bus::{
     create_node, create_subscriber_with_buffer, open_latest, open_queue, AdaptationSignals,
     BusError, ForceSensor, IoxNode, JointState, MotorCommand, NodeDiagnostics, ParameterEstimate,
@@ -300,6 +301,16 @@ impl Payload {
             Payload::Diag(m) => &m.header,
         }
     }
+    fn as_ref(&self) -> BusRef<'_> {
+        match self {
+            Payload::Js(m) => BusRef::JointState(m),
+            Payload::Fs(m) => BusRef::ForceSensor(m),
+            Payload::Mc(m) => BusRef::MotorCommand(m),
+            Payload::Sig(m) => BusRef::AdaptationSignals(m),
+            Payload::Pe(m) => BusRef::ParameterEstimate(m),
+            Payload::Diag(m) => BusRef::NodeDiagnostics(m),
+        }
+    }
     fn encode(&self, out: &mut Vec<u8>) {
         match self {
             Payload::Js(m) => m.encode_json(out),
@@ -433,6 +444,16 @@ impl Recorder {
     /// Returns once the subscribers exist, so a caller may start the publishers afterwards
     /// and lose nothing.
     pub fn start(opts: RecorderOptions, out: &Path) -> Result<Recorder, RecordError> {
+        Recorder::start_with(opts, out, None)
+    }
+
+    /// [`Recorder::start`], with the channels of a [`Derived`] source written into the same
+    /// file (e.g. the Foxglove well-known channels of `hfpc-view`).
+    pub fn start_with(
+        opts: RecorderOptions,
+        out: &Path,
+        mut derived: Option<Box<dyn Derived>>,
+    ) -> Result<Recorder, RecordError> {
         let names = ServiceNames::new(&opts.root);
         let specs = channels(&names);
         let file = std::fs::File::create(out).map_err(|source| RecordError::Io {
@@ -458,6 +479,18 @@ impl Recorder {
                 .add_channel(schema_id, &s.service, "json", &meta)
                 .map_err(mcap_err(out))?;
             channel_ids.push(id);
+        }
+        let mut derived_ids = Vec::new();
+        if let Some(d) = derived.as_mut() {
+            for c in d.channels() {
+                let schema_id = writer
+                    .add_schema(&c.schema_name, &c.schema_encoding, &c.schema)
+                    .map_err(mcap_err(out))?;
+                let id = writer
+                    .add_channel(schema_id, &c.topic, &c.message_encoding, &BTreeMap::new())
+                    .map_err(mcap_err(out))?;
+                derived_ids.push(id);
+            }
         }
         let mut rec = BTreeMap::new();
         rec.insert("service_root".to_string(), names.root().to_string());
@@ -525,7 +558,10 @@ impl Recorder {
         let path = out.to_path_buf();
         let writer = std::thread::Builder::new()
             .name("hfpc-record-wr".into())
-            .spawn(move || write_loop(writer, &channel_ids, rx, path))
+            .spawn(move || {
+                let derived = derived.map(|d| (d, derived_ids));
+                write_loop(writer, &channel_ids, derived, rx, path)
+            })
             .map_err(|e| RecordError::Thread(e.to_string()))?;
         Ok(Recorder {
             stop,
@@ -633,6 +669,7 @@ fn receive_loop(
 fn write_loop<W: std::io::Write + std::io::Seek>(
     mut writer: mcap::Writer<W>,
     channel_ids: &[u16],
+    mut derived: Option<(Box<dyn Derived>, Vec<u16>)>,
     rx: mpsc::Receiver<ToWriter>,
     path: PathBuf,
 ) -> Result<RecordReport, RecordError> {
@@ -641,6 +678,7 @@ fn write_loop<W: std::io::Write + std::io::Seek>(
     let mut first_log = 0_u64;
     let mut last_log = 0_u64;
     let mut stats = Vec::new();
+    let mut extra: Vec<DerivedMessage> = Vec::new();
     for msg in rx.iter() {
         match msg {
             ToWriter::Batch(mut entries) => {
@@ -666,6 +704,26 @@ fn write_loop<W: std::io::Write + std::io::Seek>(
                         first_log = e.recv_ns;
                     }
                     last_log = last_log.max(e.recv_ns);
+                    if let Some((d, ids)) = derived.as_mut() {
+                        extra.clear();
+                        d.on_message(e.payload.as_ref(), e.recv_ns, &mut extra);
+                        for m in &extra {
+                            let Some(&channel_id) = ids.get(m.channel) else {
+                                continue;
+                            };
+                            writer
+                                .write_to_known_channel(
+                                    &MessageHeader {
+                                        channel_id,
+                                        sequence: 0,
+                                        log_time: m.log_time_ns,
+                                        publish_time: m.publish_time_ns,
+                                    },
+                                    &m.data,
+                                )
+                                .map_err(mcap_err(&path))?;
+                        }
+                    }
                 }
             }
             ToWriter::Done(s) => {
