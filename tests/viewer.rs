@@ -50,7 +50,7 @@ fn a_foxglove_client_sees_the_arm_of_a_lockstep_run_and_so_does_its_recording() 
         "--out",
         &d,
         "--duration",
-        "0.5",
+        "1.0",
         "--urdf",
         URDF,
         "--lock",
@@ -69,7 +69,7 @@ fn a_foxglove_client_sees_the_arm_of_a_lockstep_run_and_so_does_its_recording() 
         .filter(|c| MessageKind::from_type_name(&c.schema_name).is_some())
         .collect();
     assert_eq!(bus.len(), 8, "{:?}", rec.channels);
-    assert_eq!(rec.channel(&format!("{ROOT}/joint_state")).map(|c| c.messages), Some(501));
+    assert_eq!(rec.channel(&format!("{ROOT}/joint_state")).map(|c| c.messages), Some(1001));
     let known: Vec<_> = rec
         .channels
         .iter()
@@ -77,8 +77,9 @@ fn a_foxglove_client_sees_the_arm_of_a_lockstep_run_and_so_does_its_recording() 
         .map(|c| (c.schema_name.as_str(), c.messages))
         .collect();
     assert_eq!(known.len(), 4, "{known:?}");
-    // Transforms at 100 Hz of the simulated clock over 0.5 s: samples 0, 10, …, 500 ms.
-    assert!(known.contains(&("foxglove.FrameTransforms", 51)), "{known:?}");
+    // Transforms at 100 Hz of the simulated clock over 1 s: samples 0, 10, …, 1000 ms (the reference leaves its start
+    // point after the 0.5 s hold, so both paths grow).
+    assert!(known.contains(&("foxglove.FrameTransforms", 101)), "{known:?}");
     let out = run_python(&[
         &script("foxglove_mcap_check.py"),
         "--file",
@@ -97,7 +98,7 @@ fn a_foxglove_client_sees_the_arm_of_a_lockstep_run_and_so_does_its_recording() 
     eprint!("{out}");
     let viewer = std::fs::read_to_string(dir.join("run/viewer.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&viewer).unwrap();
-    assert_eq!(v["received"][format!("{ROOT}/joint_state")], 501, "{v}");
+    assert_eq!(v["received"][format!("{ROOT}/joint_state")], 1001, "{v}");
     assert_eq!(v["refused"], 0, "{v}");
     let (services, nodes) = leftovers(&prefix);
     assert!(services.is_empty() && nodes == 0, "{services:?} {nodes}");

@@ -1,4 +1,5 @@
-"""A real Foxglove WebSocket client (`websockets`, protocol `foxglove.websocket.v1`) on the
+"""A real Foxglove WebSocket client (`websockets`, the v1 protocol of `foxglove.websocket.v1`, which the SDK names
+`foxglove.sdk.v1`) on the
 viewer of a lockstep `hfpc run --foxglove`: it connects, reads the advertised channels,
 subscribes to the joint states, the link frames, the scene and the robot description, and
 checks them — the tool frame composed from each FrameTransforms equals `hfpc model eval` at the
@@ -27,7 +28,9 @@ import websockets
 from foxglove_common import check_tool_frame, fail
 
 TAG = "foxglove_ws_check"
-SUBPROTOCOL = "foxglove.websocket.v1"
+# The Foxglove SDK (0.30) serves the v1 protocol of `foxglove.websocket.v1` under the name
+# `foxglove.sdk.v1` (and `foxglove.sdk.v1.1`); the message formats are those of v1.
+SUBPROTOCOL = "foxglove.sdk.v1"
 OP_MESSAGE_DATA = 0x01
 
 
@@ -178,8 +181,9 @@ def check(a, got):
         dist = n @ np.array([p["x"], p["y"], p["z"]]) + d0
         if abs(dist) > 2e-4:
             fail(TAG, f"a drawn point is {dist:.2e} m off the plane 2x+y+z+1=0")
-    if len(last["desired_path"]["lines"][0]["points"]) < 10:
-        fail(TAG, "the desired path has fewer than 10 points")
+    npts = {k: len(last[k]["lines"][0]["points"]) for k in ("desired_path", "actual_path")}
+    if min(npts.values()) < 10:
+        fail(TAG, f"a path has fewer than 10 points: {npts}")
     arrows = [e["arrows"] for _, s in scene for e in s["entities"] if e["id"] == "contact_force"]
     if not any(arrows):
         fail(TAG, "no contact force arrow in any scene")

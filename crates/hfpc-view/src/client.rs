@@ -1,4 +1,4 @@
-//! A minimal Foxglove WebSocket client (`foxglove.websocket.v1`): connects, subscribes to
+//! A minimal Foxglove WebSocket client (v1, `foxglove.sdk.v1`): connects, subscribes to
 //! every advertised channel and counts what it receives, on a thread of its own. It is the
 //! connected viewer of `hfpc bench viewer` (a real client over TCP, so the server encodes and
 //! sends everything a Foxglove app would get).
@@ -12,8 +12,9 @@ use std::time::Duration;
 use tungstenite::client::IntoClientRequest;
 use tungstenite::Message;
 
-/// The WebSocket subprotocol of the Foxglove protocol.
-pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
+/// The WebSocket subprotocol: the v1 Foxglove protocol (formerly `foxglove.websocket.v1`), as
+/// the Foxglove SDK 0.30 names it.
+pub const SUBPROTOCOL: &str = "foxglove.sdk.v1";
 
 /// What a client received.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]

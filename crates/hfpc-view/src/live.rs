@@ -132,6 +132,8 @@ pub struct Viewer {
     server: Option<WebSocketServerHandle>,
     listener: Arc<Listener>,
     port: u16,
+    /// The SDK context: its channels close when it is dropped.
+    _context: Arc<Context>,
 }
 
 impl std::fmt::Debug for Viewer {
@@ -227,6 +229,7 @@ impl Viewer {
             server: Some(server),
             listener,
             port,
+            _context: ctx,
         })
     }
 

@@ -154,3 +154,40 @@ pub fn viewer_urdf(robot: &urdf_rs::Robot) -> Result<String, ViewError> {
         message: format!("writing the viewer URDF: {e}"),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hfpc_model::spatial::rpy_to_matrix;
+
+    const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots/paper4dof.urdf");
+
+    #[test]
+    fn each_link_cylinder_ends_at_its_child_joint() {
+        let robot = read_urdf(Path::new(URDF)).unwrap();
+        let text = viewer_urdf(&robot).unwrap();
+        let drawn = urdf_rs::read_from_string(&text).unwrap();
+        let mut cylinders = 0;
+        for j in &robot.joints {
+            let v = Vector3::from(j.origin.xyz.0);
+            if v.norm() < 1e-3 {
+                continue;
+            }
+            let link = drawn.links.iter().find(|l| l.name == j.parent.link).unwrap();
+            let vis = link
+                .visual
+                .iter()
+                .find(|x| x.name.as_deref() == Some(&format!("{}_to_{}", j.parent.link, j.child.link)))
+                .unwrap();
+            let urdf_rs::Geometry::Cylinder { length, .. } = vis.geometry else {
+                panic!("{}: not a cylinder", j.name);
+            };
+            let [r, p, y] = vis.origin.rpy.0;
+            let axis = rpy_to_matrix(r, p, y) * Vector3::z();
+            let end = Vector3::from(vis.origin.xyz.0) + axis * (length / 2.0);
+            assert!((end - v).norm() < 1e-12, "{}: {end} vs {v}", j.name);
+            cylinders += 1;
+        }
+        assert_eq!(cylinders, 5);
+    }
+}
