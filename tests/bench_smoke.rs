@@ -143,3 +143,26 @@ fn realtime_bench_emits_probe_cpu_and_tracking() {
         "CPU share of 2 cores at most: {cpu}"
     );
 }
+
+#[test]
+fn viewer_bench_measures_both_arms_of_one_run_and_the_client_receives() {
+    let _host = realtime_host();
+    let v = bench("viewer");
+    for k in [
+        "with_viewer.sample_to_command_ns.p99",
+        "without_viewer.sample_to_command_ns.p99",
+        "p99_ratio_with_over_without",
+    ] {
+        has(&v, k);
+    }
+    assert_eq!(v["run_exit_code"], 0, "{v:#}");
+    for arm in ["with_viewer", "without_viewer"] {
+        assert!(v[arm]["windows"].as_u64().unwrap_or(0) >= 2, "{arm}: {v:#}");
+        assert!(
+            v[arm]["sample_to_command_ns"]["count"].as_u64().unwrap_or(0) > 100,
+            "{arm}: {v:#}"
+        );
+    }
+    // The viewer arm had a real client that got the stream.
+    assert!(v["client"]["messages"].as_u64().unwrap_or(0) > 100, "{v:#}");
+}

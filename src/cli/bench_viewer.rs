@@ -175,7 +175,8 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
     let without = Dist::of(&arms[1].hist);
     let r = ratio(with.p99 as f64, without.p99 as f64);
     let json = serde_json::json!({
-        "benchmark": "viewer",
+        "bench": "viewer",
+        "quick": c.quick,
         "duration_s": spec.duration_s,
         "window_s": spec.window_s,
         "settle_s": spec.settle_s,
