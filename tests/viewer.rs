@@ -132,3 +132,41 @@ fn a_bad_viewer_address_is_refused_before_anything_starts() {
     remove_prefix_files(&prefix);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn hfpc_view_attaches_to_a_deployment_as_its_own_process() {
+    let _host = busy_host();
+    let prefix = unique_prefix("viewproc");
+    let dir = tmp_dir("viewproc");
+    let set = format!("runtime.iceoryx2_prefix={prefix}");
+    let mut view = Command::new(hfpc())
+        .args(["view", "--config", CONFIG, "--addr", "127.0.0.1:0"])
+        .args(["--mode", "lockstep", "--duration", "120", "--set", &set])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // The first stdout line says where it listens: the viewer is up and subscribed.
+    let mut stdout = std::io::BufReader::new(view.stdout.take().unwrap());
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut stdout, &mut line).unwrap();
+    assert!(line.starts_with("hfpc view: Foxglove WebSocket on ws://127.0.0.1:"), "{line}");
+    let r = Command::new(hfpc())
+        .args(["run", "--config", CONFIG, "--mode", "lockstep", "--quiet"])
+        .args(["--duration", "0.3", "--set", &set, "--out"])
+        .arg(dir.join("run"))
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    sigterm(&view);
+    let status = wait_exit(&mut view, std::time::Duration::from_secs(20));
+    assert!(status.success(), "{status:?}");
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut stdout, &mut rest).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&rest).unwrap();
+    assert_eq!(v["received"][format!("{ROOT}/joint_state")], 301, "{v}");
+    assert_eq!(v["made"][format!("{ROOT}/foxglove/transforms")], 31, "{v}");
+    assert_eq!(v["refused"], 0, "{v}");
+    remove_prefix_files(&prefix);
+    let _ = std::fs::remove_dir_all(&dir);
+}
