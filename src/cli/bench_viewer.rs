@@ -64,8 +64,22 @@ fn viewer_on(cfg: &hfpc_config::Config) -> Result<(Viewer, Client), BenchError> 
 pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
     let mut machine = Machine::start();
     let prefix = unique_prefix("view");
-    let set_prefix = format!("runtime.iceoryx2_prefix={prefix}");
-    let cfg = c.load(std::slice::from_ref(&set_prefix))?;
+    // The real-time benchmarks' relaxed stall limits (a host stall must not end the run
+    // without a report), the user's `--set` after them, enough laps to fill the run.
+    let mut sets: Vec<String> = hfpc_bench::deploy::RELAXED_LIMITS
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    sets.extend(c.sets.iter().cloned());
+    let base = hfpc_config::Config::load(&c.config, &sets)
+        .map_err(|e| BenchError::Config(e.to_string()))?;
+    if !c.sets.iter().any(|s| s.trim_start().starts_with("task.laps")) {
+        let laps = hfpc_bench::realtime::laps_to_fill(&base.task, spec.duration_s)?;
+        sets.push(format!("task.laps={laps}"));
+    }
+    sets.push(format!("runtime.iceoryx2_prefix={prefix}"));
+    let cfg = hfpc_config::Config::load(&c.config, &sets)
+        .map_err(|e| BenchError::Config(e.to_string()))?;
     let names = ServiceNames::new(&cfg.runtime.service_root);
     let node = create_node(&format!("hfpc-bench-view-{}", std::process::id()), Some(&prefix))?;
     let js_service = open_latest::<JointState>(&node, &names.joint_state())?;
@@ -80,7 +94,7 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
         .arg(&c.config)
         .args(["--mode", "realtime", "--quiet", "--duration"])
         .arg(spec.duration_s.to_string());
-    for s in c.sets.iter().chain(std::iter::once(&set_prefix)) {
+    for s in &sets {
         cmd.arg("--set").arg(s);
     }
     let mut child = cmd
@@ -103,6 +117,7 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
         },
     ];
     let mut unmatched = 0_u64;
+    let mut commands: Vec<MotorCommand> = Vec::with_capacity(RECORDER_BUFFER_DEPTH);
     let mut client_messages = 0_u64;
     let mut client_bytes = 0_u64;
     let mut viewer: Option<(Viewer, Client)> = None;
@@ -117,6 +132,12 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
             .map_err(|e| BenchError::Child(e.to_string()))?
         {
             break s;
+        }
+        // Commands first, then samples: a command seen here answers a sample published
+        // before it, so that sample is in the ring once the samples are drained.
+        commands.clear();
+        while let Ok(Some(s)) = cmd_sub.receive() {
+            commands.push(*s.payload());
         }
         while let Ok(Some(s)) = js_sub.receive() {
             let m = *s.payload();
@@ -145,8 +166,7 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
         }
         let arm = usize::from(viewer.is_none());
         let counting = started && monotonic_ns() - window_start >= settle_ns;
-        while let Ok(Some(s)) = cmd_sub.receive() {
-            let m = *s.payload();
+        for m in &commands {
             let (seq, stamp) = stamps[(m.answers_seq as usize) & (RING - 1)];
             if seq != m.answers_seq || m.answers_seq == 0 {
                 unmatched += 1;
@@ -181,6 +201,7 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
         "window_s": spec.window_s,
         "settle_s": spec.settle_s,
         "run_exit_code": status.code(),
+        "sets": sets,
         "with_viewer": {"sample_to_command_ns": with, "windows": arms[0].windows},
         "without_viewer": {"sample_to_command_ns": without, "windows": arms[1].windows},
         "p99_ratio_with_over_without": r,
