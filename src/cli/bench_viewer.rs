@@ -65,10 +65,16 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
     let mut machine = Machine::start();
     let prefix = unique_prefix("view");
     // The real-time benchmarks' relaxed stall limits (a host stall must not end the run
-    // without a report), the user's `--set` after them, enough laps to fill the run.
+    // without a report), and the tracking and contact stops too: a stall of the shared host
+    // trips them and zeroes the output, and this benchmark compares latencies, not safety.
+    // The user's `--set` come after them; enough laps to fill the run.
     let mut sets: Vec<String> = hfpc_bench::deploy::RELAXED_LIMITS
         .iter()
         .map(|s| s.to_string())
+        .chain([
+            "safety.max_tracking_error_m=inf".to_string(),
+            "safety.max_contact_loss_s=inf".to_string(),
+        ])
         .collect();
     sets.extend(c.sets.iter().cloned());
     let base = hfpc_config::Config::load(&c.config, &sets)
@@ -202,6 +208,7 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
         "settle_s": spec.settle_s,
         "run_exit_code": status.code(),
         "sets": sets,
+        "run_stderr_tail": stderr.lines().rev().take(5).collect::<Vec<_>>(),
         "with_viewer": {"sample_to_command_ns": with, "windows": arms[0].windows},
         "without_viewer": {"sample_to_command_ns": without, "windows": arms[1].windows},
         "p99_ratio_with_over_without": r,
