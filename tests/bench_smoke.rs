@@ -159,7 +159,10 @@ fn viewer_bench_measures_both_arms_of_one_run_and_the_client_receives() {
     for arm in ["with_viewer", "without_viewer"] {
         assert!(v[arm]["windows"].as_u64().unwrap_or(0) >= 2, "{arm}: {v:#}");
         assert!(
-            v[arm]["sample_to_command_ns"]["count"].as_u64().unwrap_or(0) > 100,
+            v[arm]["sample_to_command_ns"]["count"]
+                .as_u64()
+                .unwrap_or(0)
+                > 100,
             "{arm}: {v:#}"
         );
     }

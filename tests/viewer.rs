@@ -9,7 +9,10 @@ use hfpc_record::{MessageKind, Recording};
 use std::process::Command;
 
 const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/robots/paper4dof.urdf");
-const LAYOUT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/foxglove/hfpc-layout.json");
+const LAYOUT: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/config/foxglove/hfpc-layout.json"
+);
 
 fn script(name: &str) -> String {
     format!("{}/tests/python/{name}", env!("CARGO_MANIFEST_DIR"))
@@ -69,7 +72,11 @@ fn a_foxglove_client_sees_the_arm_of_a_lockstep_run_and_so_does_its_recording() 
         .filter(|c| MessageKind::from_type_name(&c.schema_name).is_some())
         .collect();
     assert_eq!(bus.len(), 8, "{:?}", rec.channels);
-    assert_eq!(rec.channel(&format!("{ROOT}/joint_state")).map(|c| c.messages), Some(1001));
+    assert_eq!(
+        rec.channel(&format!("{ROOT}/joint_state"))
+            .map(|c| c.messages),
+        Some(1001)
+    );
     let known: Vec<_> = rec
         .channels
         .iter()
@@ -79,7 +86,10 @@ fn a_foxglove_client_sees_the_arm_of_a_lockstep_run_and_so_does_its_recording() 
     assert_eq!(known.len(), 4, "{known:?}");
     // Transforms at 100 Hz of the simulated clock over 1 s: samples 0, 10, …, 1000 ms (the reference leaves its start
     // point after the 0.5 s hold, so both paths grow).
-    assert!(known.contains(&("foxglove.FrameTransforms", 101)), "{known:?}");
+    assert!(
+        known.contains(&("foxglove.FrameTransforms", 101)),
+        "{known:?}"
+    );
     let out = run_python(&[
         &script("foxglove_mcap_check.py"),
         "--file",
@@ -150,7 +160,10 @@ fn hfpc_view_attaches_to_a_deployment_as_its_own_process() {
     let mut stdout = std::io::BufReader::new(view.stdout.take().unwrap());
     let mut line = String::new();
     std::io::BufRead::read_line(&mut stdout, &mut line).unwrap();
-    assert!(line.starts_with("hfpc view: Foxglove WebSocket on ws://127.0.0.1:"), "{line}");
+    assert!(
+        line.starts_with("hfpc view: Foxglove WebSocket on ws://127.0.0.1:"),
+        "{line}"
+    );
     let r = Command::new(hfpc())
         .args(["run", "--config", CONFIG, "--mode", "lockstep", "--quiet"])
         .args(["--duration", "0.3", "--set", &set, "--out"])

@@ -79,7 +79,11 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
     sets.extend(c.sets.iter().cloned());
     let base = hfpc_config::Config::load(&c.config, &sets)
         .map_err(|e| BenchError::Config(e.to_string()))?;
-    if !c.sets.iter().any(|s| s.trim_start().starts_with("task.laps")) {
+    if !c
+        .sets
+        .iter()
+        .any(|s| s.trim_start().starts_with("task.laps"))
+    {
         let laps = hfpc_bench::realtime::laps_to_fill(&base.task, spec.duration_s)?;
         sets.push(format!("task.laps={laps}"));
     }
@@ -87,7 +91,10 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
     let cfg = hfpc_config::Config::load(&c.config, &sets)
         .map_err(|e| BenchError::Config(e.to_string()))?;
     let names = ServiceNames::new(&cfg.runtime.service_root);
-    let node = create_node(&format!("hfpc-bench-view-{}", std::process::id()), Some(&prefix))?;
+    let node = create_node(
+        &format!("hfpc-bench-view-{}", std::process::id()),
+        Some(&prefix),
+    )?;
     let js_service = open_latest::<JointState>(&node, &names.joint_state())?;
     let cmd_service = open_latest::<MotorCommand>(&node, &names.motor_command())?;
     let js_sub = create_subscriber_with_buffer(&js_service, RECORDER_BUFFER_DEPTH)?;
@@ -179,7 +186,9 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
                 continue;
             }
             if counting {
-                arms[arm].hist.record(m.header.sent_ns.saturating_sub(stamp));
+                arms[arm]
+                    .hist
+                    .record(m.header.sent_ns.saturating_sub(stamp));
             }
         }
         std::thread::sleep(Duration::from_micros(500));

@@ -420,8 +420,9 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         ),
         None => None,
     };
-    let viewer = crate::cli::view::start_for_run(a.foxglove.as_deref(), a.foxglove_wait, a.mode, &cfg)
-        .map_err(RunError::Config)?;
+    let viewer =
+        crate::cli::view::start_for_run(a.foxglove.as_deref(), a.foxglove_wait, a.mode, &cfg)
+            .map_err(RunError::Config)?;
     let launch = Launch {
         dir: &dir,
         args: a,

@@ -51,10 +51,8 @@ impl Client {
         let mut req = format!("ws://127.0.0.1:{port}")
             .into_client_request()
             .map_err(err)?;
-        req.headers_mut().insert(
-            "Sec-WebSocket-Protocol",
-            SUBPROTOCOL.parse().map_err(err)?,
-        );
+        req.headers_mut()
+            .insert("Sec-WebSocket-Protocol", SUBPROTOCOL.parse().map_err(err)?);
         let (ws, _) = tungstenite::client(req, stream).map_err(err)?;
         let stop = Arc::new(AtomicBool::new(false));
         let messages = Arc::new(AtomicU64::new(0));

@@ -15,7 +15,9 @@
 use super::scene::{Emitted, SceneRates, SceneStream, WellKnown};
 use super::ViewError;
 use foxglove::websocket::{ChannelView, Client, ServerListener};
-use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServerHandle};
+use foxglove::{
+    ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServerHandle,
+};
 use hfpc_bus::{
     create_node, create_subscriber_with_buffer, open_latest, open_queue, AdaptationSignals,
     BusError, ForceSensor, JointState, MotorCommand, NodeDiagnostics, ParameterEstimate, PubSub,
@@ -202,7 +204,9 @@ impl Viewer {
             std::thread::Builder::new()
                 .name("hfpc-view".into())
                 .spawn(move || {
-                    view_loop(&opts, &specs, bus, known, scene, &stop, &listener, &ready_tx)
+                    view_loop(
+                        &opts, &specs, bus, known, scene, &stop, &listener, &ready_tx,
+                    )
                 })
                 .map_err(|e| ViewError::Server {
                     message: format!("viewer thread: {e}"),
@@ -242,7 +246,12 @@ impl Viewer {
     pub fn wait_for_subscriber(&self, timeout: Duration) -> bool {
         let end = Instant::now() + timeout;
         while Instant::now() < end {
-            if self.listener.transforms_subscriptions.load(Ordering::SeqCst) > 0 {
+            if self
+                .listener
+                .transforms_subscriptions
+                .load(Ordering::SeqCst)
+                > 0
+            {
                 return true;
             }
             std::thread::sleep(Duration::from_millis(5));
@@ -370,24 +379,30 @@ fn view_loop(
         for s in specs {
             let t = &s.service;
             taps.push(match s.kind {
-                MessageKind::JointState => tap::<JointState>(open_latest(&node, t)?, t, |m| BusRef::JointState(m))?,
-                MessageKind::ForceSensor => tap::<ForceSensor>(open_latest(&node, t)?, t, |m| BusRef::ForceSensor(m))?,
-                MessageKind::MotorCommand => tap::<MotorCommand>(open_latest(&node, t)?, t, |m| BusRef::MotorCommand(m))?,
-                MessageKind::AdaptationSignals => tap::<AdaptationSignals>(
-                    open_queue(&node, t, SIGNALS_QUEUE_DEPTH)?,
-                    t,
-                    |m| BusRef::AdaptationSignals(m),
-                )?,
-                MessageKind::ParameterEstimate => tap::<ParameterEstimate>(
-                    open_latest(&node, t)?,
-                    t,
-                    |m| BusRef::ParameterEstimate(m),
-                )?,
-                MessageKind::NodeDiagnostics => tap::<NodeDiagnostics>(
-                    open_latest(&node, t)?,
-                    t,
-                    |m| BusRef::NodeDiagnostics(m),
-                )?,
+                MessageKind::JointState => {
+                    tap::<JointState>(open_latest(&node, t)?, t, |m| BusRef::JointState(m))?
+                }
+                MessageKind::ForceSensor => {
+                    tap::<ForceSensor>(open_latest(&node, t)?, t, |m| BusRef::ForceSensor(m))?
+                }
+                MessageKind::MotorCommand => {
+                    tap::<MotorCommand>(open_latest(&node, t)?, t, |m| BusRef::MotorCommand(m))?
+                }
+                MessageKind::AdaptationSignals => {
+                    tap::<AdaptationSignals>(open_queue(&node, t, SIGNALS_QUEUE_DEPTH)?, t, |m| {
+                        BusRef::AdaptationSignals(m)
+                    })?
+                }
+                MessageKind::ParameterEstimate => {
+                    tap::<ParameterEstimate>(open_latest(&node, t)?, t, |m| {
+                        BusRef::ParameterEstimate(m)
+                    })?
+                }
+                MessageKind::NodeDiagnostics => {
+                    tap::<NodeDiagnostics>(open_latest(&node, t)?, t, |m| {
+                        BusRef::NodeDiagnostics(m)
+                    })?
+                }
             });
         }
         Ok((node, taps))

@@ -160,7 +160,10 @@ mod tests {
     use super::*;
     use hfpc_model::spatial::rpy_to_matrix;
 
-    const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots/paper4dof.urdf");
+    const URDF: &str = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/robots/paper4dof.urdf"
+    );
 
     #[test]
     fn each_link_cylinder_ends_at_its_child_joint() {
@@ -173,11 +176,17 @@ mod tests {
             if v.norm() < 1e-3 {
                 continue;
             }
-            let link = drawn.links.iter().find(|l| l.name == j.parent.link).unwrap();
+            let link = drawn
+                .links
+                .iter()
+                .find(|l| l.name == j.parent.link)
+                .unwrap();
             let vis = link
                 .visual
                 .iter()
-                .find(|x| x.name.as_deref() == Some(&format!("{}_to_{}", j.parent.link, j.child.link)))
+                .find(|x| {
+                    x.name.as_deref() == Some(&format!("{}_to_{}", j.parent.link, j.child.link))
+                })
                 .unwrap();
             let urdf_rs::Geometry::Cylinder { length, .. } = vis.geometry else {
                 panic!("{}: not a cylinder", j.name);

@@ -231,9 +231,10 @@ impl SceneStream {
         let reference = Reference::from_config(&cfg.task).map_err(|e| ViewError::Model {
             message: e.to_string(),
         })?;
-        let (plane, _) = hfpc_nodes::nodes::frame_from_config(cfg).map_err(|e| ViewError::Model {
-            message: e.to_string(),
-        })?;
+        let (plane, _) =
+            hfpc_nodes::nodes::frame_from_config(cfg).map_err(|e| ViewError::Model {
+                message: e.to_string(),
+            })?;
         let triangle = *reference.triangle();
         let n = model.nv();
         let true_params = {
@@ -295,11 +296,14 @@ impl SceneStream {
                 let p = &pe.pi_hat[..(pe.n_params as usize).min(pe.pi_hat.len())];
                 if p.len() == self.true_params.len() && p.iter().all(|v| v.is_finite()) {
                     self.ratio.clear();
-                    self.ratio.extend(
-                        p.iter()
-                            .zip(&self.true_params)
-                            .map(|(e, t)| if *t != 0.0 { e / t } else { *e }),
-                    );
+                    self.ratio
+                        .extend(p.iter().zip(&self.true_params).map(|(e, t)| {
+                            if *t != 0.0 {
+                                e / t
+                            } else {
+                                *e
+                            }
+                        }));
                 }
             }
             _ => {}
@@ -537,7 +541,10 @@ mod tests {
             .map(|k| k * 1_000_000)
             .filter(|&s| g.open(s))
             .collect();
-        assert_eq!(opened, vec![0, 10_000_000, 20_000_000, 30_000_000, 40_000_000]);
+        assert_eq!(
+            opened,
+            vec![0, 10_000_000, 20_000_000, 30_000_000, 40_000_000]
+        );
         assert!(!Gate::new(0.0).open(0));
     }
 

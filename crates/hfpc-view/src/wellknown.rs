@@ -530,10 +530,7 @@ mod tests {
 
     #[test]
     fn times_split_at_the_second() {
-        assert_eq!(
-            Time::from_ns(3_000_000_007),
-            Time { sec: 3, nsec: 7 }
-        );
+        assert_eq!(Time::from_ns(3_000_000_007), Time { sec: 3, nsec: 7 });
     }
 
     #[test]
