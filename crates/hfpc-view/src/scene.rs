@@ -285,11 +285,9 @@ impl SceneStream {
     /// Feed one bus message seen at `time_ns`; append what it produces to `out`.
     pub fn on_message(&mut self, msg: BusRef<'_>, time_ns: u64, out: &mut Vec<Emitted>) {
         match msg {
-            BusRef::ForceSensor(f) => {
-                if f.normal_force_n.is_finite() {
-                    self.force_n = f.normal_force_n;
-                    self.in_contact = f.in_contact == 1;
-                }
+            BusRef::ForceSensor(f) if f.normal_force_n.is_finite() => {
+                self.force_n = f.normal_force_n;
+                self.in_contact = f.in_contact == 1;
             }
             BusRef::JointState(js) => self.on_joint_state(js, time_ns, out),
             BusRef::ParameterEstimate(pe) => {
@@ -406,7 +404,7 @@ impl SceneStream {
             pose: Pose::IDENTITY,
             thickness,
             scale_invariant: false,
-            points: points.iter().map(|p| rounded(p)).collect(),
+            points: points.iter().map(rounded).collect(),
             color,
             colors: Vec::new(),
             indices: Vec::new(),
