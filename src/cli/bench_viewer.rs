@@ -206,6 +206,10 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
         use std::io::Read as _;
         let _ = e.read_to_string(&mut stderr);
     }
+    // What the run latched, if anything (exit code 4), from its summary.
+    let fault = hfpc_bench::read_json(&out.join("summary.json"))
+        .map(|v| v["fault"].clone())
+        .unwrap_or(serde_json::Value::Null);
     let with = Dist::of(&arms[0].hist);
     let without = Dist::of(&arms[1].hist);
     let r = ratio(with.p99 as f64, without.p99 as f64);
@@ -217,6 +221,7 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
         "settle_s": spec.settle_s,
         "run_exit_code": status.code(),
         "sets": sets,
+        "run_fault": fault,
         "run_stderr_tail": stderr.lines().rev().take(5).collect::<Vec<_>>(),
         "with_viewer": {"sample_to_command_ns": with, "windows": arms[0].windows},
         "without_viewer": {"sample_to_command_ns": without, "windows": arms[1].windows},
@@ -258,7 +263,7 @@ pub fn run(c: &Common, spec: &ViewerSpec) -> Result<Report, BenchError> {
         machine.line()
     ));
     if !status.success() {
-        text.push_str(&format!("hfpc run failed:\n{stderr}\n"));
+        text.push_str(&format!("hfpc run: fault {fault}\n{stderr}\n"));
     }
     Ok(Report { json, text })
 }
