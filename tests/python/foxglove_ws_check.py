@@ -1,5 +1,5 @@
-"""A real Foxglove WebSocket client (`websockets`, the v1 protocol of `foxglove.websocket.v1`, which the SDK names
-`foxglove.sdk.v1`) on the
+"""A real Foxglove WebSocket client (`websockets`, the v1 protocol of `foxglove.websocket.v1`,
+which the SDK names `foxglove.sdk.v1`) on the
 viewer of a lockstep `hfpc run --foxglove`: it connects, reads the advertised channels,
 subscribes to the joint states, the link frames, the scene and the robot description, and
 checks them — the tool frame composed from each FrameTransforms equals `hfpc model eval` at the
