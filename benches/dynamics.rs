@@ -3,7 +3,8 @@
 //!
 //! Protocol, identical on both sides:
 //! - robots: paper4dof with joint4 locked (3 dof) and all four joints, arm6dof (UR5-like),
-//!   arm7dof (Panda-like), from config/robots/;
+//!   arm7dof (Panda-like), and the public descriptions of the UR5 (ur5.urdf, ur_description)
+//!   and the Franka Panda with its hand (panda.urdf, franka_description), from config/robots/;
 //! - a sequence of K = 16 random states (q within the joint limits, q̇, q̈, τ), written to a file
 //!   that the Pinocchio probe reads: call k of a batch uses state k mod K, so consecutive calls
 //!   never share a q and hfpc's placement cache (which only skips a recomputation at a bit-equal
@@ -73,7 +74,7 @@ struct Robot {
     base_params: Option<&'static str>,
 }
 
-const ROBOTS: [Robot; 4] = [
+const ROBOTS: [Robot; 6] = [
     Robot {
         name: "paper4dof-3dof",
         urdf: "config/robots/paper4dof.urdf",
@@ -95,6 +96,18 @@ const ROBOTS: [Robot; 4] = [
     Robot {
         name: "arm7dof",
         urdf: "config/robots/arm7dof.urdf",
+        locks: &[],
+        base_params: None,
+    },
+    Robot {
+        name: "ur5",
+        urdf: "config/robots/ur5.urdf",
+        locks: &[],
+        base_params: None,
+    },
+    Robot {
+        name: "panda",
+        urdf: "config/robots/panda.urdf",
         locks: &[],
         base_params: None,
     },

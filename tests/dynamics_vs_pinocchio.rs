@@ -1,6 +1,8 @@
 //! Every dynamics quantity against Pinocchio (tests/fixtures/pinocchio_<robot>.json, made by
 //! tests/fixtures/pinocchio_reference.py): paper4dof (4 joints, and locked at joint4 = 0),
-//! arm6dof (UR5-like) and arm7dof (Panda-like, full inertia tensors), config/robots/.
+//! arm6dof (UR5-like) and arm7dof (Panda-like, full inertia tensors), and the public
+//! descriptions of the UR5 (ur_description) and the Franka Panda with its hand
+//! (franka_description), config/robots/ur5.urdf and panda.urdf.
 //! Tolerance: |a − b| ≤ 1e-9 · max(1, |b|).
 
 use hfpc_dynamics::{
@@ -170,4 +172,14 @@ fn arm6dof_matches_pinocchio() {
 #[test]
 fn arm7dof_matches_pinocchio() {
     assert!(all_quantities_match_pinocchio("arm7dof") >= 50);
+}
+
+#[test]
+fn ur5_matches_pinocchio() {
+    assert!(all_quantities_match_pinocchio("ur5") >= 50);
+}
+
+#[test]
+fn panda_matches_pinocchio() {
+    assert!(all_quantities_match_pinocchio("panda") >= 50);
 }
