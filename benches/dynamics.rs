@@ -19,6 +19,10 @@
 //! Pinocchio 4.1 (pip `pin`) is compiled from its headers with `-O3 -march=native` once, cached
 //! under the target directory (benches/anchors/pinocchio/). If it cannot be built or started
 //! the bench prints hfpc's times, says why, and exits with status 1: there is no fallback figure.
+//!
+//! Arguments after `--` restrict the run: robot names (`ur5`, `paper4dof-3dof`, …) and Pinocchio
+//! request names (`crba` also selects `crba_world` and `crba_sym`), e.g.
+//! `cargo bench --bench dynamics -- crba regressor arm7dof`.
 
 mod anchors;
 
@@ -261,7 +265,7 @@ fn model_of(robot: &Robot) -> (Model, Vec<JointLock>) {
 }
 
 /// hfpc alone (no anchor): the same batches, without ratios.
-fn hfpc_only(robot: &Robot) {
+fn hfpc_only(robot: &Robot, sel: &Selection) {
     let (model, _) = model_of(robot);
     let st = states(&model, 7);
     let n = model.nv();
@@ -275,7 +279,7 @@ fn hfpc_only(robot: &Robot) {
     println!("\n{} (n = {n}), hfpc only", robot.name);
     for (label, alg, _) in ROWS
         .iter()
-        .filter(|r| r.2 != "crba_world" && r.2 != "crba_sym")
+        .filter(|r| r.2 != "crba_world" && r.2 != "crba_sym" && sel.row(r.2))
     {
         let iters = h.calibrate(*alg);
         let mut v: Vec<f64> = (0..PAIRS).map(|_| h.batch(*alg, iters)).collect();
@@ -283,7 +287,45 @@ fn hfpc_only(robot: &Robot) {
     }
 }
 
-fn compare(robot: &Robot, pin: &Prepared) -> Result<(), String> {
+/// Robots and rows selected by the command line (everything when it names none of a kind).
+struct Selection {
+    robots: Vec<String>,
+    rows: Vec<String>,
+}
+
+impl Selection {
+    fn from_args() -> Result<Self, String> {
+        let mut sel = Selection {
+            robots: Vec::new(),
+            rows: Vec::new(),
+        };
+        // Cargo passes `--bench` (and libtest-style flags) to every bench binary: skip flags.
+        for a in std::env::args().skip(1).filter(|a| !a.starts_with('-')) {
+            if ROBOTS.iter().any(|r| r.name == a) {
+                sel.robots.push(a);
+            } else if ROWS.iter().any(|r| r.2.starts_with(a.as_str())) {
+                sel.rows.push(a);
+            } else {
+                return Err(format!(
+                    "unknown argument {a:?}: not a robot ({}) nor an algorithm ({})",
+                    ROBOTS.iter().map(|r| r.name).collect::<Vec<_>>().join(", "),
+                    ROWS.iter().map(|r| r.2).collect::<Vec<_>>().join(", ")
+                ));
+            }
+        }
+        Ok(sel)
+    }
+
+    fn robot(&self, name: &str) -> bool {
+        self.robots.is_empty() || self.robots.iter().any(|r| r == name)
+    }
+
+    fn row(&self, request: &str) -> bool {
+        self.rows.is_empty() || self.rows.iter().any(|r| request.starts_with(r.as_str()))
+    }
+}
+
+fn compare(robot: &Robot, pin: &Prepared, sel: &Selection) -> Result<(), String> {
     let (model, _) = model_of(robot);
     let n = model.nv();
     let st = states(&model, 7);
@@ -305,16 +347,17 @@ fn compare(robot: &Robot, pin: &Prepared) -> Result<(), String> {
         states: &st,
         jac: DMatrix::zeros(6, n),
     };
-    let iters: Vec<usize> = ROWS.iter().map(|r| h.calibrate(r.1)).collect();
-    for (r, &it) in ROWS.iter().zip(&iters) {
+    let rows: Vec<_> = ROWS.iter().filter(|r| sel.row(r.2)).collect();
+    let iters: Vec<usize> = rows.iter().map(|r| h.calibrate(r.1)).collect();
+    for (r, &it) in rows.iter().zip(&iters) {
         p.batch(r.2, it)?; // Pinocchio's warm-up batch
     }
     // Per-pair samples: times per row, ratios per round and row.
-    let mut hf = vec![Vec::new(); ROWS.len()];
-    let mut pn = vec![Vec::new(); ROWS.len()];
-    let mut ratio = vec![vec![Vec::new(); ROWS.len()]; ROUNDS]; // [round][row]
+    let mut hf = vec![Vec::new(); rows.len()];
+    let mut pn = vec![Vec::new(); rows.len()];
+    let mut ratio = vec![vec![Vec::new(); rows.len()]; ROUNDS]; // [round][row]
     for (round, ratio) in ratio.iter_mut().enumerate() {
-        for (ri, (_, alg, pin_alg)) in ROWS.iter().enumerate() {
+        for (ri, (_, alg, pin_alg)) in rows.iter().enumerate() {
             for pair in 0..PAIRS {
                 let (a, b) = if (pair + round) % 2 == 0 {
                     let a = h.batch(*alg, iters[ri]);
@@ -338,7 +381,7 @@ fn compare(robot: &Robot, pin: &Prepared) -> Result<(), String> {
         "{:<28} {:>9} {:>11} {:>8} {:>16} {:>9}",
         "algorithm", "hfpc", "Pinocchio", "ratio", "rounds' ratios", "calls"
     );
-    for (ri, (label, _, _)) in ROWS.iter().enumerate() {
+    for (ri, (label, _, _)) in rows.iter().enumerate() {
         let mut all: Vec<f64> = ratio.iter().flat_map(|r| r[ri].iter().copied()).collect();
         let mut per_round: Vec<f64> = ratio.iter_mut().map(|r| median(&mut r[ri])).collect();
         per_round.sort_by(f64::total_cmp);
@@ -352,7 +395,7 @@ fn compare(robot: &Robot, pin: &Prepared) -> Result<(), String> {
             iters[ri]
         );
     }
-    if let Some(params) = robot.base_params {
+    if let (Some(params), true) = (robot.base_params, sel.row("regressor")) {
         // hfpc's named base regressor has no Pinocchio counterpart: printed alone.
         let locks: Vec<JointLock> = robot.locks.iter().map(|l| l.parse().unwrap()).collect();
         let mut arm = Arm::from_files(
@@ -386,6 +429,13 @@ fn compare(robot: &Robot, pin: &Prepared) -> Result<(), String> {
 }
 
 fn main() {
+    let sel = match Selection::from_args() {
+        Ok(s) => s,
+        Err(why) => {
+            eprintln!("{why}");
+            std::process::exit(2);
+        }
+    };
     println!("dynamics benchmark: hfpc vs native Pinocchio, interleaved in the same run");
     println!("machine at start: {}", machine_state());
     let pin = pinocchio_anchor::prepare();
@@ -397,16 +447,16 @@ fn main() {
         Err(why) => println!("Pinocchio anchor unavailable: {why}"),
     }
     let mut failed = pin.as_ref().err().cloned();
-    for robot in &ROBOTS {
+    for robot in ROBOTS.iter().filter(|r| sel.robot(r.name)) {
         match &pin {
             Ok(p) if failed.is_none() => {
-                if let Err(why) = compare(robot, p) {
+                if let Err(why) = compare(robot, p, &sel) {
                     println!("Pinocchio anchor failed on {}: {why}", robot.name);
                     failed = Some(why);
-                    hfpc_only(robot);
+                    hfpc_only(robot, &sel);
                 }
             }
-            _ => hfpc_only(robot),
+            _ => hfpc_only(robot, &sel),
         }
     }
     println!(

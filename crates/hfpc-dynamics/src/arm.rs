@@ -56,4 +56,36 @@ pub trait ArmDynamics {
 
     /// The true base parameters π of this model (same order as the regressor's columns).
     fn base_params(&self) -> &[f64];
+
+    /// Torques of the model with base parameters `params`, τ̂ = Y_b(q, u, w) `params` (the
+    /// gravity term only if `gravity`), into `tau`, and their derivative along the direction
+    /// (δq, δu) with w held, into `dtau` — e.g. the time derivative along the flow
+    /// (δq, δu) = (q̇, q̈), or the partial in u along δu with δq = 0.
+    #[allow(clippy::too_many_arguments)]
+    fn base_torque_derivative(
+        &mut self,
+        params: &[f64],
+        gravity: bool,
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        w: &DVector<f64>,
+        dq: &DVector<f64>,
+        du: &DVector<f64>,
+        tau: &mut DVector<f64>,
+        dtau: &mut DVector<f64>,
+    );
+
+    /// The tool point's acceleration at zero joint acceleration, J̇_v(q, u) u (world axes), into
+    /// `acc`, and its derivative along (δq, δu), into `dacc`: along the flow (q̇, q̈) this is
+    /// J̈_v q̇ + J̇_v q̈.
+    #[allow(clippy::too_many_arguments)]
+    fn tool_acceleration_derivative(
+        &mut self,
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        dq: &DVector<f64>,
+        du: &DVector<f64>,
+        acc: &mut Vector3<f64>,
+        dacc: &mut Vector3<f64>,
+    );
 }

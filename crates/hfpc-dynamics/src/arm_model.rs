@@ -8,10 +8,11 @@ use super::arm::ArmDynamics;
 use super::base_params::{BaseParameters, NamedBaseParameters};
 use super::crba;
 use super::data::Data;
-use super::jacobian::{frame_jacobian_from_data, frame_jacobian_time_variation_from_data};
-use super::kinematics::{forward_kinematics_velocity, frame_placement};
+use super::derivatives::{frame_acceleration_directional_derivative, rnea_directional_derivative};
+use super::jacobian::frame_jacobian_time_variation_from_data;
+use super::kinematics::{forward_kinematics_velocity, frame_body_velocity_world, frame_placement};
 use super::regressor::joint_torque_regressor_columns;
-use hfpc_model::{load_urdf, FrameId, JointLock, Model, ModelError, NamedBaseParamsSpec};
+use hfpc_model::{load_urdf, FrameId, Inertia, JointLock, Model, ModelError, NamedBaseParamsSpec};
 
 /// A robot model with its workspace, a tool frame and base parameters (named when a
 /// base-parameter file is given, else the numeric set of [`BaseParameters`]).
@@ -20,12 +21,21 @@ pub struct Arm {
     model: Model,
     data: Data,
     tool: FrameId,
+    /// The tool body and its ancestors, ascending: the columns of the tool Jacobian that can
+    /// be nonzero.
+    tool_chain: Vec<usize>,
     base: BaseParameters,
     named: Option<NamedBaseParameters>,
     values: Vec<f64>,
-    jac: DMatrix<f64>,
     jdot: DMatrix<f64>,
     y_b: DMatrix<f64>,
+    /// Body inertias of the standard parameters behind the last base parameters given to
+    /// `base_torque_derivative` (independent columns `T⁻¹π`, the others zero), and those
+    /// parameters' bit patterns.
+    est_inertias: Vec<Inertia>,
+    est_params: Vec<u64>,
+    est_valid: bool,
+    phi_ind: DVector<f64>,
 }
 
 impl Arm {
@@ -50,12 +60,23 @@ impl Arm {
         };
         let n = model.nv();
         let r = base.len();
+        let mut tool_chain = Vec::new();
+        let mut k = model.frames[tool].body;
+        while let Some(b) = k {
+            tool_chain.push(b);
+            k = model.joints[b].parent;
+        }
+        tool_chain.sort_unstable();
         Ok(Self {
+            tool_chain,
             data: Data::new(&model),
             tool,
-            jac: DMatrix::zeros(6, n),
             jdot: DMatrix::zeros(6, n),
             y_b: DMatrix::zeros(n, r),
+            est_inertias: vec![Inertia::ZERO; n],
+            est_params: vec![0; r],
+            est_valid: false,
+            phi_ind: DVector::zeros(r),
             base,
             named,
             values,
@@ -119,6 +140,53 @@ impl Arm {
         self.named.as_ref()
     }
 
+    /// Body inertias whose standard parameters give `Y φ = Y_b params` at every state:
+    /// φ_independent = T⁻¹ params (named) or params, every other standard parameter zero.
+    fn update_estimated_inertias(&mut self, params: &[f64]) {
+        assert_eq!(
+            params.len(),
+            self.base.len(),
+            "one value per base parameter"
+        );
+        if self.est_valid
+            && params
+                .iter()
+                .zip(&self.est_params)
+                .all(|(a, b)| a.to_bits() == *b)
+        {
+            return;
+        }
+        match &self.named {
+            Some(nb) => {
+                for r in 0..params.len() {
+                    let mut s = 0.0;
+                    for (c, p) in params.iter().enumerate() {
+                        s += nb.t_inv[(r, c)] * p;
+                    }
+                    self.phi_ind[r] = s;
+                }
+            }
+            None => self.phi_ind.copy_from_slice(params),
+        }
+        // `independent` is ascending: walk it body by body.
+        let mut next = 0;
+        for (i, inertia) in self.est_inertias.iter_mut().enumerate() {
+            let mut p = [0.0; 10];
+            while let Some(&c) = self.base.independent.get(next) {
+                if c / 10 != i {
+                    break;
+                }
+                p[c % 10] = self.phi_ind[next];
+                next += 1;
+            }
+            *inertia = Inertia::from_params(&p);
+        }
+        for (k, p) in self.est_params.iter_mut().zip(params) {
+            *k = p.to_bits();
+        }
+        self.est_valid = true;
+    }
+
     /// Names of the regressor's columns.
     pub fn base_param_names(&self) -> Vec<String> {
         match &self.named {
@@ -157,12 +225,32 @@ impl ArmDynamics for Arm {
         jv: &mut DMatrix<f64>,
         jv_dot_qd: &mut Vector3<f64>,
     ) {
+        // The linear rows of frame_jacobian_from_data and of J̇ q̇ from
+        // frame_jacobian_time_variation_from_data, written directly: the same operations per
+        // column, and J̇ q̇ summed over the columns in ascending order as a matrix–vector
+        // product does (the columns off the tool's chain are zero).
         forward_kinematics_velocity(&self.model, &mut self.data, q, qd);
-        *p = frame_placement(&self.model, &self.data, self.tool).trans;
-        frame_jacobian_from_data(&self.model, &self.data, self.tool, &mut self.jac);
-        jv.copy_from(&self.jac.rows(0, 3));
-        frame_jacobian_time_variation_from_data(&self.model, &self.data, self.tool, &mut self.jdot);
-        jv_dot_qd.gemv(1.0, &self.jdot.rows(0, 3), qd, 0.0);
+        let tool_p = frame_placement(&self.model, &self.data, self.tool).trans;
+        let pd =
+            frame_body_velocity_world(&self.model, &self.data, self.tool).point_velocity(&tool_p);
+        *p = tool_p;
+        jv.fill(0.0);
+        let mut acc: Option<Vector3<f64>> = None;
+        for &k in &self.tool_chain {
+            let s = self.data.s_w[k];
+            let sd = self.data.sdot_w[k];
+            let lin = s.point_velocity(&tool_p);
+            for r in 0..3 {
+                jv[(r, k)] = lin[r];
+            }
+            let jd = sd.lin + sd.ang.cross(&tool_p) + s.ang.cross(&pd);
+            let term = jd * qd[k];
+            acc = Some(match acc {
+                Some(a) => term + a,
+                None => term,
+            });
+        }
+        *jv_dot_qd = acc.unwrap_or_else(Vector3::zeros);
     }
 
     fn tool_jacobian_derivative(
@@ -206,5 +294,99 @@ impl ArmDynamics for Arm {
 
     fn base_params(&self) -> &[f64] {
         &self.values
+    }
+
+    fn base_torque_derivative(
+        &mut self,
+        params: &[f64],
+        gravity: bool,
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        w: &DVector<f64>,
+        dq: &DVector<f64>,
+        du: &DVector<f64>,
+        tau: &mut DVector<f64>,
+        dtau: &mut DVector<f64>,
+    ) {
+        self.update_estimated_inertias(params);
+        rnea_directional_derivative(
+            &self.model,
+            &mut self.data,
+            &self.est_inertias,
+            gravity,
+            q,
+            u,
+            w,
+            dq,
+            du,
+            tau,
+            dtau,
+        );
+    }
+
+    fn tool_acceleration_derivative(
+        &mut self,
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        dq: &DVector<f64>,
+        du: &DVector<f64>,
+        acc: &mut Vector3<f64>,
+        dacc: &mut Vector3<f64>,
+    ) {
+        let (a, da) = frame_acceleration_directional_derivative(
+            &self.model,
+            &mut self.data,
+            q,
+            u,
+            dq,
+            du,
+            self.tool,
+        );
+        *acc = a;
+        *dacc = da;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::jacobian::frame_jacobian_from_data;
+    use super::*;
+
+    /// `tool_point` gives bit for bit the linear rows of the frame Jacobian and the product
+    /// J̇_v q̇ of the full matrices.
+    #[test]
+    fn tool_point_equals_the_full_jacobians() {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots");
+        for (urdf, locks) in [
+            ("paper4dof.urdf", vec!["joint4=0".parse().unwrap()]),
+            ("arm7dof.urdf", vec![]),
+            ("panda.urdf", vec![]),
+        ] {
+            let mut arm = Arm::from_files(
+                Path::new(&format!("{root}/{urdf}")),
+                &locks,
+                Some("tool_tip"),
+                None,
+            )
+            .unwrap();
+            let n = arm.dof();
+            let q = DVector::from_fn(n, |j, _| 0.3 + 0.25 * j as f64);
+            let qd = DVector::from_fn(n, |j, _| 0.7 - 0.3 * j as f64);
+            let (mut p, mut jv, mut jdq) =
+                (Vector3::zeros(), DMatrix::zeros(3, n), Vector3::zeros());
+            arm.tool_point(&q, &qd, &mut p, &mut jv, &mut jdq);
+            let tool = arm.tool_frame();
+            let (model, data) = arm.parts_mut();
+            forward_kinematics_velocity(model, data, &q, &qd);
+            let mut j = DMatrix::zeros(6, n);
+            frame_jacobian_from_data(model, data, tool, &mut j);
+            let mut jd = DMatrix::zeros(6, n);
+            frame_jacobian_time_variation_from_data(model, data, tool, &mut jd);
+            let mut expect = Vector3::zeros();
+            expect.gemv(1.0, &jd.rows(0, 3), &qd, 0.0);
+            assert_eq!(jv, j.rows(0, 3).into_owned(), "{urdf}");
+            assert_eq!(jdq, expect, "{urdf}");
+            assert_eq!(p, frame_placement(model, data, tool).trans);
+        }
     }
 }

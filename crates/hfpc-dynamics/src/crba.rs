@@ -1,35 +1,56 @@
-//! Composite-rigid-body algorithm (Pinocchio `crba`): the joint-space inertia matrix D(q)
-//! (paper eq. 1), computed with world-frame composite inertias.
+//! Composite-rigid-body algorithm (Featherstone's CRBA, Pinocchio `crba` in its default LOCAL
+//! convention): the joint-space inertia matrix D(q) (paper eq. 1) from composite inertias
+//! accumulated in the body frames.
+//!
+//! Leaf to root, for body i with composite inertia I^c_i (body i and everything it carries,
+//! about its own origin): F = I^c_i S_i; D_ii = S_iᵀF; F is carried to each ancestor k in turn
+//! (`X*` of the joint below k) and D_ki = D_ik = S_kᵀF; then I^c_i is added to its parent's,
+//! moved by the joint placement. Only joint placements are needed (no world frames).
 
 use nalgebra::{DMatrix, DVector};
 
-use super::data::{motion_subspace, Data};
-use super::kinematics::forward_kinematics;
-use hfpc_model::Model;
+use super::data::Data;
+use super::kinematics::update_placements;
+use super::regressor::subspace_dot;
+use hfpc_model::{Force, Inertia, JointKind, Model};
+
+/// `I S_i` for joint `i` (a unit revolute or prismatic axis) and an inertia about the body
+/// origin: `(−h × a, I_O a)` for a rotation about `a`, `(m a, h × a)` for a translation.
+#[inline]
+fn inertia_times_subspace(model: &Model, i: usize, y: &Inertia) -> Force {
+    let j = &model.joints[i];
+    match j.kind {
+        JointKind::Revolute => Force {
+            lin: j.axis.cross(&y.h),
+            ang: y.i_o * j.axis,
+        },
+        JointKind::Prismatic => Force {
+            lin: j.axis * y.mass,
+            ang: y.h.cross(&j.axis),
+        },
+    }
+}
 
 /// D(q), full symmetric, stored in `data.m`.
 pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>) -> &'a DMatrix<f64> {
-    forward_kinematics(model, data, q);
+    super::data::check_len(model, q, "q");
+    update_placements(model, data, q);
     let n = model.nv();
-    for i in 0..n {
-        let o = data.o_m_i[i];
-        data.s_w[i] = o.act_motion(&motion_subspace(model, i));
-        data.ycrb[i] = o.act_inertia(&model.inertias[i]);
-    }
+    data.ycrb[..n].copy_from_slice(&model.inertias[..n]);
     for i in (0..n).rev() {
-        if let Some(p) = model.joints[i].parent {
-            let y = data.ycrb[i];
-            data.ycrb[p] += y;
+        let mut f = inertia_times_subspace(model, i, &data.ycrb[i]);
+        data.m[(i, i)] = subspace_dot(model, i, &f);
+        let mut k = i;
+        while let Some(p) = model.joints[k].parent {
+            f = data.li_m_i[k].act_force(&f);
+            k = p;
+            let mki = subspace_dot(model, k, &f);
+            data.m[(k, i)] = mki;
+            data.m[(i, k)] = mki;
         }
-    }
-    for i in 0..n {
-        let f = data.ycrb[i].mul_motion(&data.s_w[i]);
-        let mut j = Some(i);
-        while let Some(k) = j {
-            let mij = data.s_w[k].dot(&f);
-            data.m[(k, i)] = mij;
-            data.m[(i, k)] = mij;
-            j = model.joints[k].parent;
+        if let Some(p) = model.joints[i].parent {
+            let y = data.li_m_i[i].act_inertia_compact(&data.ycrb[i]);
+            data.ycrb[p] += y;
         }
     }
     &data.m

@@ -27,7 +27,8 @@ pub struct Data {
     pub v_w: Vec<Motion>,
     /// Body inertias in the world (about the world origin).
     pub i_w: Vec<Inertia>,
-    /// Composite-rigid-body inertias (world).
+    /// Composite-rigid-body inertias ([`super::crba`]): body and subtree, about the body origin
+    /// in body axes.
     pub ycrb: Vec<Inertia>,
     /// ABA: articulated inertias (body frame).
     pub ia: Vec<Matrix6<f64>>,
@@ -41,6 +42,16 @@ pub struct Data {
     pub uu: Vec<f64>,
     /// ABA: velocity-product accelerations `v × S q̇`.
     pub c: Vec<Motion>,
+    /// Directional derivatives ([`super::rnea_directional_derivative`],
+    /// [`super::frame_acceleration_directional_derivative`]): tangents of `v`, `a`, `f`, and the
+    /// body motions along δq.
+    pub dv: Vec<Motion>,
+    /// Tangent of `a`.
+    pub da: Vec<Motion>,
+    /// Tangent of `f`.
+    pub df: Vec<Force>,
+    /// Body twists for the joint motion δq.
+    pub vf: Vec<Motion>,
     /// Regressor scratch: ten force columns.
     pub reg_cols: [Force; 10],
     /// Joint torques from [`super::rnea`] (n).
@@ -82,6 +93,10 @@ impl Data {
             d: vec![0.0; n],
             uu: vec![0.0; n],
             c: vec![Motion::ZERO; n],
+            dv: vec![Motion::ZERO; n],
+            da: vec![Motion::ZERO; n],
+            df: vec![Force::ZERO; n],
+            vf: vec![Motion::ZERO; n],
             reg_cols: [Force::ZERO; 10],
             tau: DVector::zeros(n),
             ddq: DVector::zeros(n),

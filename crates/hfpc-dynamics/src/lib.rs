@@ -12,6 +12,7 @@ pub mod closed_form;
 mod coriolis;
 mod crba;
 mod data;
+mod derivatives;
 mod energy;
 mod jacobian;
 mod kinematics;
@@ -25,6 +26,7 @@ pub use base_params::{BaseParameters, NamedBaseParameters, ReductionOptions};
 pub use coriolis::compute_coriolis_matrix;
 pub use crba::crba;
 pub use data::{motion_subspace, Data};
+pub use derivatives::{frame_acceleration_directional_derivative, rnea_directional_derivative};
 pub use energy::{kinetic_energy, potential_energy};
 pub use jacobian::{
     compute_frame_jacobian, frame_classical_acceleration, frame_jacobian_from_data,

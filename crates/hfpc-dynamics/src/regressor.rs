@@ -4,10 +4,10 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
-use super::data::{motion_subspace, Data};
+use super::data::Data;
 use super::rnea::forward_pass;
 use hfpc_model::spatial::skew;
-use hfpc_model::{Force, Model, Motion};
+use hfpc_model::{Force, JointKind, Model, Motion};
 
 /// `L(x)`: the 3×6 map with `L(x) [Ixx, Ixy, Iyy, Ixz, Iyz, Izz] = I x`.
 #[inline]
@@ -53,6 +53,56 @@ pub(crate) fn body_force_columns(v: &Motion, a: &Motion, cols: &mut [Force; 10])
     }
 }
 
+/// `S_kᵀ f` for joint `k`: the axis against the moment (revolute) or the force (prismatic).
+/// Equal to `motion_subspace(model, k).dot(f)` (the other half of the pairing is a sum of
+/// zeros).
+#[inline]
+pub(crate) fn subspace_dot(model: &Model, k: usize, f: &Force) -> f64 {
+    let j = &model.joints[k];
+    match j.kind {
+        JointKind::Revolute => j.axis.dot(&f.ang),
+        JointKind::Prismatic => j.axis.dot(&f.lin),
+    }
+}
+
+/// Whether standard column `c` (0–9 within a body) is a rotational-inertia column: its force
+/// at the body is a pure moment (`lin = 0`), and a pure moment stays pure under every
+/// transform to a parent (`lin' = R·0`, `ang' = R ang + p × 0`), so only its rotation is
+/// applied on the way to the root — the same values as the full transform.
+#[inline]
+fn is_moment_column(c: usize) -> bool {
+    c >= 4
+}
+
+/// Propagates one standard force column `col` of body `i` to the root, passing `S_kᵀ col_k`
+/// to `write(k, value)` for `i` and each of its ancestors `k`.
+#[inline]
+fn propagate_column(
+    model: &Model,
+    data: &Data,
+    i: usize,
+    mut col: Force,
+    moment_only: bool,
+    mut write: impl FnMut(usize, f64),
+) {
+    let mut k = i;
+    loop {
+        write(k, subspace_dot(model, k, &col));
+        match model.joints[k].parent {
+            Some(p) => {
+                let x = &data.li_m_i[k];
+                if moment_only {
+                    col.ang = x.rot * col.ang;
+                } else {
+                    col = x.act_force(&col);
+                }
+                k = p;
+            }
+            None => break,
+        }
+    }
+}
+
 /// Y(q, q̇, q̈) (n × 10n), stored in `data.regressor`.
 pub fn joint_torque_regressor<'a>(
     model: &Model,
@@ -65,29 +115,20 @@ pub fn joint_torque_regressor<'a>(
     super::data::check_len(model, qd, "qd");
     super::data::check_len(model, qdd, "qdd");
     forward_pass(model, data, q, qd, qdd, true);
-    data.regressor.fill(0.0);
+    let mut y = std::mem::take(&mut data.regressor);
+    y.fill(0.0);
     let mut cols = data.reg_cols;
     for i in 0..model.nv() {
         body_force_columns(&data.v[i], &data.a[i], &mut cols);
-        let mut k = i;
-        loop {
-            let s = motion_subspace(model, k);
-            for (c, col) in cols.iter().enumerate() {
-                data.regressor[(k, 10 * i + c)] = s.dot(col);
-            }
-            match model.joints[k].parent {
-                Some(p) => {
-                    let x = data.li_m_i[k];
-                    for col in cols.iter_mut() {
-                        *col = x.act_force(col);
-                    }
-                    k = p;
-                }
-                None => break,
-            }
+        for (c, col) in cols.iter().enumerate() {
+            let column = 10 * i + c;
+            propagate_column(model, data, i, *col, is_moment_column(c), |k, v| {
+                y[(k, column)] = v;
+            });
         }
     }
     data.reg_cols = cols;
+    data.regressor = y;
     &data.regressor
 }
 
@@ -123,18 +164,10 @@ pub(crate) fn joint_torque_regressor_columns(
             body_force_columns(&data.v[i], &data.a[i], &mut cols);
             body_done = i;
         }
-        let mut col = cols[standard % 10];
-        let mut k = i;
-        loop {
-            out[(k, j)] = motion_subspace(model, k).dot(&col);
-            match model.joints[k].parent {
-                Some(p) => {
-                    col = data.li_m_i[k].act_force(&col);
-                    k = p;
-                }
-                None => break,
-            }
-        }
+        let c = standard % 10;
+        propagate_column(model, data, i, cols[c], is_moment_column(c), |k, v| {
+            out[(k, j)] = v;
+        });
     }
     data.reg_cols = cols;
 }

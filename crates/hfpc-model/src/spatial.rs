@@ -313,6 +313,32 @@ impl Se3 {
         }
     }
 
+    /// The inertia of [`Se3::act_inertia`], with fewer operations: `h' = R h + m p` and, from
+    /// `[u]×[v]× = v uᵀ − (u·v)E` with `b = R h + (m/2) p`,
+    /// `I_O' = R I_O Rᵀ + 2(p·b)E − (b pᵀ + p bᵀ)`, computing only the six entries of the
+    /// symmetric results. Equal to `act_inertia` up to rounding (the composite inertias of the
+    /// CRBA use it).
+    #[inline]
+    pub fn act_inertia_compact(&self, i: &Inertia) -> Inertia {
+        let r = &self.rot;
+        let p = &self.trans;
+        let a = r * i.h;
+        let b = a + p * (0.5 * i.mass);
+        let t = r * i.i_o;
+        let two_pb = 2.0 * p.dot(&b);
+        let e = |x: usize, y: usize| -> f64 {
+            t[(x, 0)] * r[(y, 0)] + t[(x, 1)] * r[(y, 1)] + t[(x, 2)] * r[(y, 2)]
+                - (b[x] * p[y] + p[x] * b[y])
+        };
+        let (xx, yy, zz) = (e(0, 0) + two_pb, e(1, 1) + two_pb, e(2, 2) + two_pb);
+        let (xy, xz, yz) = (e(0, 1), e(0, 2), e(1, 2));
+        Inertia {
+            mass: i.mass,
+            h: a + p * i.mass,
+            i_o: Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz),
+        }
+    }
+
     /// Force transform `X*` (6×6) from child to parent coordinates, `[[R, 0], [[p]×R, R]]`.
     /// Its transpose maps motions from parent to child.
     #[inline]
@@ -465,6 +491,11 @@ mod tests {
             Matrix3::new(0.3, 0.01, 0.02, 0.01, 0.4, 0.03, 0.02, 0.03, 0.5),
         );
         let j = x.act_inertia(&i);
+        let k = x.act_inertia_compact(&i);
+        assert_eq!(k.mass, j.mass);
+        assert!((k.h - j.h).norm() < 1e-15);
+        assert!((k.i_o - j.i_o).norm() < 1e-14);
+        assert_eq!(k.i_o, k.i_o.transpose());
         let c = x.act_point(&i.com());
         let expect = Inertia::from_com(2.0, c, x.rot * i.i_com() * x.rot.transpose());
         assert!((j.h - expect.h).norm() < 1e-14);

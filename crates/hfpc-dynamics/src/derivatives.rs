@@ -1,0 +1,280 @@
+//! Directional derivatives of inverse dynamics and of the tool point's acceleration, by
+//! forward (tangent) propagation through the recursions — the first-order terms that
+//! Pinocchio's `computeRNEADerivatives` and `getFrameAccelerationDerivatives` assemble into
+//! full partial matrices, here contracted with one direction (δq, δu) as the controller needs
+//! them (a time derivative along the flow, or a partial along one velocity direction).
+//!
+//! Body-frame recursions (spatial vectors in the body frame, `X_i` the motion transform from
+//! the parent's frame, `S_i` the joint axis): with the joint motion along the direction
+//! `v_f,i = S_i δq_i`, the transform moves as `δ(X_i m) = X_i δm − v_f,i × (X_i m)` and a force
+//! carried to the parent as `δ(X*_i f) = X*_i (δf + v_f,i ×* f)`. Hence, for velocity argument
+//! u, acceleration argument w (held: δw = 0) and `v_J = S_i u_i`:
+//!
+//! - `v_i = X_i v_p + v_J`, `δv_i = X_i δv_p − v_f,i × (X_i v_p) + S_i δu_i`;
+//! - `a_i = X_i a_p + S_i w_i + v_i × v_J`,
+//!   `δa_i = X_i δa_p − v_f,i × (X_i a_p) + δv_i × v_J + v_i × S_i δu_i`;
+//! - `f_i = I_i a_i + v_i ×* I_i v_i`, `δf_i = I_i δa_i + δv_i ×* I_i v_i + v_i ×* I_i δv_i`;
+//! - leaf to root, `τ_i = S_iᵀ f_i`, `δτ_i = S_iᵀ δf_i`, `f_p += X*_i f_i`,
+//!   `δf_p += X*_i (δf_i + v_f,i ×* f_i)`.
+//!
+//! The inertias are arguments: any set of standard parameters (the estimated ones of the
+//! controller included, which need not be physically consistent — everything is linear in
+//! them).
+
+use nalgebra::{DVector, Vector3};
+
+use super::data::{check_len, motion_subspace, Data};
+use super::kinematics::update_placements;
+use super::regressor::subspace_dot;
+use hfpc_model::{FrameId, Inertia, Model, Motion};
+
+/// Inverse dynamics τ = D(q)w + C(q,u)u + g(q) for the body inertias `inertias` (gravity only
+/// if `gravity`), into `tau`, and its derivative along (δq, δu) with w held, into `dtau`.
+/// Leaves the values in `data.v`, `data.a`, `data.f` and the tangents in `data.dv`, `data.da`,
+/// `data.df`.
+#[allow(clippy::too_many_arguments)]
+pub fn rnea_directional_derivative(
+    model: &Model,
+    data: &mut Data,
+    inertias: &[Inertia],
+    gravity: bool,
+    q: &DVector<f64>,
+    u: &DVector<f64>,
+    w: &DVector<f64>,
+    dq: &DVector<f64>,
+    du: &DVector<f64>,
+    tau: &mut DVector<f64>,
+    dtau: &mut DVector<f64>,
+) {
+    for (v, what) in [(q, "q"), (u, "u"), (w, "w"), (dq, "dq"), (du, "du")] {
+        check_len(model, v, what);
+    }
+    let n = model.nv();
+    assert!(
+        inertias.len() == n && tau.len() == n && dtau.len() == n,
+        "one inertia, torque and rate per joint"
+    );
+    update_placements(model, data, q);
+    let a0 = if gravity {
+        Motion::new(-model.gravity, Vector3::zeros())
+    } else {
+        Motion::ZERO
+    };
+    for i in 0..n {
+        let x = data.li_m_i[i];
+        let s = motion_subspace(model, i);
+        let vj = s.scale(u[i]);
+        let dvj = s.scale(du[i]);
+        let vf = s.scale(dq[i]);
+        let (xv, xa, xdv, xda) = match model.joints[i].parent {
+            Some(p) => (
+                x.act_inv_motion(&data.v[p]),
+                x.act_inv_motion(&data.a[p]),
+                x.act_inv_motion(&data.dv[p]),
+                x.act_inv_motion(&data.da[p]),
+            ),
+            None => (
+                Motion::ZERO,
+                x.act_inv_motion(&a0),
+                Motion::ZERO,
+                Motion::ZERO,
+            ),
+        };
+        let v = xv + vj;
+        let dv = xdv - vf.cross_motion(&xv) + dvj;
+        let a = xa + s.scale(w[i]) + v.cross_motion(&vj);
+        let da = xda - vf.cross_motion(&xa) + dv.cross_motion(&vj) + v.cross_motion(&dvj);
+        data.v[i] = v;
+        data.dv[i] = dv;
+        data.a[i] = a;
+        data.da[i] = da;
+    }
+    for i in 0..n {
+        let ine = &inertias[i];
+        let (v, dv, a, da) = (data.v[i], data.dv[i], data.a[i], data.da[i]);
+        let iv = ine.mul_motion(&v);
+        data.f[i] = ine.mul_motion(&a) + v.cross_force(&iv);
+        data.df[i] =
+            ine.mul_motion(&da) + dv.cross_force(&iv) + v.cross_force(&ine.mul_motion(&dv));
+    }
+    for i in (0..n).rev() {
+        let f = data.f[i];
+        let df = data.df[i];
+        tau[i] = subspace_dot(model, i, &f);
+        dtau[i] = subspace_dot(model, i, &df);
+        if let Some(p) = model.joints[i].parent {
+            let x = data.li_m_i[i];
+            let vf = motion_subspace(model, i).scale(dq[i]);
+            let fp = x.act_force(&f);
+            let dfp = x.act_force(&(df + vf.cross_force(&f)));
+            data.f[p] += fp;
+            data.df[p] += dfp;
+        }
+    }
+}
+
+/// Classical acceleration of a frame's origin at w = 0 without gravity (J̇(q,u)u, world axes,
+/// the linear part of [`super::frame_classical_acceleration`]), and its derivative along
+/// (δq, δu). Returns (acceleration, derivative). Leaves the body values in `data.v`, `data.a`,
+/// their tangents in `data.dv`, `data.da` and the body motions along δq in `data.vf`.
+pub fn frame_acceleration_directional_derivative(
+    model: &Model,
+    data: &mut Data,
+    q: &DVector<f64>,
+    u: &DVector<f64>,
+    dq: &DVector<f64>,
+    du: &DVector<f64>,
+    frame: FrameId,
+) -> (Vector3<f64>, Vector3<f64>) {
+    for (v, what) in [(q, "q"), (u, "u"), (dq, "dq"), (du, "du")] {
+        check_len(model, v, what);
+    }
+    let n = model.nv();
+    update_placements(model, data, q);
+    for i in 0..n {
+        let x = data.li_m_i[i];
+        let s = motion_subspace(model, i);
+        let vj = s.scale(u[i]);
+        let dvj = s.scale(du[i]);
+        let vf = s.scale(dq[i]);
+        let (xv, xa, xdv, xda, xvf) = match model.joints[i].parent {
+            Some(p) => (
+                x.act_inv_motion(&data.v[p]),
+                x.act_inv_motion(&data.a[p]),
+                x.act_inv_motion(&data.dv[p]),
+                x.act_inv_motion(&data.da[p]),
+                x.act_inv_motion(&data.vf[p]),
+            ),
+            None => (
+                Motion::ZERO,
+                Motion::ZERO,
+                Motion::ZERO,
+                Motion::ZERO,
+                Motion::ZERO,
+            ),
+        };
+        let v = xv + vj;
+        let dv = xdv - vf.cross_motion(&xv) + dvj;
+        let a = xa + v.cross_motion(&vj);
+        let da = xda - vf.cross_motion(&xa) + dv.cross_motion(&vj) + v.cross_motion(&dvj);
+        data.v[i] = v;
+        data.dv[i] = dv;
+        data.a[i] = a;
+        data.da[i] = da;
+        data.vf[i] = xvf + vf;
+    }
+    let f = &model.frames[frame];
+    let Some(b) = f.body else {
+        return (Vector3::zeros(), Vector3::zeros());
+    };
+    let xf = &f.placement;
+    let v = xf.act_inv_motion(&data.v[b]);
+    let dv = xf.act_inv_motion(&data.dv[b]);
+    let a = xf.act_inv_motion(&data.a[b]);
+    let da = xf.act_inv_motion(&data.da[b]);
+    let wf = xf.act_inv_motion(&data.vf[b]).ang;
+    // Classical acceleration in frame axes and its derivative; the frame turns with ω_f along
+    // δq, so δ(R c) = R (ω_f × c + δc).
+    let c = a.lin + v.ang.cross(&v.lin);
+    let dc = da.lin + dv.ang.cross(&v.lin) + v.ang.cross(&dv.lin);
+    let rot = data.o_m_i[b].rot * xf.rot;
+    (rot * c, rot * (wf.cross(&c) + dc))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{frame_classical_acceleration, rnea};
+    use super::*;
+    use hfpc_model::load_urdf;
+    use rand::{Rng, SeedableRng};
+
+    fn models() -> Vec<Model> {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots");
+        vec![
+            load_urdf(
+                format!("{root}/paper4dof.urdf"),
+                &["joint4=0".parse().unwrap()],
+            )
+            .unwrap(),
+            load_urdf(format!("{root}/arm7dof.urdf"), &[]).unwrap(),
+            load_urdf(format!("{root}/panda.urdf"), &[]).unwrap(),
+        ]
+    }
+
+    fn random(n: usize, rng: &mut impl Rng, a: f64) -> DVector<f64> {
+        DVector::from_fn(n, |_, _| rng.gen_range(-a..a))
+    }
+
+    /// The tangents equal central differences of RNEA and of the classical acceleration
+    /// (step 1e-6: truncation ~1e-12, rounding ~1e-10 relative).
+    #[test]
+    fn directional_derivatives_match_central_differences() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for model in models() {
+            let n = model.nv();
+            let mut data = Data::new(&model);
+            let frame = model.frame_id("tool_tip").unwrap();
+            for case in 0..20 {
+                let (q, u, w) = (
+                    random(n, &mut rng, 2.0),
+                    random(n, &mut rng, 2.0),
+                    random(n, &mut rng, 2.0),
+                );
+                let (dq, du) = (random(n, &mut rng, 1.0), random(n, &mut rng, 3.0));
+                let gravity = case % 2 == 0;
+                let mut tau = DVector::zeros(n);
+                let mut dtau = DVector::zeros(n);
+                rnea_directional_derivative(
+                    &model,
+                    &mut data,
+                    &model.inertias.clone(),
+                    gravity,
+                    &q,
+                    &u,
+                    &w,
+                    &dq,
+                    &du,
+                    &mut tau,
+                    &mut dtau,
+                );
+                let h = 1e-6;
+                let mut m2 = model.clone();
+                if !gravity {
+                    m2.gravity = Vector3::zeros();
+                }
+                let mut d2 = Data::new(&m2);
+                let value = rnea(&m2, &mut d2, &q, &u, &w).clone();
+                let plus = rnea(&m2, &mut d2, &(&q + &dq * h), &(&u + &du * h), &w).clone();
+                let minus = rnea(&m2, &mut d2, &(&q - &dq * h), &(&u - &du * h), &w).clone();
+                let fd = (plus - minus) / (2.0 * h);
+                let scale = 1.0 + fd.amax();
+                assert!((&tau - &value).amax() <= 1e-12 * (1.0 + value.amax()));
+                assert!(
+                    (&dtau - &fd).amax() <= 1e-7 * scale,
+                    "{} case {case}: {dtau} vs {fd}",
+                    model.name
+                );
+
+                let (acc, dacc) = frame_acceleration_directional_derivative(
+                    &model, &mut data, &q, &u, &dq, &du, frame,
+                );
+                let lin = |d: &mut Data, q: &DVector<f64>, u: &DVector<f64>| {
+                    frame_classical_acceleration(&model, d, q, u, frame)
+                        .fixed_rows::<3>(0)
+                        .into_owned()
+                };
+                let mut d3 = Data::new(&model);
+                let value = lin(&mut d3, &q, &u);
+                let fd = (lin(&mut d3, &(&q + &dq * h), &(&u + &du * h))
+                    - lin(&mut d3, &(&q - &dq * h), &(&u - &du * h)))
+                    / (2.0 * h);
+                assert!((acc - value).amax() <= 1e-12 * (1.0 + value.amax()));
+                assert!(
+                    (dacc - fd).amax() <= 1e-7 * (1.0 + fd.amax()),
+                    "{} case {case}: {dacc} vs {fd}",
+                    model.name
+                );
+            }
+        }
+    }
+}
