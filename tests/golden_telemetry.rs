@@ -14,7 +14,7 @@ use std::process::Command;
 
 /// SHA-256 of `telemetry.csv` of `hfpc run --config config/paper.toml --mode lockstep`.
 const PAPER_LOCKSTEP_TELEMETRY_SHA256: &str =
-    "d96d3def12923682e50a398a6650230fbe8c1fdddcc2f102fd0eaa69353b111b";
+    "945e75220aff143ecb0f31cc8a9063480da642664f9b5a7b18d925e2e19bd6d5";
 
 #[test]
 fn paper_lockstep_telemetry_is_pinned() {

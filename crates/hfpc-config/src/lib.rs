@@ -538,13 +538,6 @@ impl Config {
                 ),
             ));
         }
-        positive("controller.derivative_step_s", k.derivative_step_s)?;
-        if k.derivative_step_s >= k.period_s {
-            return Err(ConfigError::key(
-                "controller.derivative_step_s",
-                "must be shorter than controller.period_s",
-            ));
-        }
 
         let a = &self.adaptation;
         positive("adaptation.gamma", a.gamma)?;

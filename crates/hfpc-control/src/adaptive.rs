@@ -10,9 +10,10 @@
 //!    F_ce = J_c⁻ᵀ N K_T i = (F1, F2) from the measured currents;
 //! 2. position backstepping (eqs. 20–23, 31–32): e1, e2, ξ1, ξ2, a_r, α2 = Ĥ11 a_r + n̂1,
 //!    ξ3 = Ĥ11⁻¹(F1 − α2), ẍ_p,est = a_r + ξ3, q̈_est = J_c⁻¹([ẍ_p,est; 0] − J̇_c q̇);
-//! 3. derivatives along the estimated flow (t, q, q̇, q̈_est) at frozen π̂:
-//!    Ḣ_c and ṅ_c by central differences of the model at (q ± δq̇, q̇ ± δq̈_est), δ =
-//!    `controller.derivative_step_s`; ȧ_r analytically (it is affine in the reference and the
+//! 3. derivatives along the estimated flow (t, q, q̇, q̈_est) at frozen π̂, analytically:
+//!    Ḣ_c and ṅ_c from J̇_c and the tangent recursions of the model along (q̇, q̈_est)
+//!    ([`ComplianceModel::rates_along_flow`]: D̂̇, ĥ̇ and d/dt(J̇_c q̇), as Pinocchio's
+//!    derivative algorithms compute them); ȧ_r analytically (it is affine in the reference and the
 //!    errors: ȧ_r = x⃛_pd − K1ė2 − K2(ė2 + K1e2) − e2 with ė2 = ẍ_p,est − ẍ_pd), so the
 //!    reference is needed only at t, through its jerk. Then
 //!    α̇2 = Ḣ11 a_r + Ĥ11 ȧ_r + ṅ1 and w1 = α̇2 + Ḣ11ξ3 + Ĥ11(−K3ξ3 − ξ2);
@@ -25,8 +26,8 @@
 //!    predicted at the latch instant t_k + d under the held command ([`DelayCompensation`],
 //!    the only state the controller then keeps between periods);
 //! 6. adaptation signals (spec §7.5): Y_c = J_c⁻ᵀY_b(q, q̇, q̈_est), W2 = Y_c\[0:2\], W4 = Y_c\[2\],
-//!    W3 = −(∂α2/∂ẋ_p)Ĥ11⁻¹W2 with the full partial ∂α2/∂ẋ_p = −(K1 + K2)Ĥ11 + ∂n̂1/∂ẋ_p
-//!    (n̂1 is quadratic in q̇ = J_c⁻¹ẋ_c, so its central difference along J_c⁻¹e_k is exact).
+//!    W3 = −(∂α2/∂ẋ_p)Ĥ11⁻¹W2 with the full partial ∂α2/∂ẋ_p = −(K1 + K2)Ĥ11 + ∂n̂1/∂ẋ_p,
+//!    ∂n̂1/∂ẋ_p e_k the partial of n̂1 in q̇ along J_c⁻¹e_k ([`ComplianceModel::nc_velocity_partial`]).
 
 use super::backstepping::{in_plane_force_rate, stack_xi, BacksteppingGains, PositionErrors};
 use super::compliance_model::{ComplianceModel, ComplianceState};
@@ -41,9 +42,6 @@ use hfpc_dynamics::ArmDynamics;
 use hfpc_model::MotorConfig;
 use hfpc_task::{ComplianceFrame, ReferenceSample};
 use nalgebra::{DMatrix, Matrix2, RowVector2, Vector2, Vector3};
-
-/// Step of the (exact) central difference of the velocity-quadratic n̂1 in ẋ_p (m/s).
-const VELOCITY_PROBE_MPS: f64 = 0.1;
 
 /// Internals of one step, for telemetry and tests (all in the compliance frame unless noted).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -114,19 +112,16 @@ pub struct AdaptiveController {
     force: ForceLaw,
     motors: MotorInversion,
     period_s: f64,
-    delta_s: f64,
     /// Actuation-delay compensation (d > 0 only; None = spec §7.4 as written).
     delay: Option<DelayCompensation>,
     // Scratch (preallocated).
     center: ComplianceState,
-    plus: ComplianceState,
-    minus: ComplianceState,
     yc: DMatrix<f64>,
 }
 
 impl AdaptiveController {
     /// Controller for `model` (exactly 3 active joints) on the plane of `frame`, with the gains,
-    /// period and derivative step of `controller`, one motor per joint (joint order) and the
+    /// period of `controller`, one motor per joint (joint order) and the
     /// desired normal force f_d (N).
     pub fn new(
         model: Box<dyn ArmDynamics + Send>,
@@ -148,13 +143,6 @@ impl AdaptiveController {
         let gains = BacksteppingGains::from_config(controller)?;
         let force = ForceLaw::new(controller, desired_force_n)?;
         let motors = MotorInversion::new(motors, controller.period_s)?;
-        let delta = controller.derivative_step_s;
-        if !(delta.is_finite() && delta > 0.0) {
-            return Err(ControlError::config(
-                "controller.derivative_step_s",
-                format!("must be finite and > 0, got {delta}"),
-            ));
-        }
         let p = model.num_params();
         Ok(AdaptiveController {
             model,
@@ -162,11 +150,8 @@ impl AdaptiveController {
             force,
             motors,
             period_s: controller.period_s,
-            delta_s: delta,
             delay: None,
             center: ComplianceState::default(),
-            plus: ComplianceState::default(),
-            minus: ComplianceState::default(),
             yc: DMatrix::zeros(3, p),
         })
     }
@@ -333,14 +318,11 @@ impl AdaptiveController {
         let xdd_est = e.a_r + xi3;
         let qdd_est = c.jc_inv * (Vector3::new(xdd_est.x, xdd_est.y, 0.0) - c.jc_dot_qd);
 
-        // 3. Derivatives along the estimated flow (1, q̇, q̈_est) at frozen π̂.
-        let d = self.delta_s;
-        self.model
-            .evaluate(&(q + qd * d), &(qd + qdd_est * d), params, &mut self.plus)?;
-        self.model
-            .evaluate(&(q - qd * d), &(qd - qdd_est * d), params, &mut self.minus)?;
-        let hc_dot = (self.plus.hc - self.minus.hc) / (2.0 * d);
-        let nc_dot = (self.plus.nc - self.minus.nc) / (2.0 * d);
+        // 3. Derivatives along the estimated flow (1, q̇, q̈_est) at frozen π̂, analytically.
+        let jc_dot = self.model.jc_dot(&q, &qd);
+        let (hc_dot, nc_dot) = self
+            .model
+            .rates_along_flow(&q, &qd, &qdd_est, &c, &jc_dot, params);
         let h11_dot: Matrix2<f64> = hc_dot.fixed_view::<2, 2>(0, 0).into_owned();
         let h21_dot: RowVector2<f64> = hc_dot.fixed_view::<1, 2>(2, 0).into_owned();
         let a_r_dot = e.a_r_rate(&xdd_est, &r.acceleration_mps2, &r.jerk_mps3, &g);
@@ -356,7 +338,6 @@ impl AdaptiveController {
 
         // 5. Motor inversion over one period (spec §7.4).
         let w = Vector3::new(w1.x, w1.y, w2);
-        let jc_dot = self.model.jc_dot(&q, &qd);
         let tau_rate = c.jc.transpose() * w + jc_dot.transpose() * f_ce;
         let mut out = ControlOutput {
             dof: CONTROLLED_JOINTS,
@@ -380,10 +361,11 @@ impl AdaptiveController {
         // ∂α2/∂ẋ_p = −(K1 + K2)Ĥ11 + ∂n̂1/∂ẋ_p.
         let mut dalpha_dxp = h11 * (-(g.k1 + g.k2));
         for k in 0..2 {
-            let dir = c.jc_inv.column(k) * VELOCITY_PROBE_MPS;
-            let n_plus = self.model.nc_at_velocity(&q, &(qd + dir), &c, params);
-            let n_minus = self.model.nc_at_velocity(&q, &(qd - dir), &c, params);
-            let col = (n_plus - n_minus).xy() / (2.0 * VELOCITY_PROBE_MPS);
+            let dir: Vector3<f64> = c.jc_inv.column(k).into_owned();
+            let col = self
+                .model
+                .nc_velocity_partial(&q, &qd, &dir, &c, params)
+                .xy();
             dalpha_dxp[(0, k)] += col.x;
             dalpha_dxp[(1, k)] += col.y;
         }

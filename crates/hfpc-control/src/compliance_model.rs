@@ -72,6 +72,12 @@ pub struct ComplianceModel {
     jv: DMatrix<f64>,
     jv_dot: DMatrix<f64>,
     jv_dot_qd: Vector3<f64>,
+    // Directions and torques of the analytic derivatives.
+    dq: DVector<f64>,
+    du: DVector<f64>,
+    w: DVector<f64>,
+    tau: DVector<f64>,
+    dtau: DVector<f64>,
 }
 
 impl std::fmt::Debug for ComplianceModel {
@@ -117,6 +123,11 @@ impl ComplianceModel {
             jv: DMatrix::zeros(3, n),
             jv_dot: DMatrix::zeros(3, n),
             jv_dot_qd: Vector3::zeros(),
+            dq: DVector::zeros(n),
+            du: DVector::zeros(n),
+            w: DVector::zeros(n),
+            tau: DVector::zeros(n),
+            dtau: DVector::zeros(n),
         })
     }
 
@@ -254,6 +265,126 @@ impl ComplianceModel {
         base.jc_inv.transpose() * (h_hat - base.d_hat * (base.jc_inv * jc_dot_qd))
     }
 
+    /// Time derivatives of Ĥ_c and n̂_c along the flow (q̇, q̈) = (`qd`, `qdd`) at frozen π̂
+    /// (spec §7.2–7.3), analytically, at (q, q̇) = those `base` was evaluated at with
+    /// `jc_dot` = J̇_c(q, q̇) ([`Self::jc_dot`]). With A = J_c⁻¹, Ȧ = −A J̇_c A:
+    /// Ḣ_c = ȦᵀD̂A + AᵀD̂̇A + AᵀD̂Ȧ and, with r = ĥ − D̂ A J̇_c q̇,
+    /// ṅ_c = Ȧᵀr + Aᵀ(ĥ̇ − D̂̇ A J̇_c q̇ − D̂ Ȧ J̇_c q̇ − D̂ A d/dt(J̇_c q̇)), where D̂̇ e_j, ĥ̇ and
+    /// d/dt(J̇_v q̇) = J̈_v q̇ + J̇_v q̈ come from the tangent recursions of the model
+    /// ([`ArmDynamics::base_torque_derivative`], [`ArmDynamics::tool_acceleration_derivative`]).
+    /// Returns (Ḣ_c, ṅ_c); Ḣ_c is symmetrized like Ĥ_c.
+    pub fn rates_along_flow(
+        &mut self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        qdd: &Vector3<f64>,
+        base: &ComplianceState,
+        jc_dot: &Matrix3<f64>,
+        params: &[f64],
+    ) -> (Matrix3<f64>, Vector3<f64>) {
+        self.load(q, qd);
+        for k in 0..3 {
+            self.dq[k] = qd[k];
+            self.du[k] = 0.0;
+        }
+        // D̂̇ e_j: the derivative of the gravity-free torque at (u, w) = (0, e_j) along (q̇, 0).
+        let mut d_dot = Matrix3::zeros();
+        for j in 0..3 {
+            self.w.fill(0.0);
+            self.w[j] = 1.0;
+            self.model.base_torque_derivative(
+                params,
+                false,
+                &self.q,
+                &self.zeros,
+                &self.w,
+                &self.dq,
+                &self.du,
+                &mut self.tau,
+                &mut self.dtau,
+            );
+            for r in 0..3 {
+                d_dot[(r, j)] = self.dtau[r];
+            }
+        }
+        let d_dot = (d_dot + d_dot.transpose()) * 0.5;
+        // ĥ̇ along (q̇, q̈) at (u, w) = (q̇, 0).
+        for k in 0..3 {
+            self.du[k] = qdd[k];
+        }
+        self.w.fill(0.0);
+        self.model.base_torque_derivative(
+            params,
+            true,
+            &self.q,
+            &self.qd,
+            &self.w,
+            &self.dq,
+            &self.du,
+            &mut self.tau,
+            &mut self.dtau,
+        );
+        let h_dot = Vector3::new(self.dtau[0], self.dtau[1], self.dtau[2]);
+        let mut acc = Vector3::zeros();
+        let mut dacc = Vector3::zeros();
+        self.model.tool_acceleration_derivative(
+            &self.q, &self.qd, &self.dq, &self.du, &mut acc, &mut dacc,
+        );
+        let jdq_dot = self.frame.rotation * dacc;
+        let a = &base.jc_inv;
+        let a_dot = -(a * jc_dot * a);
+        let d = &base.d_hat;
+        let hc_dot =
+            a_dot.transpose() * d * a + a.transpose() * d_dot * a + a.transpose() * d * a_dot;
+        let hc_dot = (hc_dot + hc_dot.transpose()) * 0.5;
+        let jdq = &base.jc_dot_qd;
+        let r = base.h_hat - d * (a * jdq);
+        let r_dot = h_dot - d_dot * (a * jdq) - d * (a_dot * jdq) - d * (a * jdq_dot);
+        let nc_dot = a_dot.transpose() * r + a.transpose() * r_dot;
+        (hc_dot, nc_dot)
+    }
+
+    /// The partial of n̂_c in q̇ along `dir` at (q, q̇) = those of `base`, analytically:
+    /// Aᵀ(∂ĥ/∂q̇·dir − D̂ A ∂(J̇_c q̇)/∂q̇·dir) (D̂ and J_c do not depend on q̇).
+    pub fn nc_velocity_partial(
+        &mut self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        dir: &Vector3<f64>,
+        base: &ComplianceState,
+        params: &[f64],
+    ) -> Vector3<f64> {
+        self.load(q, qd);
+        for k in 0..3 {
+            self.du[k] = dir[k];
+        }
+        self.w.fill(0.0);
+        self.model.base_torque_derivative(
+            params,
+            true,
+            &self.q,
+            &self.qd,
+            &self.w,
+            &self.zeros,
+            &self.du,
+            &mut self.tau,
+            &mut self.dtau,
+        );
+        let dh = Vector3::new(self.dtau[0], self.dtau[1], self.dtau[2]);
+        let mut acc = Vector3::zeros();
+        let mut dacc = Vector3::zeros();
+        self.model.tool_acceleration_derivative(
+            &self.q,
+            &self.qd,
+            &self.zeros,
+            &self.du,
+            &mut acc,
+            &mut dacc,
+        );
+        let djdq = self.frame.rotation * dacc;
+        base.jc_inv.transpose() * (dh - base.d_hat * (base.jc_inv * djdq))
+    }
+
     /// J̇_c = R_c J̇_v(q, q̇) (spec §7.4).
     pub fn jc_dot(&mut self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Matrix3<f64> {
         self.load(q, qd);
@@ -313,5 +444,86 @@ impl ComplianceModel {
     ) -> Result<(), ControlError> {
         self.load(q, qd);
         self.kinematics(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::{paper_config, repo_path};
+    use hfpc_dynamics::Arm;
+    use hfpc_task::Plane;
+
+    fn model() -> ComplianceModel {
+        let cfg = paper_config();
+        let arm = Arm::from_files(
+            &repo_path("config/robots/paper4dof.urdf"),
+            &["joint4=0".parse().unwrap()],
+            Some("tool_tip"),
+            Some(&repo_path("config/robots/paper4dof.base_params.toml")),
+        )
+        .unwrap();
+        let plane = Plane::new(cfg.task.plane_normal, cfg.task.plane_offset).unwrap();
+        let frame = ComplianceFrame::new(&plane, Vector3::from(cfg.task.triangle_centroid_m));
+        ComplianceModel::new(Box::new(arm), frame).unwrap()
+    }
+
+    /// The analytic Ḣ_c, ṅ_c and ∂n̂_c/∂q̇ (tangent recursions of the URDF model) against the
+    /// central differences the controller used before: evaluate at (q ± δq̇, q̇ ± δq̈) with
+    /// δ = 1e-5 s (truncation ~δ² relative), and n̂_c at q̇ ± dir (exact: n̂_c is quadratic in
+    /// q̇), with the true parameters and a 30 %-off prior.
+    #[test]
+    fn analytic_rates_match_central_differences() {
+        let mut m = model();
+        let pi = m.true_params().to_vec();
+        let prior: Vec<f64> = pi.iter().map(|p| p * 1.3).collect();
+        let states = [
+            (
+                Vector3::new(0.342782, -2.677945, 0.618335),
+                Vector3::new(0.05, -0.4, 0.3),
+                Vector3::new(1.8, 0.1, -0.9),
+            ),
+            (
+                Vector3::new(0.30, -2.5, 0.8),
+                Vector3::new(-0.2, 0.6, -0.5),
+                Vector3::new(-3.0, 2.0, 4.0),
+            ),
+        ];
+        for params in [&pi, &prior] {
+            for (q, qd, qdd) in states {
+                let mut c = ComplianceState::default();
+                m.evaluate(&q, &qd, params, &mut c).unwrap();
+                let jc_dot = m.jc_dot(&q, &qd);
+                let (hc_dot, nc_dot) = m.rates_along_flow(&q, &qd, &qdd, &c, &jc_dot, params);
+                let d = 1e-5;
+                let (mut plus, mut minus) =
+                    (ComplianceState::default(), ComplianceState::default());
+                m.evaluate(&(q + qd * d), &(qd + qdd * d), params, &mut plus)
+                    .unwrap();
+                m.evaluate(&(q - qd * d), &(qd - qdd * d), params, &mut minus)
+                    .unwrap();
+                let hc_fd = (plus.hc - minus.hc) / (2.0 * d);
+                let nc_fd = (plus.nc - minus.nc) / (2.0 * d);
+                assert!(
+                    (hc_dot - hc_fd).norm() <= 1e-6 * (1.0 + hc_fd.norm()),
+                    "Ḣ_c {hc_dot} vs {hc_fd}"
+                );
+                assert!(
+                    (nc_dot - nc_fd).norm() <= 1e-6 * (1.0 + nc_fd.norm()),
+                    "ṅ_c {nc_dot} vs {nc_fd}"
+                );
+                for k in 0..3 {
+                    let dir: Vector3<f64> = c.jc_inv.column(k).into_owned() * 0.1;
+                    let partial = m.nc_velocity_partial(&q, &qd, &dir, &c, params);
+                    let fd = (m.nc_at_velocity(&q, &(qd + dir), &c, params)
+                        - m.nc_at_velocity(&q, &(qd - dir), &c, params))
+                        / 2.0;
+                    assert!(
+                        (partial - fd).norm() <= 1e-9 * (1.0 + fd.norm()),
+                        "∂n̂_c/∂q̇ {partial} vs {fd}"
+                    );
+                }
+            }
+        }
     }
 }

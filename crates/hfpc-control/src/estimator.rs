@@ -371,7 +371,6 @@ mod tests {
             k2_per_s: 40.0,
             k3_per_s: 40.0,
             force_gain: 4.0,
-            derivative_step_s: 1e-4,
         }
     }
 

@@ -33,13 +33,6 @@ pub struct ControllerConfig {
     pub k3_per_s: f64,
     /// Force gain k_F (the paper's K_p, eq. 28), dimensionless, > 0 (condition 30).
     pub force_gain: f64,
-    /// Step of the central differences along the estimated flow (s).
-    #[serde(default = "default_derivative_step")]
-    pub derivative_step_s: f64,
-}
-
-fn default_derivative_step() -> f64 {
-    1e-4
 }
 
 /// Parameter adaptation (spec §7.5).

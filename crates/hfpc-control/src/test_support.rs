@@ -129,6 +129,53 @@ impl ArmDynamics for ClosedFormArm {
     fn base_params(&self) -> &[f64] {
         &self.pi
     }
+    // The closed form has no tangent recursion: central differences of its exact
+    // expressions (step 1e-6, truncation ~1e-12; τ̂ is quadratic in u, so exact there).
+    fn base_torque_derivative(
+        &mut self,
+        params: &[f64],
+        gravity: bool,
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        w: &DVector<f64>,
+        dq: &DVector<f64>,
+        du: &DVector<f64>,
+        tau: &mut DVector<f64>,
+        dtau: &mut DVector<f64>,
+    ) {
+        let pi = nalgebra::Vector5::from_column_slice(params);
+        let torque = |q: &Vector3<f64>, u: &Vector3<f64>| {
+            let t = self.c.regressor(q, u, &Self::v3(w)) * pi;
+            if gravity {
+                t
+            } else {
+                t - self.c.regressor(q, &Vector3::zeros(), &Vector3::zeros()) * pi
+            }
+        };
+        let (q, u, dq, du) = (Self::v3(q), Self::v3(u), Self::v3(dq), Self::v3(du));
+        let h = 1e-6;
+        tau.copy_from(&torque(&q, &u));
+        dtau.copy_from(
+            &((torque(&(q + dq * h), &(u + du * h)) - torque(&(q - dq * h), &(u - du * h)))
+                / (2.0 * h)),
+        );
+    }
+    fn tool_acceleration_derivative(
+        &mut self,
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        dq: &DVector<f64>,
+        du: &DVector<f64>,
+        acc: &mut Vector3<f64>,
+        dacc: &mut Vector3<f64>,
+    ) {
+        let accel = |q: &Vector3<f64>, u: &Vector3<f64>| self.jv_dot(q, u) * u;
+        let (q, u, dq, du) = (Self::v3(q), Self::v3(u), Self::v3(dq), Self::v3(du));
+        let h = 1e-6;
+        *acc = accel(&q, &u);
+        *dacc =
+            (accel(&(q + dq * h), &(u + du * h)) - accel(&(q - dq * h), &(u - du * h))) / (2.0 * h);
+    }
 }
 
 /// A file of the repository (this crate lives two levels below its root).
