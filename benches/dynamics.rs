@@ -460,9 +460,9 @@ fn main() {
         }
     }
     println!(
-        "\nCRBA: hfpc writes the full symmetric D(q) (world-frame composite inertias, both \
-         triangles); Pinocchio's crba fills the upper triangle only, so the \"+ symmetrize\" row \
-         is the like-for-like output."
+        "\nCRBA: hfpc writes the full symmetric D(q) (composite inertias in the body frames, as \
+         Pinocchio's default crba, both triangles); Pinocchio's crba fills the upper triangle \
+         only, so the \"+ symmetrize\" row is the like-for-like output."
     );
     println!("machine at end: {}", machine_state());
     if let Some(why) = failed {

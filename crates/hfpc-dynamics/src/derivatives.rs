@@ -89,8 +89,7 @@ pub fn rnea_directional_derivative(
         data.a[i] = a;
         data.da[i] = da;
     }
-    for i in 0..n {
-        let ine = &inertias[i];
+    for (i, ine) in inertias.iter().enumerate() {
         let (v, dv, a, da) = (data.v[i], data.dv[i], data.a[i], data.da[i]);
         let iv = ine.mul_motion(&v);
         data.f[i] = ine.mul_motion(&a) + v.cross_force(&iv);
