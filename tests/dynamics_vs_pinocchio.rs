@@ -1,6 +1,8 @@
 //! Every dynamics quantity against Pinocchio (tests/fixtures/pinocchio_<robot>.json, made by
 //! tests/fixtures/pinocchio_reference.py): paper4dof (4 joints, and locked at joint4 = 0),
-//! arm6dof (UR5-like) and arm7dof (Panda-like, full inertia tensors), config/robots/.
+//! arm6dof (UR5-like) and arm7dof (Panda-like, full inertia tensors), and the public
+//! descriptions of the UR5 (ur_description) and the Franka Panda with its hand
+//! (franka_description), config/robots/ur5.urdf and panda.urdf.
 //! Tolerance: |a − b| ≤ 1e-9 · max(1, |b|).
 
 use hfpc_dynamics::{
@@ -14,6 +16,9 @@ use nalgebra::{DMatrix, DVector};
 use serde_json::Value;
 
 const TOL: f64 = 1e-9;
+/// D(q) comes from the same recursion as Pinocchio's default `crba` (composite inertias in the
+/// body frames), so it agrees to rounding: measured ≤ 2e-15 relative on these fixtures.
+const M_TOL: f64 = 1e-12;
 
 fn fixture(robot: &str) -> Value {
     let path = format!(
@@ -38,10 +43,14 @@ fn matrix(v: &Value) -> DMatrix<f64> {
 }
 
 fn check(what: &str, case: usize, got: &[f64], expect: &[f64]) {
+    check_tol(what, case, got, expect, TOL)
+}
+
+fn check_tol(what: &str, case: usize, got: &[f64], expect: &[f64], tol: f64) {
     assert_eq!(got.len(), expect.len(), "{what}: length");
     for (k, (a, b)) in got.iter().zip(expect).enumerate() {
         assert!(
-            (a - b).abs() <= TOL * b.abs().max(1.0),
+            (a - b).abs() <= tol * b.abs().max(1.0),
             "{what} case {case} entry {k}: hfpc {a:e} vs pinocchio {b:e}"
         );
     }
@@ -90,7 +99,10 @@ fn all_quantities_match_pinocchio(robot: &str) -> usize {
         for (ci, c) in cases.iter().enumerate() {
             let (q, qd, qdd) = (vector(&c["q"]), vector(&c["qd"]), vector(&c["qdd"]));
             let m = crba(&model, &mut data, &q).clone();
-            check_m("M", ci, &m, &matrix(&c["M"]));
+            let expect_m = matrix(&c["M"]);
+            let (g_m, e_m): (Vec<f64>, Vec<f64>) =
+                m.iter().copied().zip(expect_m.iter().copied()).unzip();
+            check_tol("M", ci, &g_m, &e_m, M_TOL);
             let g = compute_generalized_gravity(&model, &mut data, &q).clone();
             check("g", ci, g.as_slice(), vector(&c["g"]).as_slice());
             let h = nonlinear_effects(&model, &mut data, &q, &qd).clone();
@@ -170,4 +182,14 @@ fn arm6dof_matches_pinocchio() {
 #[test]
 fn arm7dof_matches_pinocchio() {
     assert!(all_quantities_match_pinocchio("arm7dof") >= 50);
+}
+
+#[test]
+fn ur5_matches_pinocchio() {
+    assert!(all_quantities_match_pinocchio("ur5") >= 50);
+}
+
+#[test]
+fn panda_matches_pinocchio() {
+    assert!(all_quantities_match_pinocchio("panda") >= 50);
 }
