@@ -157,7 +157,10 @@ fn viewer_bench_measures_both_arms_of_one_run_and_the_client_receives() {
     }
     // 0, or 4 when a stall of the shared host latched a fault (reported, not hidden).
     let code = v["run_exit_code"].as_i64();
-    assert!(code == Some(0) || (code == Some(4) && !v["run_fault"].is_null()), "{v:#}");
+    assert!(
+        code == Some(0) || (code == Some(4) && !v["run_fault"].is_null()),
+        "{v:#}"
+    );
     for arm in ["with_viewer", "without_viewer"] {
         assert!(v[arm]["windows"].as_u64().unwrap_or(0) >= 2, "{arm}: {v:#}");
         assert!(

@@ -41,6 +41,21 @@ fn names() -> Vec<String> {
     out
 }
 
+/// The `name`, `link` attribute values of an edited file (the names a refusal may quote).
+fn edited_names(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for key in ["name=\"", "link=\""] {
+        let mut rest = text;
+        while let Some(k) = rest.find(key) {
+            rest = &rest[k + key.len()..];
+            if let Some(len) = rest.find('"') {
+                out.push(rest[..len].to_string());
+            }
+        }
+    }
+    out
+}
+
 fn hostile() -> impl Strategy<Value = String> {
     prop_oneof![
         Just("nan".to_string()),
@@ -127,15 +142,29 @@ fn apply(edits: &[Edit]) -> String {
     text
 }
 
+/// A fixed seed, so that every run (CI included) tries the same inputs;
+/// `PROPTEST_RNG_SEED=<n>` explores others.
+fn seed() -> proptest::test_runner::RngSeed {
+    let n = std::env::var("PROPTEST_RNG_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0x5eed);
+    proptest::test_runner::RngSeed::Fixed(n)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 300, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 300, failure_persistence: None, rng_seed: seed(), ..ProptestConfig::default() })]
 
     #[test]
     fn any_edited_robot_file_is_loaded_or_refused_naming_the_element(edits in prop::collection::vec(edit(), 1..4)) {
         let text = apply(&edits);
         if let Err(e) = load_urdf_str(&text, &[]) {
             let msg = e.to_string();
-            let named = names().iter().any(|n| msg.contains(&format!("'{n}'")));
+            // An edit may rename an element: the refusal then names it by its new name.
+            let named = names()
+                .iter()
+                .chain(edited_names(&text).iter())
+                .any(|n| msg.contains(&format!("'{n}'")));
             let whole_model = matches!(
                 e,
                 ModelError::Parse { .. } | ModelError::NoActiveJoints | ModelError::NoLinks { .. }
