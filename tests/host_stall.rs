@@ -17,8 +17,6 @@ mod common;
 use common::*;
 use hfpc_bus::*;
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 const BOUND: Duration = Duration::from_secs(60);
@@ -144,80 +142,6 @@ fn all_services_stopped_together_for_80_ms_ride_through() {
     run_with_host_stall(Duration::from_millis(80));
 }
 
-/// Every `<root>/applied_voltage` sample of the plant, recorded in a thread.
-struct Applied {
-    log: Arc<Mutex<Vec<MotorCommand>>>,
-    stop: Arc<AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl Applied {
-    fn new(prefix: &str) -> Applied {
-        let log = Arc::new(Mutex::new(Vec::<MotorCommand>::new()));
-        let stop = Arc::new(AtomicBool::new(false));
-        let (l, st, prefix) = (log.clone(), stop.clone(), prefix.to_string());
-        let (tx, rx) = std::sync::mpsc::channel();
-        let thread = std::thread::spawn(move || {
-            let node = create_node("hfpc-test-applied", Some(&prefix)).unwrap();
-            let names = ServiceNames::new(ROOT);
-            let service = open_latest::<MotorCommand>(&node, &names.applied_voltage()).unwrap();
-            let sub = create_subscriber_with_buffer(&service, RECORDER_BUFFER_DEPTH).unwrap();
-            tx.send(()).unwrap();
-            while !st.load(Ordering::Relaxed) {
-                while let Some(m) = take_next(&sub).unwrap() {
-                    let mut v = l.lock().unwrap();
-                    if v.last().map(|x| x.header.seq) != Some(m.header.seq) {
-                        v.push(m);
-                    }
-                }
-                std::thread::sleep(Duration::from_micros(250));
-            }
-        });
-        rx.recv().unwrap();
-        Applied {
-            log,
-            stop,
-            thread: Some(thread),
-        }
-    }
-    fn snapshot(&self) -> Vec<MotorCommand> {
-        self.log.lock().unwrap().clone()
-    }
-    fn wait_for(&self, after_seq: u64, pred: impl Fn(&MotorCommand) -> bool) -> MotorCommand {
-        let start = Instant::now();
-        loop {
-            if let Some(m) = self
-                .log
-                .lock()
-                .unwrap()
-                .iter()
-                .find(|m| m.header.seq > after_seq && pred(m))
-            {
-                return *m;
-            }
-            assert!(start.elapsed() < BOUND, "applied voltage: not reached");
-            std::thread::sleep(Duration::from_millis(1));
-        }
-    }
-}
-
-impl Drop for Applied {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-fn is_zero(m: &MotorCommand) -> bool {
-    m.enable == 0 && m.voltage_v.iter().all(|&u| u == 0.0)
-}
-
-fn is_driving(m: &MotorCommand) -> bool {
-    m.enable == 1 && m.answers_seq > 0 && m.voltage_v[..3].iter().any(|&u| u != 0.0)
-}
-
 #[test]
 fn the_controller_stopped_alone_is_a_dead_peer_and_trips_the_watchdog() {
     let _host = realtime_host();
@@ -238,7 +162,7 @@ fn the_controller_stopped_alone_is_a_dead_peer_and_trips_the_watchdog() {
     w.wait_for(Role::Plant, BOUND, |d| {
         d.service_state() == ServiceState::Running && d.cycles > 500
     });
-    applied.wait_for(0, is_driving);
+    applied.wait_for(BOUND, 0, is_driving);
     let watchdog = 20_u64;
     let seq_at_stop = applied.snapshot().last().unwrap().header.seq;
     signal(&g.0[1], libc::SIGSTOP);
@@ -246,7 +170,7 @@ fn the_controller_stopped_alone_is_a_dead_peer_and_trips_the_watchdog() {
     signal(&g.0[1], libc::SIGCONT);
     let p = w.wait_for(Role::Plant, BOUND, |d| d.fault_bits & FAULT_WATCHDOG != 0);
     assert_eq!(p.last_fault, FAULT_WATCHDOG);
-    let zero = applied.wait_for(seq_at_stop, is_zero);
+    let zero = applied.wait_for(BOUND, seq_at_stop, is_zero);
     let log = applied.snapshot();
     let last_driven = log
         .iter()

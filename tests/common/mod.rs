@@ -433,3 +433,91 @@ fn assert_contract_is_current(test: &str) {
          ({repo}); reinstall it: {PIP_CONTRACT}"
     );
 }
+
+/// Records the plant's `<root>/applied_voltage` samples in a thread, every one of them (a
+/// recorder's buffer: a stall of this thread up to that many periods loses none).
+pub struct Applied {
+    log: std::sync::Arc<std::sync::Mutex<Vec<MotorCommand>>>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Applied {
+    pub fn new(prefix: &str) -> Applied {
+        let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::<MotorCommand>::new()));
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (l, st, prefix) = (log.clone(), stop.clone(), prefix.to_string());
+        let (tx, rx) = std::sync::mpsc::channel();
+        let thread = std::thread::spawn(move || {
+            let node = create_node("hfpc-test-applied", Some(&prefix)).unwrap();
+            let names = ServiceNames::new(ROOT);
+            let service = open_latest::<MotorCommand>(&node, &names.applied_voltage()).unwrap();
+            let sub = create_subscriber_with_buffer(&service, RECORDER_BUFFER_DEPTH).unwrap();
+            tx.send(()).unwrap();
+            while !st.load(std::sync::atomic::Ordering::Relaxed) {
+                while let Some(m) = take_next(&sub).unwrap() {
+                    let mut v = l.lock().unwrap();
+                    if v.last().map(|x| x.header.seq) != Some(m.header.seq) {
+                        v.push(m);
+                    }
+                }
+                std::thread::sleep(Duration::from_micros(250));
+            }
+        });
+        rx.recv().unwrap();
+        Applied {
+            log,
+            stop,
+            thread: Some(thread),
+        }
+    }
+    pub fn snapshot(&self) -> Vec<MotorCommand> {
+        self.log.lock().unwrap().clone()
+    }
+    pub fn last(&self) -> Option<MotorCommand> {
+        self.log.lock().unwrap().last().copied()
+    }
+    /// The first recorded sample after `after_seq` that satisfies `pred` (bounded wait).
+    pub fn wait_for(
+        &self,
+        bound: Duration,
+        after_seq: u64,
+        pred: impl Fn(&MotorCommand) -> bool,
+    ) -> MotorCommand {
+        let start = Instant::now();
+        loop {
+            if let Some(m) = self
+                .log
+                .lock()
+                .unwrap()
+                .iter()
+                .find(|m| m.header.seq > after_seq && pred(m))
+            {
+                return *m;
+            }
+            assert!(
+                start.elapsed() < bound,
+                "applied voltage: condition not reached within {bound:?}: {:?}",
+                self.last()
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+}
+
+impl Drop for Applied {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+pub fn is_zero(m: &MotorCommand) -> bool {
+    m.enable == 0 && m.voltage_v.iter().all(|&u| u == 0.0)
+}
+
+pub fn is_driving(m: &MotorCommand) -> bool {
+    m.enable == 1 && m.answers_seq > 0 && m.voltage_v[..3].iter().any(|&u| u != 0.0)
+}

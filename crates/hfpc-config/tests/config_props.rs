@@ -71,18 +71,9 @@ fn key(all: Vec<String>) -> impl Strategy<Value = String> {
     ]
 }
 
-/// A fixed seed, so that every run (CI included) tries the same inputs;
-/// `PROPTEST_RNG_SEED=<n>` explores others.
-fn seed() -> proptest::test_runner::RngSeed {
-    let n = std::env::var("PROPTEST_RNG_SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0x5eed);
-    proptest::test_runner::RngSeed::Fixed(n)
-}
-
+// A fixed seed: every run, CI included, tries the same inputs (change it to explore others).
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, rng_seed: seed(), ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed), ..ProptestConfig::default() })]
 
     #[test]
     fn any_override_of_any_key_is_loaded_or_refused_naming_the_key(k in key(keys()), v in value()) {

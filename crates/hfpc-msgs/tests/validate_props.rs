@@ -89,18 +89,9 @@ fn claim_holds(r: &Refusal, value: impl Fn(&str, usize) -> Option<f64>, h: &Head
     }
 }
 
-/// A fixed seed, so that every run (CI included) tries the same inputs;
-/// `PROPTEST_RNG_SEED=<n>` explores others.
-fn seed() -> proptest::test_runner::RngSeed {
-    let n = std::env::var("PROPTEST_RNG_SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0x5eed);
-    proptest::test_runner::RngSeed::Fixed(n)
-}
-
+// A fixed seed: every run, CI included, tries the same inputs (change it to explore others).
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 400, failure_persistence: None, rng_seed: seed(), ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 400, failure_persistence: None, rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed), ..ProptestConfig::default() })]
 
     #[test]
     fn joint_state(h in header(), n in count(N), q in floats::<MAX_JOINTS>(), qd in floats::<MAX_JOINTS>(), i in floats::<MAX_JOINTS>()) {
