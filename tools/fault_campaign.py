@@ -58,25 +58,50 @@ def now_ns() -> int:
     return time.monotonic_ns()  # CLOCK_MONOTONIC, the plant's clock
 
 
+def open_node(prefix: str, name: str):
+    """A node under the campaign's own iceoryx2 prefix (signals left to this script)."""
+    cfg = iox2.config.default()
+    cfg.global_cfg.prefix = iox2.FileName.new(prefix)
+    return (iox2.NodeBuilder.new().name(iox2.NodeName.new(name))
+            .config(cfg).signal_handling_mode(iox2.SignalHandlingMode.Disabled)
+            .create(iox2.ServiceType.Ipc))
+
+
+def open_latest(node, name, t):
+    """A data service with the bus's latest-value QoS (docs/bus.md)."""
+    return hc.latest_value(node.service_builder(iox2.ServiceName.new(name))
+                           .publish_subscribe(t)).open_or_create()
+
+
+def open_event(node, name, b=hc.event):
+    return b(node.service_builder(iox2.ServiceName.new(name)).event()).open_or_create()
+
+
+def receive_all(sub, t):
+    """Every message waiting on `sub`, oldest first, copied out of shared memory."""
+    out = []
+    while True:
+        s = sub.receive()
+        if s is None:
+            return out
+        m = t()
+        ctypes.memmove(ctypes.byref(m), s.payload(), ctypes.sizeof(m))
+        out.append(m)
+        del s
+
+
 class Rogue:
     """The controller's ports, opened as the real controller opens them, plus observers."""
 
     def __init__(self, prefix: str):
-        cfg = iox2.config.default()
-        cfg.global_cfg.prefix = iox2.FileName.new(prefix)
-        self.node = (iox2.NodeBuilder.new().name(iox2.NodeName.new("hfpc-rogue"))
-                     .config(cfg).signal_handling_mode(iox2.SignalHandlingMode.Disabled)
-                     .create(iox2.ServiceType.Ipc))
+        self.node = open_node(prefix, "hfpc-rogue")
         self.names = hc.ServiceNames(ROOT)
-
-        def latest(name, t):
-            return hc.latest_value(self.node.service_builder(iox2.ServiceName.new(name))
-                                   .publish_subscribe(t)).open_or_create()
+        self.latest = lambda name, t: open_latest(self.node, name, t)
+        latest = self.latest
 
         def event(name, b=hc.event):
-            return b(self.node.service_builder(iox2.ServiceName.new(name)).event()).open_or_create()
+            return open_event(self.node, name, b)
 
-        self.latest = latest
         self.cmd_service = latest(self.names.motor_command(), hc.MotorCommand)
         self.cmd_pub = self.cmd_service.publisher_builder().create()
         self.cmd_notifier = event(self.names.motor_command()).notifier_builder().create()
@@ -320,7 +345,7 @@ def wait_ready(rogue, proc, timeout_s=30.0):
 def summarize(name, rows, expect):
     ok_rows = [x for x in rows if x["survived"] and x["invalid_applied"] == 0
                and (expect != "refuse" or x["refused"] > 0)
-               and (expect != "ignore" or x.get("missed", 1) > 0)
+               and (expect not in ("ignore", "stale") or x.get("missed", 1) > 0)
                and x["safe_ms"] is not None]
     safe = [x["safe_ms"] for x in rows if x["safe_ms"] is not None]
     unmet = []
@@ -331,6 +356,8 @@ def summarize(name, rows, expect):
                                 ("invalid applied", x["invalid_applied"] > 0),
                                 ("no refusal counted", expect == "refuse" and x["refused"] == 0),
                                 ("no miss counted", expect == "ignore" and x.get("missed", 1) == 0),
+                                ("no stale input counted",
+                                 expect == "stale" and x.get("missed", 1) == 0),
                                 ("no safe state seen", x["safe_ms"] is None)) if bad]
         unmet.append(", ".join(why))
     return {
@@ -345,24 +372,272 @@ def summarize(name, rows, expect):
         "safe_ms_max": max(safe) if safe else None,
         "refused": sum(x["refused"] for x in rows),
         "missed": sum(x.get("missed", 0) for x in rows),
-        "enables_max": max((x.get("enables", 0) for x in rows), default=0),
+        "enables_max": max((x.get("enables") or 0 for x in rows), default=0),
         "expect": expect,
     }
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--bin-dir", required=True)
-    ap.add_argument("--config", required=True)
-    ap.add_argument("--tries", type=int, default=20)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--json")
-    ap.add_argument("--markdown")
-    a = ap.parse_args()
-    rng = random.Random(a.seed)
-    iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
-    prefix = f"hfpcf_{os.getpid()}_{a.seed}_"
-    logdir = tempfile.mkdtemp(prefix="hfpc_faults_")
+# --- A rogue plant against a real controller ---------------------------------------------------
+
+#: The controller's faults (`FAULT_*` of the diagnostics).
+FAULT_STALE_INPUT = 64
+FAULT_BAD_INPUT = 128
+
+
+def capture_start_state(a, prefix, log):
+    """The real plant's first sample (the arm at rest in contact, docs/spec.md): the state the
+    rogue plant reports, so that the controller computes a real command from it."""
+    proc = start_plant(a, prefix, log)
+    rogue = Rogue(prefix)
+    fs_sub = rogue.latest(rogue.names.force_sensor(), hc.ForceSensor).subscriber_builder() \
+        .buffer_size(1).create()
+    js = fs = None
+    try:
+        if wait_ready(rogue, proc):
+            end = time.monotonic() + 10.0
+            while (js is None or fs is None) and time.monotonic() < end:
+                js = rogue.poll() or js
+                fs = (receive_all(fs_sub, hc.ForceSensor) or [fs])[-1]
+                if js is not None and fs is not None and fs.header.seq != js.header.seq:
+                    fs = None
+                time.sleep(0.001)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        del fs_sub
+        rogue = None
+        release_prefix(prefix)
+    return js, fs
+
+
+class RoguePlant:
+    """The plant's ports, opened as the real plant opens them, publishing the real plant's
+    start state at the plant period; records every command and the controller's diagnostics."""
+
+    def __init__(self, prefix, js0, fs0):
+        self.node = open_node(prefix, "hfpc-rogue-plant")
+        names = hc.ServiceNames(ROOT)
+        self.js_pub = open_latest(self.node, names.joint_state(), hc.JointState) \
+            .publisher_builder().create()
+        self.fs_pub = open_latest(self.node, names.force_sensor(), hc.ForceSensor) \
+            .publisher_builder().create()
+        self.notifier = open_event(self.node, names.joint_state()).notifier_builder().create()
+        self.cmd_sub = open_latest(self.node, names.motor_command(), hc.MotorCommand) \
+            .subscriber_builder().buffer_size(hc.RECORDER_BUFFER_DEPTH).create()
+        self.diag_sub = open_latest(self.node, names.diagnostics("controller"),
+                                    hc.NodeDiagnostics).subscriber_builder().buffer_size(1).create()
+        self.safety = open_event(self.node, names.safety(), hc.safety_event) \
+            .notifier_builder().create()
+        self.js0, self.fs0 = js0, fs0
+        self.seq = 0
+        self.commands = []  # MotorCommand, every one the controller published
+        self.diag = None
+
+    def sample(self, mutate=None):
+        """Publish the next sample (force, then joints, then the event, as the plant does);
+        `mutate(js, fs)` makes it a bad one. Returns the seq it carried."""
+        self.seq += 1
+        t = now_ns()
+        js = hc.JointState.from_buffer_copy(self.js0)
+        fs = hc.ForceSensor.from_buffer_copy(self.fs0)
+        for h in (js.header, fs.header):
+            h.seq, h.stamp_ns, h.sent_ns = self.seq, t, t
+            h.sim_time_s = self.seq * PERIOD_S
+        if mutate:
+            mutate(js, fs)
+        self.fs_pub.send_copy(fs)
+        self.js_pub.send_copy(js)
+        self.notifier.notify()
+        return js.header.seq
+
+    def poll(self):
+        self.commands += receive_all(self.cmd_sub, hc.MotorCommand)
+        d = receive_all(self.diag_sub, hc.NodeDiagnostics)
+        if d:
+            self.diag = d[-1]
+
+    def run(self, duration_s, mutate=None, sent=None):
+        """Samples at the plant period for `duration_s` (the schedule kept, not drifting)."""
+        period_ns = int(PERIOD_S * 1e9)
+        t = now_ns()
+        end = t + int(duration_s * 1e9)
+        while t < end:
+            seq = self.sample(mutate)
+            if sent is not None:
+                sent.add(seq)
+            t += period_ns
+            while now_ns() < t:
+                self.poll()
+                time.sleep(0.0003)
+        self.poll()
+
+    def enable(self):
+        self.safety.notify_with_custom_event_id(iox2.EventId.new(hc.SAFETY_EVENT_ENABLE))
+
+
+def start_controller(a, prefix, log):
+    return subprocess.Popen(
+        [os.path.join(a.bin_dir, "hfpc-controller"), "--config", a.config, "--mode", "realtime",
+         "--duration", "3600", "--set", f"runtime.iceoryx2_prefix={prefix}",
+         "--set", f"controller.period_s={PERIOD_S}",
+         "--set", f"runtime.realtime_actuation_delay_s={DELAY_S}",
+         # The rogue plant reports a fixed state: the limits on what the arm does (tracking
+         # error, contact loss) are not under test; the input checks are. A sample older than
+         # 20 periods is stale (a Python stall of a few periods is not the fault tried here).
+         "--set", "safety.max_tracking_error_m=inf",
+         "--set", "safety.max_contact_loss_s=inf",
+         "--set", f"safety.max_input_age_s={WATCHDOG * PERIOD_S}"],
+        stdin=subprocess.DEVNULL, stdout=log, stderr=log)
+
+
+def commanding(cmds):
+    return [c for c in cmds if c.enable == 1 and c.answers_seq > 0]
+
+
+def is_zero(c):
+    return c.enable == 0 and all(c.voltage_v[j] == 0.0 for j in range(N))
+
+
+def set_sample(field, value, joint=1):
+    """A mutation of one field of the sample (`q`, `qd`, `current_a` of one joint, or the
+    force), of the count, or of the header."""
+    def m(js, fs):
+        if field == "normal_force_n":
+            fs.normal_force_n = value
+        elif field == "n_joints":
+            js.n_joints = value
+        elif field in ("q", "qd", "current_a"):
+            getattr(js, field)[joint] = value
+        else:
+            for h in (js.header, fs.header):
+                setattr(h, field, value(h) if callable(value) else value)
+    return m
+
+
+def seq_backwards():
+    """Each sample numbered one below the one before (from the sample before the fault)."""
+    state = {}
+
+    def m(js, fs):
+        state.setdefault("base", js.header.seq - 1)
+        state["base"] -= 1
+        js.header.seq = fs.header.seq = max(1, state["base"])
+    return m
+
+
+#: (name, mutation of each sample in the fault window, what the controller must do)
+#: "refuse": refused (counted in `refused_inputs`), answered 0 V or not at all, safe stop;
+#: "stale": not a sample of now (counted in `stale_inputs`), answered 0 V, safe stop;
+#: "follow": a plant restarted (seq numbers restart), followed; never a non-finite command.
+SAMPLE_FAULTS = (
+    [(f"sample {label} {kind}", set_sample(field, value), "refuse")
+     for field, label in (("q", "position"), ("qd", "velocity"), ("current_a", "current"),
+                          ("normal_force_n", "force"))
+     for kind, value in (("NaN", float("nan")), ("+inf", float("inf")), ("-inf", float("-inf")),
+                         ("huge (1e308)", 1e308))]
+    + [("sample joint count 0", set_sample("n_joints", 0), "refuse"),
+       ("sample joint count 2", set_sample("n_joints", 2), "refuse"),
+       ("sample joint count 2^32-1", set_sample("n_joints", 2**32 - 1), "refuse"),
+       ("sample seq going backwards", seq_backwards(), "follow"),
+       ("sample seq jumping 2^40 ahead", set_sample("seq", lambda h: h.seq + 2**40), "stale"),
+       ("sample time 10 s in the future", set_sample("stamp_ns", lambda h: h.stamp_ns + 10**10),
+        "stale"),
+       ("sample time near u64 overflow", set_sample("stamp_ns", 2**64 - 1), "stale")])
+
+
+def plant_try(rp, mutate, expect, rng, proc):
+    """One try against the controller: valid samples (it commands), the fault for 20 periods
+    plus a random part of a period, valid samples and `hfpc enable` (it commands again)."""
+    r = {"survived": False, "invalid_applied": 0, "lost": 0, "safe_ms": None, "refused": 0,
+         "missed": 0}
+    n_start = len(rp.commands)
+    rp.run(0.1)
+    if not commanding(rp.commands[n_start:]) and recover_controller(rp) is None:
+        return r
+    d0 = rp.diag
+    n0 = len(rp.commands)
+    bad = set()
+    t_fault = now_ns()
+    rp.run(WATCHDOG * PERIOD_S + rng.uniform(0, PERIOD_S), mutate, bad)
+    rp.run(3 * PERIOD_S)  # the answers to the last bad samples
+    during = rp.commands[n0:]
+    for c in during:
+        if (not all(math.isfinite(c.voltage_v[j]) for j in range(N))
+                or (c.answers_seq in bad and expect != "follow" and not is_zero(c))):
+            r["invalid_applied"] += 1
+    seqs = [c.header.seq for c in during]
+    r["lost"] = sum(max(0, y - x - 1) for x, y in zip(seqs, seqs[1:]))
+    # The safe state: the controller's safe stop (its latch instant) or its first 0 V answer.
+    stops = [c.header.sent_ns for c in during if is_zero(c)]
+    d1 = rp.diag
+    if d1.faults_latched > d0.faults_latched and d1.last_fault_ns >= t_fault:
+        stops.append(d1.last_fault_ns)
+    if stops and expect != "follow":
+        r["safe_ms"] = (min(stops) - t_fault) / 1e6
+    r["enables"] = recover_controller(rp)
+    rp.poll()
+    r["refused"] = rp.diag.refused_inputs - d0.refused_inputs
+    r["missed"] = rp.diag.stale_inputs - d0.stale_inputs
+    r["survived"] = r["enables"] is not None and proc.poll() is None
+    if expect == "follow":
+        r["safe_ms"] = 0.0 if not r["invalid_applied"] else None
+    return r
+
+
+def recover_controller(rp, attempts=3):
+    """Valid samples, then `hfpc enable` (docs/safety.md), until the controller commands again
+    (a Python stall longer than `safety.max_input_age_s` latches a stale input, as it must).
+    Returns the enables it took."""
+    for attempt in range(attempts):
+        rp.run(5 * PERIOD_S)
+        rp.enable()
+        n0 = len(rp.commands)
+        rp.run(0.1)
+        if commanding(rp.commands[n0:]) and rp.commands[-1].enable == 1:
+            return attempt + 1
+    return None
+
+
+def rogue_plant_rows(a, rng, prefix, logdir):
+    """Every sample fault of SAMPLE_FAULTS, `a.tries` times, against one real controller."""
+    log = open(os.path.join(logdir, "hfpc-controller.log"), "wb")
+    js0, fs0 = capture_start_state(a, prefix, log)
+    if js0 is None:
+        print("fault_campaign: no start state from the plant", file=sys.stderr)
+        return []
+    proc = start_controller(a, prefix, log)
+    results = []
+    rp = None
+    try:
+        rp = RoguePlant(prefix, js0, fs0)
+        end = time.monotonic() + 30.0
+        while rp.diag is None or rp.diag.pid != proc.pid:
+            if time.monotonic() > end:
+                print("fault_campaign: the controller did not report ready", file=sys.stderr)
+                return []
+            rp.run(PERIOD_S)
+        recover_controller(rp)
+        for name, mutate, expect in SAMPLE_FAULTS:
+            rows = [plant_try(rp, mutate, expect, rng, proc) for _ in range(a.tries)]
+            results.append(summarize(name, rows, expect))
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        log.close()
+        rp = None
+        release_prefix(prefix)
+    return results
+
+
+def rogue_commander_rows(a, rng, prefix, logdir):
+    """Every command fault against one real plant (restarted by the kill -9 row)."""
     log = open(os.path.join(logdir, "hfpc-plant.log"), "wb")
     watchdog = WATCHDOG
     proc = start_plant(a, prefix, log)
@@ -372,7 +647,7 @@ def main():
         rogue = Rogue(prefix)
         if not wait_ready(rogue, proc):
             print("fault_campaign: the plant did not report ready", file=sys.stderr)
-            return 1
+            return results
         for name, mutate, expect in COMMAND_FAULTS:
             rows = [run_try(rogue, name, mutate, expect, rng, watchdog, proc) for _ in range(a.tries)]
             results.append(summarize(name, rows, expect))
@@ -487,15 +762,42 @@ def main():
         log.close()
         rogue = None  # its node closes here (iceoryx2 removes its own files)
         release_prefix(prefix)
-    text = open(os.path.join(logdir, "hfpc-plant.log"), "rb").read().decode(errors="replace")
+    return results
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin-dir", required=True)
+    ap.add_argument("--config", required=True)
+    ap.add_argument("--tries", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--json")
+    ap.add_argument("--markdown")
+    ap.add_argument("--part", choices=("all", "commander", "plant"), default="all",
+                    help="the rogue commander's rows, the rogue plant's, or both (the table)")
+    a = ap.parse_args()
+    rng = random.Random(a.seed)
+    iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
+    prefix = f"hfpcf_{os.getpid()}_{a.seed}_"
+    logdir = tempfile.mkdtemp(prefix="hfpc_faults_")
+    results = []
+    if a.part in ("all", "commander"):
+        results += rogue_commander_rows(a, rng, prefix, logdir)
+    if a.part in ("all", "plant"):
+        results += rogue_plant_rows(a, rng, prefix + "p_", logdir)
+    logs = [os.path.join(logdir, f) for f in ("hfpc-plant.log", "hfpc-controller.log")]
+    text = "".join(open(f, "rb").read().decode(errors="replace") for f in logs
+                   if os.path.exists(f))
     panicked = "panicked" in text
-    all_met = all(x["met"] == x["tries"] for x in results) and not panicked
+    all_met = bool(results) and all(x["met"] == x["tries"] for x in results) and not panicked
     report = {"seed": a.seed, "tries": a.tries, "panicked": panicked, "all_met": all_met,
-              "faults": results, "plant_log": os.path.join(logdir, "hfpc-plant.log")}
+              "faults": results, "logs": logs}
     if a.json:
         with open(a.json, "w") as f:
             json.dump(report, f, indent=2)
-    md = ["| fault | tries | survived | expectations met | invalid voltage applied | data lost (samples) | time to safe state, median / max (ms) | refusals counted | missed commands counted |",
+    md = ["| fault | tries | survived | expectations met | invalid voltage applied / commanded"
+          " | data lost (samples) | time to safe state, median / max (ms) | refusals counted"
+          " | missed commands / stale samples counted |",
           "|---|---|---|---|---|---|---|---|---|"]
     for x in results:
         safe = ("—" if x["safe_ms_median"] is None
@@ -507,7 +809,7 @@ def main():
         with open(a.markdown, "w") as f:
             f.write(table + "\n")
     print(table)
-    print(f"panics in the plant's log: {'yes' if panicked else 'none'}; all met: {all_met}")
+    print(f"panics in the services' logs: {'yes' if panicked else 'none'}; all met: {all_met}")
     return 0 if all_met else 1
 
 
