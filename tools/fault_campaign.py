@@ -346,7 +346,7 @@ def summarize(name, rows, expect):
     ok_rows = [x for x in rows if x["survived"] and x["invalid_applied"] == 0
                and (expect != "refuse" or x["refused"] > 0)
                and (expect not in ("ignore", "stale") or x.get("missed", 1) > 0)
-               and x["safe_ms"] is not None]
+               and (x["safe_ms"] is not None or expect == "follow")]
     safe = [x["safe_ms"] for x in rows if x["safe_ms"] is not None]
     unmet = []
     for x in rows:
@@ -358,7 +358,8 @@ def summarize(name, rows, expect):
                                 ("no miss counted", expect == "ignore" and x.get("missed", 1) == 0),
                                 ("no stale input counted",
                                  expect == "stale" and x.get("missed", 1) == 0),
-                                ("no safe state seen", x["safe_ms"] is None)) if bad]
+                                ("no safe state seen",
+                                 x["safe_ms"] is None and expect != "follow")) if bad]
         unmet.append(", ".join(why))
     return {
         "unmet": unmet,
@@ -518,13 +519,17 @@ def set_sample(field, value, joint=1):
 
 
 def seq_backwards():
-    """Each sample numbered one below the one before (from the sample before the fault)."""
-    state = {}
+    """Each sample of the window numbered one below the one before, from the sample before
+    the window (a window starts where the plant's own numbering is not consecutive with the
+    last sample this mutated)."""
+    state = {"last": -1, "base": 0}
 
     def m(js, fs):
-        state.setdefault("base", js.header.seq - 1)
-        state["base"] -= 1
-        js.header.seq = fs.header.seq = max(1, state["base"])
+        own = js.header.seq
+        if own != state["last"] + 1:
+            state["base"] = own
+        state["last"] = own
+        js.header.seq = fs.header.seq = max(1, 2 * state["base"] - own - 1)
     return m
 
 
@@ -582,8 +587,6 @@ def plant_try(rp, mutate, expect, rng, proc):
     r["refused"] = rp.diag.refused_inputs - d0.refused_inputs
     r["missed"] = rp.diag.stale_inputs - d0.stale_inputs
     r["survived"] = r["enables"] is not None and proc.poll() is None
-    if expect == "follow":
-        r["safe_ms"] = 0.0 if not r["invalid_applied"] else None
     return r
 
 

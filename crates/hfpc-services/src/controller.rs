@@ -277,6 +277,21 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             continue;
         }
         let woke = monotonic_ns();
+        if let Some(why) = implausible(&j, last_seq, last_sample_ns, woke, cx.period_ns, lockstep)
+        {
+            // Not a sample this plant can have published: refused as stale, answered 0 V,
+            // safe stop. Its seq is not followed (a seq far ahead would end the run).
+            mon.stale();
+            cx.diag.latch(
+                FAULT_STALE_INPUT,
+                format_args!("sample {} refused: {why}", j.header.seq),
+            );
+            if j.n_joints as usize == n {
+                cmd_seq += 1;
+                send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
+            }
+            continue;
+        }
         last_sample_ns = woke;
         if cx.diag.msg.flags & FLAG_PLANT_ABSENT != 0 {
             cx.diag.msg.flags &= !FLAG_PLANT_ABSENT;
@@ -542,6 +557,34 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     Ok(0)
 }
 
+/// Samples a plant ahead of this one by more than this many sequence numbers, beyond one per
+/// period elapsed since the last sample, are not its samples (a plant catching up after a
+/// host stall publishes at most one sample per period of its grid).
+const SEQ_SLACK: u64 = 10;
+
+/// Why sample `j` cannot come from the plant whose last sample was `last_seq`, received at
+/// `last_sample_ns` (`woke` = now): a sequence number further ahead than the periods elapsed
+/// (twice, plus [`SEQ_SLACK`]), or, in real time, an instant (`CLOCK_MONOTONIC`, this host's)
+/// more than a period in the future. `None` for a plausible sample.
+fn implausible(
+    j: &JointState,
+    last_seq: u64,
+    last_sample_ns: u64,
+    woke: u64,
+    period_ns: u64,
+    lockstep: bool,
+) -> Option<&'static str> {
+    let elapsed = woke.saturating_sub(last_sample_ns) / period_ns.max(1);
+    let bound = elapsed.saturating_mul(2).saturating_add(SEQ_SLACK);
+    if last_seq > 0 && j.header.seq.saturating_sub(last_seq) > bound {
+        return Some("its sequence number is further ahead than the periods elapsed");
+    }
+    if !lockstep && j.header.stamp_ns > woke.saturating_add(period_ns) {
+        return Some("its time stamp is in the future");
+    }
+    None
+}
+
 /// p50 and p99 in µs, for the log.
 fn us(p: hfpc_bus::Percentiles) -> (f64, f64) {
     (p.p50_ns as f64 * 1e-3, p.p99_ns as f64 * 1e-3)
@@ -651,5 +694,45 @@ fn finish_telemetry(cx: &Context, core: &mut dyn ControllerCore) -> bool {
             tracing::error!(path = %path.display(), "telemetry: {e}");
             false
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const T: u64 = 5_000_000;
+
+    fn sample(seq: u64, stamp_ns: u64) -> JointState {
+        let mut j = JointState::zeroed();
+        j.header.seq = seq;
+        j.header.stamp_ns = stamp_ns;
+        j
+    }
+
+    #[test]
+    fn a_sample_far_ahead_or_from_the_future_is_implausible() {
+        let now = 1_000 * T;
+        // The next sample, one a period later, and a catch-up after a 20-period stall.
+        assert_eq!(implausible(&sample(11, now), 10, now - T, now, T, false), None);
+        assert_eq!(
+            implausible(&sample(40, now), 10, now - 20 * T, now, T, false),
+            None
+        );
+        // A plant restarted (seq 1) is not refused here (the caller follows it).
+        assert_eq!(implausible(&sample(1, now), 0, now, now, T, false), None);
+        // Far ahead of the periods elapsed: refused, in both modes.
+        for lockstep in [false, true] {
+            let j = sample(10 + (1 << 40), now);
+            assert!(implausible(&j, 10, now - T, now, T, lockstep).is_some());
+            let j = sample(u64::MAX, now);
+            assert!(implausible(&j, 10, now - T, now, T, lockstep).is_some());
+        }
+        // Stamped in the future (real time): 10 s ahead, near u64 overflow.
+        assert!(implausible(&sample(11, now + 10 * 1_000_000_000), 10, now - T, now, T, false)
+            .is_some());
+        assert!(implausible(&sample(11, u64::MAX), 10, now - T, now, T, false).is_some());
+        // Lockstep stamps are simulated time, not this host's clock.
+        assert_eq!(implausible(&sample(11, u64::MAX), 10, now - T, now, T, true), None);
     }
 }
