@@ -3,9 +3,12 @@
 //! the Python contract package — every command field NaN/±inf/huge/negative, wrong counts and
 //! flags, seq 0, time stamps in the future and near overflow, answers to past and future
 //! samples, a second publisher, a wrong type name, a burst of 10⁵ messages, a subscriber that
-//! never reads, kill -9 and restart of the plant. Asserted: no panic, no invalid value ever
-//! applied, every refusal counted in the diagnostics, the safe state (0 V) reached and the
-//! re-enable recovery path working, on every try.
+//! never reads, kill -9 and restart of the plant; and a real `hfpc-controller` in real time
+//! against a rogue plant — every sample field NaN/±inf/huge, wrong joint counts, seq going
+//! backwards or jumping far ahead, time stamps in the future and near overflow. Asserted: no
+//! panic, no invalid value ever applied or commanded, every refusal counted in the
+//! diagnostics, the safe state (0 V) reached and the re-enable recovery path working, on every
+//! try.
 
 mod common;
 
@@ -49,7 +52,14 @@ fn every_fault_of_the_campaign_is_survived_refused_and_counted() {
         serde_json::from_str(&std::fs::read_to_string(&json).expect(&text)).unwrap();
     assert_eq!(v["panicked"], false, "{text}");
     let faults = v["faults"].as_array().unwrap();
-    assert!(faults.len() >= 19, "{text}");
+    // 19 rogue-commander rows and 23 rogue-plant rows.
+    assert!(faults.len() >= 42, "{text}");
+    assert!(
+        faults
+            .iter()
+            .any(|f| f["fault"].as_str().unwrap().starts_with("sample ")),
+        "{text}"
+    );
     for f in faults {
         let name = f["fault"].as_str().unwrap();
         assert_eq!(f["invalid_applied"], 0, "{name}: {text}");
@@ -57,7 +67,7 @@ fn every_fault_of_the_campaign_is_survived_refused_and_counted() {
         assert_eq!(f["survived"], f["tries"], "{name}: {text}");
         match f["expect"].as_str().unwrap() {
             "refuse" => assert!(f["refused"].as_u64().unwrap() > 0, "{name}: {text}"),
-            "ignore" => assert!(f["missed"].as_u64().unwrap() > 0, "{name}: {text}"),
+            "ignore" | "stale" => assert!(f["missed"].as_u64().unwrap() > 0, "{name}: {text}"),
             _ => {}
         }
     }

@@ -277,8 +277,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             continue;
         }
         let woke = monotonic_ns();
-        if let Some(why) = implausible(&j, last_seq, last_sample_ns, woke, cx.period_ns, lockstep)
-        {
+        if let Some(why) = implausible(&j, last_seq, last_sample_ns, woke, cx.period_ns, lockstep) {
             // Not a sample this plant can have published: refused as stale, answered 0 V,
             // safe stop. Its seq is not followed (a seq far ahead would end the run).
             mon.stale();
@@ -714,7 +713,10 @@ mod tests {
     fn a_sample_far_ahead_or_from_the_future_is_implausible() {
         let now = 1_000 * T;
         // The next sample, one a period later, and a catch-up after a 20-period stall.
-        assert_eq!(implausible(&sample(11, now), 10, now - T, now, T, false), None);
+        assert_eq!(
+            implausible(&sample(11, now), 10, now - T, now, T, false),
+            None
+        );
         assert_eq!(
             implausible(&sample(40, now), 10, now - 20 * T, now, T, false),
             None
@@ -729,10 +731,20 @@ mod tests {
             assert!(implausible(&j, 10, now - T, now, T, lockstep).is_some());
         }
         // Stamped in the future (real time): 10 s ahead, near u64 overflow.
-        assert!(implausible(&sample(11, now + 10 * 1_000_000_000), 10, now - T, now, T, false)
-            .is_some());
+        assert!(implausible(
+            &sample(11, now + 10 * 1_000_000_000),
+            10,
+            now - T,
+            now,
+            T,
+            false
+        )
+        .is_some());
         assert!(implausible(&sample(11, u64::MAX), 10, now - T, now, T, false).is_some());
         // Lockstep stamps are simulated time, not this host's clock.
-        assert_eq!(implausible(&sample(11, u64::MAX), 10, now - T, now, T, true), None);
+        assert_eq!(
+            implausible(&sample(11, u64::MAX), 10, now - T, now, T, true),
+            None
+        );
     }
 }
