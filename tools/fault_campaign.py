@@ -21,8 +21,17 @@ Per fault and try it measures:
   concern the commands it applies;
 - refusals counted: the plant's `refused_inputs` diagnostics increase (what `hfpc stats` shows).
 
+Then the other direction: a real `hfpc-controller` (real time, alone: adaptation frozen)
+against a rogue plant played by this script (`RoguePlant`), which publishes the real plant's
+start state at the plant period and, for a bounded window of each try, one fault per sample
+(NaN/±inf/huge in a position, velocity, current or the force, a wrong joint count, seq going
+backwards or far ahead, a time stamp in the future); then valid samples and the re-enable. Per
+try: the controller alive and commanding again, no non-finite command and no nonzero answer to
+a bad sample, the refusal counted (`refused_inputs` / `stale_inputs`), the time from the first
+bad sample to its safe stop.
+
 Usage: fault_campaign.py --bin-dir target/release --config config/paper.toml [--tries 20]
-       [--seed 1] [--json out.json] [--markdown out.md]
+       [--seed 1] [--json out.json] [--markdown out.md] [--part all|commander|plant]
 Exit 0 when every try of every fault met the expectations, 1 otherwise (the table says which).
 """
 
