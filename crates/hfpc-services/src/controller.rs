@@ -277,7 +277,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             continue;
         }
         let woke = monotonic_ns();
-        if let Some(why) = implausible(&j, last_seq, last_sample_ns, woke, cx.period_ns, lockstep) {
+        let last = (last_seq, last_sample_ns, js.header.stamp_ns);
+        if let Some(why) = implausible(&j, last, woke, cx.period_ns, lockstep) {
             // Not a sample this plant can have published: refused as stale, answered 0 V,
             // safe stop. Its seq is not followed (a seq far ahead would end the run).
             mon.stale();
@@ -557,29 +558,36 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
 }
 
 /// Samples a plant ahead of this one by more than this many sequence numbers, beyond one per
-/// period elapsed since the last sample, are not its samples (a plant catching up after a
-/// host stall publishes at most one sample per period of its grid).
+/// period elapsed since the last sample, are not its samples (a plant numbers at most one
+/// sample per period of its grid).
 const SEQ_SLACK: u64 = 10;
 
-/// Why sample `j` cannot come from the plant whose last sample was `last_seq`, received at
-/// `last_sample_ns` (`woke` = now): a sequence number further ahead than the periods elapsed
-/// (twice, plus [`SEQ_SLACK`]), or, in real time, an instant (`CLOCK_MONOTONIC`, this host's)
-/// more than a period in the future. `None` for a plausible sample.
+/// Why sample `j` cannot come from the plant whose last sample `last` = (seq, receive instant,
+/// its stamp) was (`woke` = now): in real time, an instant (`CLOCK_MONOTONIC`, this host's)
+/// more than a period in the future; a sequence number further ahead than twice the periods
+/// elapsed plus [`SEQ_SLACK`] — elapsed on this side or on the plant's grid (its stamps,
+/// checked not to be in the future), whichever is longer: a plant resumed after a host stall
+/// numbers the periods it skipped, a controller resumed before it read an old sample last.
+/// `None` for a plausible sample.
 fn implausible(
     j: &JointState,
-    last_seq: u64,
-    last_sample_ns: u64,
+    (last_seq, last_sample_ns, last_stamp_ns): (u64, u64, u64),
     woke: u64,
     period_ns: u64,
     lockstep: bool,
 ) -> Option<&'static str> {
-    let elapsed = woke.saturating_sub(last_sample_ns) / period_ns.max(1);
+    if !lockstep && j.header.stamp_ns > woke.saturating_add(period_ns) {
+        return Some("its time stamp is in the future");
+    }
+    let grid_ns = if lockstep {
+        0
+    } else {
+        j.header.stamp_ns.saturating_sub(last_stamp_ns)
+    };
+    let elapsed = woke.saturating_sub(last_sample_ns).max(grid_ns) / period_ns.max(1);
     let bound = elapsed.saturating_mul(2).saturating_add(SEQ_SLACK);
     if last_seq > 0 && j.header.seq.saturating_sub(last_seq) > bound {
         return Some("its sequence number is further ahead than the periods elapsed");
-    }
-    if !lockstep && j.header.stamp_ns > woke.saturating_add(period_ns) {
-        return Some("its time stamp is in the future");
     }
     None
 }
@@ -712,39 +720,34 @@ mod tests {
     #[test]
     fn a_sample_far_ahead_or_from_the_future_is_implausible() {
         let now = 1_000 * T;
+        let last = (10, now - T, now - T);
         // The next sample, one a period later, and a catch-up after a 20-period stall.
+        assert_eq!(implausible(&sample(11, now), last, now, T, false), None);
+        let stalled = (10, now - 20 * T, now - 20 * T);
+        assert_eq!(implausible(&sample(40, now), stalled, now, T, false), None);
+        // The controller resumed first and read the old sample just now; the plant resumes
+        // 80 periods on along its grid: plausible by its stamps.
+        let read_late = (10, now, now - 80 * T);
         assert_eq!(
-            implausible(&sample(11, now), 10, now - T, now, T, false),
-            None
-        );
-        assert_eq!(
-            implausible(&sample(40, now), 10, now - 20 * T, now, T, false),
+            implausible(&sample(90, now), read_late, now, T, false),
             None
         );
         // A plant restarted (seq 1) is not refused here (the caller follows it).
-        assert_eq!(implausible(&sample(1, now), 0, now, now, T, false), None);
-        // Far ahead of the periods elapsed: refused, in both modes.
-        for lockstep in [false, true] {
-            let j = sample(10 + (1 << 40), now);
-            assert!(implausible(&j, 10, now - T, now, T, lockstep).is_some());
-            let j = sample(u64::MAX, now);
-            assert!(implausible(&j, 10, now - T, now, T, lockstep).is_some());
-        }
-        // Stamped in the future (real time): 10 s ahead, near u64 overflow.
-        assert!(implausible(
-            &sample(11, now + 10 * 1_000_000_000),
-            10,
-            now - T,
-            now,
-            T,
-            false
-        )
-        .is_some());
-        assert!(implausible(&sample(11, u64::MAX), 10, now - T, now, T, false).is_some());
-        // Lockstep stamps are simulated time, not this host's clock.
         assert_eq!(
-            implausible(&sample(11, u64::MAX), 10, now - T, now, T, true),
+            implausible(&sample(1, now), (0, now, 0), now, T, false),
             None
         );
+        // Far ahead of the periods elapsed: refused, in both modes.
+        for lockstep in [false, true] {
+            for seq in [10 + (1 << 40), u64::MAX] {
+                assert!(implausible(&sample(seq, now), last, now, T, lockstep).is_some());
+            }
+        }
+        // Stamped in the future (real time): 10 s ahead, near u64 overflow.
+        let future = sample(11, now + 10 * 1_000_000_000);
+        assert!(implausible(&future, last, now, T, false).is_some());
+        assert!(implausible(&sample(11, u64::MAX), last, now, T, false).is_some());
+        // Lockstep stamps are simulated time, not this host's clock.
+        assert_eq!(implausible(&sample(11, u64::MAX), last, now, T, true), None);
     }
 }
