@@ -324,25 +324,7 @@ impl ComplianceModel {
         for k in 0..3 {
             self.du[k] = qdd[k];
         }
-        self.w.fill(0.0);
-        self.model.base_torque_derivative(
-            params,
-            true,
-            &self.q,
-            &self.qd,
-            &self.w,
-            &self.dq,
-            &self.du,
-            &mut self.tau,
-            &mut self.dtau,
-        );
-        let h_dot = Vector3::new(self.dtau[0], self.dtau[1], self.dtau[2]);
-        let mut acc = Vector3::zeros();
-        let mut dacc = Vector3::zeros();
-        self.model.tool_acceleration_derivative(
-            &self.q, &self.qd, &self.dq, &self.du, &mut acc, &mut dacc,
-        );
-        let jdq_dot = self.frame.rotation * dacc;
+        let (h_dot, jdq_dot) = self.bias_derivatives(params, true);
         let a = &base.jc_inv;
         let a_dot = -(a * jc_dot * a);
         let d = &base.d_hat;
@@ -370,14 +352,22 @@ impl ComplianceModel {
         for k in 0..3 {
             self.du[k] = dir[k];
         }
+        let (dh, djdq) = self.bias_derivatives(params, false);
+        base.jc_inv.transpose() * (dh - base.d_hat * (base.jc_inv * djdq))
+    }
+
+    /// The derivatives of ĥ and of the compliance-frame tool bias R_c J̇_v q̇ at the loaded
+    /// (q, u = q̇, w = 0) along (δq, δu) = (`self.dq` if `along_q`, else 0; `self.du`).
+    fn bias_derivatives(&mut self, params: &[f64], along_q: bool) -> (Vector3<f64>, Vector3<f64>) {
         self.w.fill(0.0);
+        let dq = if along_q { &self.dq } else { &self.zeros };
         self.model.base_torque_derivative(
             params,
             true,
             &self.q,
             &self.qd,
             &self.w,
-            &self.zeros,
+            dq,
             &self.du,
             &mut self.tau,
             &mut self.dtau,
@@ -385,16 +375,9 @@ impl ComplianceModel {
         let dh = Vector3::new(self.dtau[0], self.dtau[1], self.dtau[2]);
         let mut acc = Vector3::zeros();
         let mut dacc = Vector3::zeros();
-        self.model.tool_acceleration_derivative(
-            &self.q,
-            &self.qd,
-            &self.zeros,
-            &self.du,
-            &mut acc,
-            &mut dacc,
-        );
-        let djdq = self.frame.rotation * dacc;
-        base.jc_inv.transpose() * (dh - base.d_hat * (base.jc_inv * djdq))
+        self.model
+            .tool_acceleration_derivative(&self.q, &self.qd, dq, &self.du, &mut acc, &mut dacc);
+        (dh, self.frame.rotation * dacc)
     }
 
     /// J̇_c = R_c J̇_v(q, q̇) (spec §7.4).
