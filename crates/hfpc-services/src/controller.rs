@@ -15,6 +15,7 @@
 
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use crate::cores::ControllerCore;
+use crate::plausible::{self, Implausible, ProjectionSet};
 use core::time::Duration;
 use hfpc_bus::safety::{SafetyEvents, SafetyRequest};
 use hfpc_bus::*;
@@ -67,6 +68,12 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let adaptive = core.adaptive();
     let mut pi_hat = [0.0; MAX_BASE_PARAMS];
     core.initial_estimate(&mut pi_hat[..p]);
+    // The estimator keeps π̂ in this set (eqs. 45–46): an estimate outside it is refused.
+    let est_set = ProjectionSet::new(
+        &pi_hat[..p],
+        cx.cfg.adaptation.projection_radius_fraction,
+        cx.cfg.adaptation.projection_epsilon_fraction,
+    );
 
     // Inputs first (the plant waits for our command publisher and then finds them connected).
     let js_service = open_latest::<JointState>(&cx.node, &cx.names.joint_state())?;
@@ -369,7 +376,19 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             loop {
                 take_latest(&est_sub, &mut latest_est)?;
                 if let Some(e) = latest_est.take() {
-                    match e.validate(&limits) {
+                    let held = have_est.then_some(&est);
+                    let checked = e.validate(&limits).map_err(Implausible::from).and_then(|_| {
+                        plausible::estimate(
+                            &e,
+                            &est_set,
+                            held,
+                            last_signals_seq,
+                            monotonic_ns(),
+                            cx.period_ns,
+                            lockstep,
+                        )
+                    });
+                    match checked {
                         Ok(()) => {
                             // Latest-value QoS delivers only newer publications; a smaller
                             // sequence number is a restarted estimator (it starts at its prior).
@@ -383,7 +402,12 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                             pi_hat[..p].copy_from_slice(&e.pi_hat[..p]);
                         }
                         Err(r) => {
-                            mon.refused(r.code());
+                            // The estimate held stays in use (a stale one freezes adaptation
+                            // after `runtime.estimator_timeout_s`).
+                            match r.refusal_code() {
+                                Some(code) => mon.refused(code),
+                                None => mon.stale(),
+                            }
                             tracing::warn!(reason = %r, "refused parameter estimate");
                         }
                     }

@@ -7,6 +7,7 @@
 //! `runtime.host_stall_ride_through_s` is counted, its late estimates are not misses.
 
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
+use crate::plausible::{self, LastSignals};
 use core::time::Duration;
 use hfpc_bus::safety::{SafetyEvents, SafetyRequest};
 use hfpc_bus::*;
@@ -71,6 +72,10 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     cx.diag.set_state(ServiceState::Ready, &mon, 0.0)?;
 
     let mut last_answered = 0_u64;
+    // The last signals integrated (their sample, receive instant, stamp): a sample further
+    // ahead than the periods elapsed is not followed (crate::plausible).
+    let mut last = LastSignals::default();
+    let period_s = cx.cfg.controller.period_s;
     let mut sim_s = 0.0;
     let mut out = [0.0; MAX_BASE_PARAMS];
     while !signals::termination_requested() {
@@ -107,6 +112,16 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                     continue;
                 }
             }
+            last.answered = last_answered;
+            if let Err(r) = plausible::signals(&s, &last, period_s, woke, lockstep) {
+                // π̂ held, nothing published for these signals.
+                match r.refusal_code() {
+                    Some(code) => mon.refused(code),
+                    None => mon.stale(),
+                }
+                tracing::warn!(seq = s.answers_seq, reason = %r, "refused adaptation signals");
+                continue;
+            }
             if last_answered > 0 && s.answers_seq > last_answered.saturating_add(1) {
                 // Lost periods: the estimate integrates only what it receives.
                 mon.stale_inputs = mon
@@ -126,6 +141,11 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             }
             est.pi_hat[..p].copy_from_slice(&out[..p]);
             last_answered = s.answers_seq;
+            last = LastSignals {
+                answered: last_answered,
+                received_ns: woke,
+                stamp_ns: s.header.stamp_ns,
+            };
             sim_s = s.header.sim_time_s;
             seq += 1;
             let now = monotonic_ns();

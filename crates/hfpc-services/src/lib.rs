@@ -9,6 +9,7 @@ pub mod estimator;
 pub mod plant;
 
 pub mod cores;
+pub mod plausible;
 pub mod telemetry_stream;
 pub mod wiring;
 
