@@ -5,10 +5,16 @@
 //! samples, a second publisher, a wrong type name, a burst of 10⁵ messages, a subscriber that
 //! never reads, kill -9 and restart of the plant; and a real `hfpc-controller` in real time
 //! against a rogue plant — every sample field NaN/±inf/huge, wrong joint counts, seq going
-//! backwards or jumping far ahead, time stamps in the future and near overflow. Asserted: no
-//! panic, no invalid value ever applied or commanded, every refusal counted in the
-//! diagnostics, the safe state (0 V) reached and the re-enable recovery path working, on every
-//! try.
+//! backwards or jumping far ahead, time stamps in the future and near overflow; a real
+//! `hfpc-controller` against a rogue estimator (every estimate field NaN/±inf/huge, a π̂ that
+//! is negative or outside the projection set, wrong parameter counts, seq 0, answers to
+//! signals not sent, going backwards or jumping, stamps in the future and near overflow, a
+//! second publisher, a wrong type name, a burst of 10⁵) and a real `hfpc-estimator` against a
+//! rogue controller (the same for every adaptation-signals field and the period); kill -9 of
+//! the controller and of the estimator in a running deployment, restarted at once. Asserted:
+//! no panic, no invalid value ever applied, commanded, used (the controller's telemetry) or
+//! estimated, every refusal counted in the diagnostics, the safe state (0 V) reached where one
+//! is due (the estimate held where not) and the recovery path working, on every try.
 
 mod common;
 
@@ -52,23 +58,33 @@ fn every_fault_of_the_campaign_is_survived_refused_and_counted() {
         serde_json::from_str(&std::fs::read_to_string(&json).expect(&text)).unwrap();
     assert_eq!(v["panicked"], false, "{text}");
     let faults = v["faults"].as_array().unwrap();
-    // 19 rogue-commander rows and 23 rogue-plant rows.
-    assert!(faults.len() >= 42, "{text}");
-    assert!(
-        faults
-            .iter()
-            .any(|f| f["fault"].as_str().unwrap().starts_with("sample ")),
-        "{text}"
-    );
+    // 19 rogue-commander rows, 23 rogue-plant rows, 18 rogue-estimator rows, 35
+    // rogue-controller rows and the 2 kill -9 rows of the deployment.
+    assert!(faults.len() >= 97, "{text}");
+    for prefix in ["sample ", "estimate ", "signals ", "kill -9 of the controller", "kill -9 of the estimator"] {
+        assert!(
+            faults
+                .iter()
+                .any(|f| f["fault"].as_str().unwrap().starts_with(prefix)),
+            "{prefix}: {text}"
+        );
+    }
     for f in faults {
         let name = f["fault"].as_str().unwrap();
         assert_eq!(f["invalid_applied"], 0, "{name}: {text}");
         assert_eq!(f["met"], f["tries"], "{name}: {text}");
         assert_eq!(f["survived"], f["tries"], "{name}: {text}");
-        match f["expect"].as_str().unwrap() {
-            "refuse" => assert!(f["refused"].as_u64().unwrap() > 0, "{name}: {text}"),
-            "ignore" | "stale" => assert!(f["missed"].as_u64().unwrap() > 0, "{name}: {text}"),
-            _ => {}
+        let expect = f["expect"].as_str().unwrap();
+        if expect.starts_with("refuse") {
+            assert!(f["refused"].as_u64().unwrap() > 0, "{name}: {text}");
+        }
+        if expect == "ignore" || expect.starts_with("stale") {
+            assert!(f["missed"].as_u64().unwrap() > 0, "{name}: {text}");
+        }
+        if expect == "restart" {
+            // kill -9: the watchdog's 0 V after a controller kill, the estimator's new
+            // instance answering after an estimator kill (time to each measured).
+            assert!(f["safe_ms_max"].as_f64().is_some(), "{name}: {text}");
         }
     }
     assert_eq!(v["all_met"], true, "{text}");

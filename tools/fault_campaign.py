@@ -352,10 +352,15 @@ def wait_ready(rogue, proc, timeout_s=30.0):
 
 
 def summarize(name, rows, expect):
+    # "refuse…" / "stale…": the refusal must be counted; "…hold" and "follow": no stop expected
+    # (the receiver holds its last valid input, or follows).
+    refuse = expect.startswith("refuse")
+    stale = expect.startswith("stale")
+    no_stop = expect == "follow" or expect.endswith("hold")
     ok_rows = [x for x in rows if x["survived"] and x["invalid_applied"] == 0
-               and (expect != "refuse" or x["refused"] > 0)
-               and (expect not in ("ignore", "stale") or x.get("missed", 1) > 0)
-               and (x["safe_ms"] is not None or expect == "follow")]
+               and (not refuse or x["refused"] > 0)
+               and (not (stale or expect == "ignore") or x.get("missed", 1) > 0)
+               and (x["safe_ms"] is not None or no_stop)]
     safe = [x["safe_ms"] for x in rows if x["safe_ms"] is not None]
     unmet = []
     for x in rows:
@@ -363,13 +368,12 @@ def summarize(name, rows, expect):
             continue
         why = [k for k, bad in (("did not survive", not x["survived"]),
                                 ("invalid applied", x["invalid_applied"] > 0),
-                                ("no refusal counted", expect == "refuse" and x["refused"] == 0),
+                                ("no refusal counted", refuse and x["refused"] == 0),
                                 ("no miss counted", expect == "ignore" and x.get("missed", 1) == 0),
-                                ("no stale input counted",
-                                 expect == "stale" and x.get("missed", 1) == 0),
-                                ("no safe state seen",
-                                 x["safe_ms"] is None and expect != "follow")) if bad]
-        unmet.append(", ".join(why))
+                                ("no stale input counted", stale and x.get("missed", 1) == 0),
+                                ("no safe state seen", x["safe_ms"] is None and not no_stop))
+               if bad]
+        unmet.append(", ".join(why + [f"{k}={x[k]}" for k in ("why", "enables") if x.get(k)]))
     return {
         "unmet": unmet,
         "fault": name,
@@ -445,6 +449,8 @@ class RoguePlant:
         self.seq = 0
         self.commands = []  # MotorCommand, every one the controller published
         self.diag = None
+        #: Called at every poll (a rogue estimator answering the controller's signals).
+        self.on_poll = None
 
     def sample(self, mutate=None):
         """Publish the next sample (force, then joints, then the event, as the plant does);
@@ -463,7 +469,9 @@ class RoguePlant:
         self.notifier.notify()
         return js.header.seq
 
-    def poll(self):
+    def poll(self, answer=True):
+        if answer and self.on_poll is not None:
+            self.on_poll()
         self.commands += receive_all(self.cmd_sub, hc.MotorCommand)
         d = receive_all(self.diag_sub, hc.NodeDiagnostics)
         if d:
@@ -488,7 +496,7 @@ class RoguePlant:
         self.safety.notify_with_custom_event_id(iox2.EventId.new(hc.SAFETY_EVENT_ENABLE))
 
 
-def start_controller(a, prefix, log):
+def start_controller(a, prefix, log, extra=()):
     return subprocess.Popen(
         [os.path.join(a.bin_dir, "hfpc-controller"), "--config", a.config, "--mode", "realtime",
          "--duration", "3600", "--set", f"runtime.iceoryx2_prefix={prefix}",
@@ -499,7 +507,7 @@ def start_controller(a, prefix, log):
          # 20 periods is stale (a Python stall of a few periods is not the fault tried here).
          "--set", "safety.max_tracking_error_m=inf",
          "--set", "safety.max_contact_loss_s=inf",
-         "--set", f"safety.max_input_age_s={WATCHDOG * PERIOD_S}"],
+         "--set", f"safety.max_input_age_s={WATCHDOG * PERIOD_S}", *extra],
         stdin=subprocess.DEVNULL, stdout=log, stderr=log)
 
 
@@ -785,19 +793,33 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json")
     ap.add_argument("--markdown")
-    ap.add_argument("--part", choices=("all", "commander", "plant"), default="all",
-                    help="the rogue commander's rows, the rogue plant's, or both (the table)")
+    ap.add_argument("--part", action="append",
+                    choices=("all", "commander", "plant", "estimator", "controller", "kill"),
+                    help="the rogue commander's rows, the rogue plant's, the rogue "
+                    "estimator's, the rogue controller's, kill -9 in a deployment, or all "
+                    "(the table; the default); repeatable")
     a = ap.parse_args()
     rng = random.Random(a.seed)
     iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
     prefix = f"hfpcf_{os.getpid()}_{a.seed}_"
     logdir = tempfile.mkdtemp(prefix="hfpc_faults_")
     results = []
-    if a.part in ("all", "commander"):
+    parts = set(a.part or ["all"])
+    every = "all" in parts
+    # Imported here: they import this module's helpers.
+    import fault_campaign_adaptation as adaptation
+    import fault_campaign_kill as kill
+    if every or "commander" in parts:
         results += rogue_commander_rows(a, rng, prefix, logdir)
-    if a.part in ("all", "plant"):
+    if every or "plant" in parts:
         results += rogue_plant_rows(a, rng, prefix + "p_", logdir)
-    logs = [os.path.join(logdir, f) for f in ("hfpc-plant.log", "hfpc-controller.log")]
+    if every or "estimator" in parts:
+        results += adaptation.rogue_estimator_rows(a, rng, prefix + "e_", logdir)
+    if every or "controller" in parts:
+        results += adaptation.rogue_controller_rows(a, rng, prefix + "c_", logdir)
+    if every or "kill" in parts:
+        results += kill.kill_rows(a, rng, prefix + "k_", logdir)
+    logs = sorted(os.path.join(logdir, f) for f in os.listdir(logdir) if f.endswith(".log"))
     text = "".join(open(f, "rb").read().decode(errors="replace") for f in logs
                    if os.path.exists(f))
     panicked = "panicked" in text
