@@ -109,6 +109,11 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                     last_answered = 0;
                 } else {
                     mon.stale();
+                    tracing::warn!(
+                        seq = s.answers_seq,
+                        last_answered,
+                        "refused adaptation signals: not after the last sample answered"
+                    );
                     continue;
                 }
             }
