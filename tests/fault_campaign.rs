@@ -61,7 +61,13 @@ fn every_fault_of_the_campaign_is_survived_refused_and_counted() {
     // 19 rogue-commander rows, 23 rogue-plant rows, 18 rogue-estimator rows, 35
     // rogue-controller rows and the 2 kill -9 rows of the deployment.
     assert!(faults.len() >= 97, "{text}");
-    for prefix in ["sample ", "estimate ", "signals ", "kill -9 of the controller", "kill -9 of the estimator"] {
+    for prefix in [
+        "sample ",
+        "estimate ",
+        "signals ",
+        "kill -9 of the controller",
+        "kill -9 of the estimator",
+    ] {
         assert!(
             faults
                 .iter()

@@ -377,17 +377,20 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 take_latest(&est_sub, &mut latest_est)?;
                 if let Some(e) = latest_est.take() {
                     let held = have_est.then_some(&est);
-                    let checked = e.validate(&limits).map_err(Implausible::from).and_then(|_| {
-                        plausible::estimate(
-                            &e,
-                            &est_set,
-                            held,
-                            last_signals_seq,
-                            monotonic_ns(),
-                            cx.period_ns,
-                            lockstep,
-                        )
-                    });
+                    let checked = e
+                        .validate(&limits)
+                        .map_err(Implausible::from)
+                        .and_then(|_| {
+                            plausible::estimate(
+                                &e,
+                                &est_set,
+                                held,
+                                last_signals_seq,
+                                monotonic_ns(),
+                                cx.period_ns,
+                                lockstep,
+                            )
+                        });
                     match checked {
                         Ok(()) => {
                             // Latest-value QoS delivers only newer publications; a smaller

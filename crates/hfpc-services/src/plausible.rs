@@ -98,8 +98,8 @@ impl ProjectionSet {
     pub fn outside(&self, pi_hat: &[f64]) -> Option<Implausible> {
         for (j, &value) in pi_hat.iter().take(self.p).enumerate() {
             let (center, bound) = (self.center[j], self.bound[j]);
-            // Written so that NaN is outside.
-            if !((value - center).abs() <= bound) {
+            let distance = (value - center).abs();
+            if distance.is_nan() || distance > bound {
                 return Some(Implausible::OutsideProjection {
                     index: j,
                     value,
@@ -171,7 +171,8 @@ pub fn signals(
     now_ns: u64,
     lockstep: bool,
 ) -> Result<(), Implausible> {
-    if !((s.period_s - period_s).abs() <= 1e-9 * period_s) {
+    let mismatch = (s.period_s - period_s).abs();
+    if mismatch.is_nan() || mismatch > 1e-9 * period_s {
         return Err(Implausible::Period {
             got: s.period_s,
             expected: period_s,
