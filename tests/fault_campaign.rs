@@ -53,9 +53,18 @@ fn every_fault_of_the_campaign_is_survived_refused_and_counted() {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
-    println!("{text}");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect(&text)).unwrap();
+    // Why a try did not meet its expectations, per row (the script's JSON).
+    let unmet: Vec<String> = v["faults"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter(|f| f["unmet"].as_array().is_some_and(|u| !u.is_empty()))
+        .map(|f| format!("{}: {}", f["fault"], f["unmet"]))
+        .collect();
+    let text = format!("{text}\nunmet: {unmet:#?}");
+    println!("{text}");
     assert_eq!(v["panicked"], false, "{text}");
     let faults = v["faults"].as_array().unwrap();
     // 19 rogue-commander rows, 23 rogue-plant rows, 18 rogue-estimator rows, 35

@@ -135,6 +135,11 @@ def kill_controller_try(a, prefix, log, obs, procs, rng):
     r["resumed"] = resumed
     r["survived"] = (r["enables"] is not None and resumed and new.poll() is None
                      and procs["plant"].poll() is None and procs["estimator"].poll() is None)
+    r["why"] = ", ".join(w for w, bad in (
+        ("the plant did not drive again", r["enables"] is None),
+        ("the new controller's adaptation not active", not resumed),
+        ("a service died", new.poll() is not None or procs["plant"].poll() is not None
+         or procs["estimator"].poll() is not None)) if bad)
     return r
 
 
@@ -168,7 +173,7 @@ def kill_estimator_try(a, prefix, log, obs, procs, rng):
             if e.header.seq <= 2 and e.answers_seq > 0:
                 return t
         return None
-    obs.wait(2.0, lambda: resumed() is not None and not (
+    unfroze = obs.wait(2.0, lambda: resumed() is not None and not (
         obs.diag["controller"].flags & hc.FLAG_ADAPTATION_FROZEN))
     t_res = resumed()
     if t_res is not None:
@@ -181,9 +186,20 @@ def kill_estimator_try(a, prefix, log, obs, procs, rng):
     stopped = [m for m in during if m.enable == 0]
     r["missed"] = obs.diag["controller"].stale_inputs - d0.stale_inputs
     r["refused"] = obs.diag["controller"].refused_inputs - d0.refused_inputs
-    r["survived"] = (t_res is not None and not stopped and new.poll() is None
-                     and not (obs.diag["controller"].flags & hc.FLAG_ADAPTATION_FROZEN)
+    # Adaptation resumed: the controller unfroze once the new instance answered (checked in
+    # the wait above; a later freeze of a loaded host's late estimate is not this fault's).
+    unfrozen = t_res is not None and not (obs.diag["controller"].flags
+                                          & hc.FLAG_ADAPTATION_FROZEN)
+    r["survived"] = (t_res is not None and unfroze and not stopped and new.poll() is None
                      and procs["plant"].poll() is None and procs["controller"].poll() is None)
+    r["why"] = ", ".join(w for w, bad in (
+        ("the new estimator answered no sample", t_res is None),
+        ("the controller's adaptation not active within 2 s", not unfroze),
+        (f"the plant stopped (controller last_fault {obs.diag['controller'].last_fault}, "
+         f"plant last_fault {obs.diag['plant'].last_fault})", bool(stopped)),
+        ("a service died", new.poll() is not None or procs["plant"].poll() is not None
+         or procs["controller"].poll() is not None)) if bad)
+    r["frozen_at_end"] = not unfrozen
     if stopped:
         # The plant was never meant to stop: a stall of this host beyond the ride-through can
         # latch a fault; recover for the next try and count it as not survived.
