@@ -324,6 +324,36 @@ pub fn wait_event(listener: &Listener, timeout: core::time::Duration) -> Result<
     }
 }
 
+/// Hand-off without a kernel round trip where the peer is quick: poll `ready` (shared memory,
+/// no syscall) for up to `spin_ns`, then block on `listener` for up to `timeout` and poll
+/// once more. Returns what the last poll returned. A spin only pays while the peer runs on
+/// the other CPU; on a host with more runnable processes than CPUs it takes the CPU from
+/// the peer it waits for, so `spin_ns` is measured per deployment (docs/performance.md).
+pub fn spin_then_wait<E: From<BusError>>(
+    listener: &Listener,
+    spin_ns: u64,
+    timeout: core::time::Duration,
+    mut ready: impl FnMut() -> Result<bool, E>,
+) -> Result<bool, E> {
+    if ready()? {
+        return Ok(true);
+    }
+    if spin_ns > 0 {
+        let until = hfpc_rt::monotonic_ns().saturating_add(spin_ns);
+        loop {
+            core::hint::spin_loop();
+            if ready()? {
+                return Ok(true);
+            }
+            if hfpc_rt::monotonic_ns() >= until {
+                break;
+            }
+        }
+    }
+    wait_event(listener, timeout)?;
+    ready()
+}
+
 /// Deliver the history to subscribers that connected since the last send (iceoryx2 does it
 /// only on send otherwise).
 pub fn update_connections<T: Debug + ZeroCopySend + Copy + 'static>(

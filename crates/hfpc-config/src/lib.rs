@@ -190,6 +190,23 @@ pub struct RuntimeConfig {
     /// at most 1 s. Default 0.15 s: stalls of 20–71 ms are seen on the shared test host.
     #[serde(default = "default_host_stall_ride_through")]
     pub host_stall_ride_through_s: f64,
+    /// Real time: the controller's offset within the period (s). It wakes on its own absolute
+    /// `CLOCK_MONOTONIC` timer at t_k + offset (t_k = the plant's scheduled sampling instant,
+    /// the sample's `stamp_ns`) and takes the newest sample from shared memory: no event
+    /// wakeup on the path sample → command. At least the plant's time from t_k to publishing
+    /// sample k (its wakeup and the physics of one period); offset + `controller_spin_s` <
+    /// `realtime_actuation_delay_s` (the command must leave before the latch).
+    #[serde(default = "default_controller_offset")]
+    pub controller_offset_s: f64,
+    /// Real time: how long the controller polls shared memory for sample k after waking at
+    /// t_k + offset before it treats the sample as missing (s; a busy wait, bounded).
+    #[serde(default = "default_controller_spin")]
+    pub controller_spin_s: f64,
+    /// Lockstep: how long a service polls shared memory for the input of its period before it
+    /// blocks on the event (s; 0 = block at once). A hand-off found while spinning costs no
+    /// kernel wakeup; a spin that outlasts the peer's work takes a CPU from it.
+    #[serde(default = "default_lockstep_spin")]
+    pub lockstep_spin_s: f64,
     /// Plant scheduling.
     #[serde(default)]
     pub plant: SchedConfig,
@@ -273,6 +290,18 @@ fn default_host_stall_ride_through() -> f64 {
     0.15
 }
 
+fn default_controller_offset() -> f64 {
+    1.0e-4
+}
+
+fn default_controller_spin() -> f64 {
+    1.5e-4
+}
+
+fn default_lockstep_spin() -> f64 {
+    5.0e-5
+}
+
 impl Default for RuntimeConfig {
     fn default() -> Self {
         RuntimeConfig {
@@ -284,6 +313,9 @@ impl Default for RuntimeConfig {
             log_format: LogFormat::Human,
             realtime_actuation_delay_s: default_realtime_actuation_delay(),
             host_stall_ride_through_s: default_host_stall_ride_through(),
+            controller_offset_s: default_controller_offset(),
+            controller_spin_s: default_controller_spin(),
+            lockstep_spin_s: default_lockstep_spin(),
             plant: SchedConfig::default(),
             controller: SchedConfig::default(),
             estimator: SchedConfig::default(),
@@ -728,6 +760,39 @@ impl Config {
                 format!("must be in [0, 1] s (0 rides through no stall), got {stall}"),
             ));
         }
+        let d = r.realtime_actuation_delay_s;
+        for (key, v) in [
+            ("runtime.controller_offset_s", r.controller_offset_s),
+            ("runtime.controller_spin_s", r.controller_spin_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0 && v < d) {
+                return Err(ConfigError::key(
+                    key,
+                    format!(
+                        "must be in [0, runtime.realtime_actuation_delay_s = {d} s) (the \
+                         command must be sent before the latch t_k + d), got {v} s"
+                    ),
+                ));
+            }
+        }
+        if r.controller_offset_s + r.controller_spin_s >= d {
+            return Err(ConfigError::key(
+                "runtime.controller_offset_s",
+                format!(
+                    "{} s + runtime.controller_spin_s = {} s must stay below \
+                     runtime.realtime_actuation_delay_s = {d} s (the command must be sent \
+                     before the latch t_k + d)",
+                    r.controller_offset_s, r.controller_spin_s
+                ),
+            ));
+        }
+        let spin = r.lockstep_spin_s;
+        if !(0.0..=0.01).contains(&spin) {
+            return Err(ConfigError::key(
+                "runtime.lockstep_spin_s",
+                format!("must be in [0, 0.01] s, got {spin}"),
+            ));
+        }
         let sf = &self.safety;
         for (key, v) in [
             ("safety.max_input_age_s", sf.max_input_age_s),
@@ -822,6 +887,62 @@ mod tests {
         assert_eq!(c.plant.actuation_delay_s, 8.0e-4);
         let c = load(&["plant.actuation_delay_s=1e-3"]).unwrap();
         assert_eq!(c.plant.actuation_delay_s, 1e-3);
+    }
+
+    #[test]
+    fn controller_offset_and_spin_must_leave_time_before_the_latch() {
+        let c = load(&[]).unwrap();
+        let r = &c.runtime;
+        assert!(r.controller_offset_s + r.controller_spin_s < r.realtime_actuation_delay_s);
+        for (set, key) in [
+            (
+                vec!["runtime.controller_offset_s=-1e-5"],
+                "runtime.controller_offset_s",
+            ),
+            (
+                vec!["runtime.controller_offset_s=nan"],
+                "runtime.controller_offset_s",
+            ),
+            // At or past d: the command could only leave after the latch.
+            (
+                vec![
+                    "runtime.realtime_actuation_delay_s=4e-4",
+                    "runtime.controller_offset_s=4e-4",
+                ],
+                "runtime.controller_offset_s",
+            ),
+            (
+                vec![
+                    "runtime.realtime_actuation_delay_s=4e-4",
+                    "runtime.controller_offset_s=2e-4",
+                    "runtime.controller_spin_s=2e-4",
+                ],
+                "runtime.controller_offset_s",
+            ),
+            (
+                vec!["runtime.controller_spin_s=1"],
+                "runtime.controller_spin_s",
+            ),
+            (
+                vec!["runtime.lockstep_spin_s=-1"],
+                "runtime.lockstep_spin_s",
+            ),
+            (
+                vec!["runtime.lockstep_spin_s=0.5"],
+                "runtime.lockstep_spin_s",
+            ),
+        ] {
+            let e = load(&set).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains("must"), "{set:?}: {e}");
+        }
+        let ok = load(&[
+            "runtime.realtime_actuation_delay_s=4e-4",
+            "runtime.controller_offset_s=1e-4",
+            "runtime.controller_spin_s=1e-4",
+            "runtime.lockstep_spin_s=0",
+        ])
+        .unwrap();
+        assert_eq!(ok.runtime.controller_offset_s, 1e-4);
     }
 
     #[test]

@@ -314,17 +314,26 @@ fn newest_command(
     p: &mut Plant,
     mon: &mut DeadlineMonitor,
 ) -> Result<Option<MotorCommand>, ServeError> {
+    newest_valid(&p.ports.cmd_sub, &p.limits, &mut p.diag, mon)
+}
+
+fn newest_valid(
+    cmd_sub: &Sub<MotorCommand>,
+    limits: &Limits,
+    diag: &mut Diagnostics,
+    mon: &mut DeadlineMonitor,
+) -> Result<Option<MotorCommand>, ServeError> {
     let mut latest = None;
-    take_latest(&p.ports.cmd_sub, &mut latest)?;
+    take_latest(cmd_sub, &mut latest)?;
     Ok(match latest {
-        Some(c) => match c.validate(&p.limits) {
+        Some(c) => match c.validate(limits) {
             Ok(()) => Some(c),
             Err(r) => {
                 mon.refused(r.code());
-                if p.diag.msg.fault_bits & FAULT_REFUSED_INPUT == 0 {
+                if diag.msg.fault_bits & FAULT_REFUSED_INPUT == 0 {
                     tracing::warn!(reason = %r, "refused motor command (further refusals are counted)");
                 }
-                p.diag.mark(FAULT_REFUSED_INPUT);
+                diag.mark(FAULT_REFUSED_INPUT);
                 None
             }
         },
@@ -455,6 +464,7 @@ fn lockstep(
     let mut last_wait_log = monotonic_ns();
     let mut t_s = 0.0;
     let period_s = p.plan.period_ns as f64 * 1e-9;
+    let spin_ns = hfpc_rt::s_to_ns(p.plan.lockstep_spin_s);
     // Samples k = 0 … N, as `hfpc simulate`: no advance after the last one.
     for k in 0..=p.plan.periods {
         let seq = k + 1;
@@ -469,13 +479,28 @@ fn lockstep(
                     sim_time_s: t_s,
                 });
             }
-            if let Some(c) = newest_command(p, mon)? {
-                if c.answers_seq == seq {
-                    break c;
+            // The answer to sample k: polled in shared memory for `timing.lockstep_spin_s`
+            // (the controller's cycle is short), then awaited on the event.
+            let mut answer = None;
+            let Plant {
+                ports,
+                limits,
+                diag,
+                ..
+            } = &mut *p;
+            spin_then_wait(&ports.cmd_listener, spin_ns, POLL, || {
+                if let Some(c) = newest_valid(&ports.cmd_sub, limits, diag, mon)? {
+                    if c.answers_seq == seq {
+                        answer = Some(c);
+                        return Ok::<_, ServeError>(true);
+                    }
+                    mon.stale();
                 }
-                mon.stale();
+                Ok(false)
+            })?;
+            if let Some(c) = answer {
+                break c;
             }
-            wait_event(&p.ports.cmd_listener, POLL)?;
             p.diag.tick(mon, t_s)?;
             let now = monotonic_ns();
             if now.saturating_sub(last_wait_log) > 5_000_000_000 {

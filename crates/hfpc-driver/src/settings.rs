@@ -64,6 +64,11 @@ pub struct TimingSettings {
     /// does not count it (docs/safety.md). 0 = none; at most 1 s.
     #[serde(default = "default_host_stall_ride_through")]
     pub host_stall_ride_through_s: f64,
+    /// Lockstep: how long the runtime polls shared memory for the command answering a sample
+    /// before it blocks on the command event (s; 0 = block at once; at most 0.01 s). A command
+    /// found while polling costs no kernel wakeup.
+    #[serde(default = "default_lockstep_spin")]
+    pub lockstep_spin_s: f64,
     /// Run length (s); none = until SIGTERM. `--duration` overrides it.
     #[serde(default)]
     pub duration_s: Option<f64>,
@@ -71,6 +76,10 @@ pub struct TimingSettings {
 
 fn default_host_stall_ride_through() -> f64 {
     0.15
+}
+
+fn default_lockstep_spin() -> f64 {
+    5.0e-5
 }
 
 /// What the bus validation accepts ([`Limits::new`]).
@@ -119,6 +128,8 @@ pub struct RunPlan {
     pub periods: u64,
     /// Actuation delay d of real time (s); lockstep leaves the latch to the driver.
     pub actuation_delay_s: f64,
+    /// Lockstep: how long the answer to a sample is polled before blocking on the event (s).
+    pub lockstep_spin_s: f64,
 }
 
 /// Periods of a run "until SIGTERM": far beyond any run, far below any overflow of k·T in ns.
@@ -169,6 +180,13 @@ impl DriverSettings {
             return Err(ConfigError::key(
                 "timing.host_stall_ride_through_s",
                 format!("must be in [0, 1] s (0 rides through no stall), got {stall}"),
+            ));
+        }
+        let spin = t.lockstep_spin_s;
+        if !(0.0..=0.01).contains(&spin) {
+            return Err(ConfigError::key(
+                "timing.lockstep_spin_s",
+                format!("must be in [0, 0.01] s, got {spin}"),
             ));
         }
         if let Some(dur) = t.duration_s {
@@ -265,6 +283,7 @@ impl DriverSettings {
             period_ns,
             periods,
             actuation_delay_s: self.timing.realtime_actuation_delay_s,
+            lockstep_spin_s: self.timing.lockstep_spin_s,
         })
     }
 }

@@ -45,6 +45,7 @@ pub fn driver_settings(cfg: &Config, duration_s: f64) -> DriverSettings {
             realtime_actuation_delay_s: cfg.runtime.realtime_actuation_delay_s,
             watchdog_missed_commands: cfg.runtime.watchdog_missed_commands,
             host_stall_ride_through_s: cfg.runtime.host_stall_ride_through_s,
+            lockstep_spin_s: cfg.runtime.lockstep_spin_s,
             duration_s: Some(duration_s),
         },
         limits: LimitSettings {

@@ -1,39 +1,35 @@
 //! `hfpc-controller`: one control cycle per sample (docs/bus.md).
 //!
-//! Wakes on the plant's sample event (WaitSet), computes the command with the newest parameter
-//! estimate, publishes it (and the adaptation signals for the estimator). A timerfd in the same
-//! WaitSet is the controller's own deadline timer: a sample that is not there T/2 after its
-//! nominal instant counts as a miss; so does a command published after its latch instant
-//! t_k + d (`runtime.realtime_actuation_delay_s`). A late controller always answers the newest
-//! sample; the samples it skipped are counted as stale inputs. When the estimator is absent
-//! or stale for `runtime.estimator_timeout_s`, the controller keeps its last estimate, flags
-//! "adaptation frozen" and goes on (real time).
-//! In lockstep mode the adaptive controller waits for the estimate of the previous period.
+//! The loop is written once; [`schedule`] says when it runs. In real time the controller
+//! wakes on its own absolute timer at t_k + `runtime.controller_offset_s` (t_k = the plant's
+//! sampling instant, read off the samples' stamps), takes the newest sample from shared
+//! memory, computes the command with the newest parameter estimate and publishes it (and the
+//! adaptation signals for the estimator) before the plant latches it at t_k + d
+//! (`runtime.realtime_actuation_delay_s`). A sample not there within
+//! `runtime.controller_spin_s` of the wakeup is a miss; so is a command published after its
+//! latch instant. A late controller always answers the newest sample; the samples it skipped
+//! are counted as stale inputs. When the estimator is absent or stale for
+//! `runtime.estimator_timeout_s`, the controller keeps its last estimate, flags "adaptation
+//! frozen" and goes on. In lockstep the input of period k is sample k and the estimate of
+//! period k − 1, awaited in turn.
 //! The controller streams the run's telemetry (one row per sample) to `--telemetry FILE`
 //! through a bounded queue and a writer thread off the control cycle
 //! ([`crate::telemetry_stream`]); the file is complete at the end of the run, or on SIGTERM.
 
+mod checks;
+pub mod schedule;
+
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use crate::cores::ControllerCore;
+use checks::{check_limits, implausible, newest_pair, send_stop, us};
 use core::time::Duration;
 use hfpc_bus::safety::{SafetyEvents, SafetyRequest};
 use hfpc_bus::*;
-use hfpc_rt::{monotonic_ns, signals, DeadlineMonitor, LatencyHistogram, TimerFd};
-use iceoryx2::prelude::{ipc, CallbackProgression, SignalHandlingMode, WaitSetBuilder};
+use hfpc_rt::{monotonic_ns, s_to_ns, signals, DeadlineMonitor, LatencyHistogram};
+use schedule::{Lockstep, Schedule, TimeTriggered, Wake};
 
+/// Poll slice of every wait: bounds the reaction to SIGTERM.
 const POLL: Duration = Duration::from_millis(50);
-
-fn iox(op: &'static str, service: String, e: impl core::fmt::Debug) -> BusError {
-    BusError::Iceoryx {
-        op,
-        service,
-        message: format!("{e:?}"),
-    }
-}
-
-fn setup(e: impl core::fmt::Display) -> ServiceError {
-    ServiceError::Setup(e.to_string())
-}
 
 /// The `hfpc-controller` process.
 pub fn main() -> std::process::ExitCode {
@@ -60,7 +56,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     if n as u32 != limits.n_joints || n > MAX_JOINTS || p > MAX_BASE_PARAMS {
         return Err(ServiceError::Setup(format!(
             "controller has {n} joints and {p} parameters; the bus carries {MAX_JOINTS} / \
-             {MAX_BASE_PARAMS}, the config {} joints",
+             {MAX_BASE_PARAMS}, the config {}",
             limits.n_joints
         )));
     }
@@ -71,14 +67,29 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     // Inputs first (the plant waits for our command publisher and then finds them connected).
     let js_service = open_latest::<JointState>(&cx.node, &cx.names.joint_state())?;
     let fs_service = open_latest::<ForceSensor>(&cx.node, &cx.names.force_sensor())?;
-    let js_event = open_event(&cx.node, &cx.names.joint_state())?;
     let est_service = open_latest::<ParameterEstimate>(&cx.node, &cx.names.parameter_estimate())?;
-    let est_event = open_event(&cx.node, &cx.names.parameter_estimate())?;
     let js_sub = create_subscriber(&js_service)?;
     let fs_sub = create_subscriber(&fs_service)?;
-    let sample_listener = create_listener(&js_event)?;
     let est_sub = create_subscriber(&est_service)?;
-    let est_listener = create_listener(&est_event)?;
+    let rt = &cx.cfg.runtime;
+    let mut sched: Box<dyn Schedule> = match cx.args.mode {
+        Mode::Realtime => Box::new(TimeTriggered::new(
+            cx.period_ns,
+            s_to_ns(rt.controller_offset_s),
+            s_to_ns(rt.controller_spin_s),
+            s_to_ns(cx.cfg.plant.actuation_delay_s),
+        )),
+        // The events are awaited in lockstep only: in real time nothing waits for them.
+        Mode::Lockstep => {
+            let js_event = open_event(&cx.node, &cx.names.joint_state())?;
+            let est_event = open_event(&cx.node, &cx.names.parameter_estimate())?;
+            Box::new(Lockstep::new(
+                create_listener(&js_event)?,
+                create_listener(&est_event)?,
+                s_to_ns(rt.lockstep_spin_s),
+            ))
+        }
+    };
     let sig_service = open_queue::<AdaptationSignals>(
         &cx.node,
         &cx.names.adaptation_signals(),
@@ -96,28 +107,13 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let plant_timeout_ns = (limits_cfg.plant_timeout_s.min(1e6) * 1e9) as u64;
     let max_age_ns = (limits_cfg.max_input_age_s.min(1e6) * 1e9) as u64;
 
-    let deadline_timer = TimerFd::new().map_err(setup)?;
-    let waitset = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| setup(format!("WaitSet: {e:?}")))?;
-    let sample_guard = waitset
-        .attach_notification(&sample_listener)
-        .map_err(|e| setup(format!("WaitSet attach: {e:?}")))?;
-    let timer_guard = waitset
-        .attach_notification(&deadline_timer)
-        .map_err(|e| setup(format!("WaitSet attach: {e:?}")))?;
-
-    let lockstep = cx.args.mode == Mode::Lockstep;
     let timeout_periods =
         ((cx.cfg.runtime.estimator_timeout_s / cx.cfg.controller.period_s).round() as u64).max(1);
     let last_seq_of_run = cx.periods + 1;
     let mut mon = DeadlineMonitor::with_ride_through(
         cx.period_ns,
-        hfpc_rt::s_to_ns(cx.cfg.runtime.host_stall_ride_through_s),
+        s_to_ns(cx.cfg.runtime.host_stall_ride_through_s),
     );
-    // Real time: the plant latches the command at t_k + d; a command sent later is a miss.
-    let latch_ns = hfpc_rt::s_to_ns(cx.cfg.plant.actuation_delay_s);
     let mut js = JointState::zeroed();
     let mut cmd = MotorCommand::zeroed();
     let mut sig = AdaptationSignals::zeroed();
@@ -128,14 +124,11 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     // Sample seq of the last adaptation signals sent (lockstep waits for their estimate).
     let mut last_signals_seq = 0_u64;
     let mut sim_s = 0.0;
-    let mut timer_armed_for = 0_u64;
-    // The instant the deadline timer is armed for: the controller's own schedule, against
-    // which it measures its own lateness (hfpc_rt::stall).
-    let mut timer_at: Option<u64> = None;
     // Estimator freeze after a host stall ridden through: the periods the stall skipped are
     // not the estimator's, until it answers the sample the controller resumed with.
     let mut est_credit = (0_u64, 0_u64);
-    let mut timer_missed_upto = 0_u64;
+    // Samples up to this one were counted missing (a late command for one is not counted twice).
+    let mut missed_upto = 0_u64;
     let mut latest_js: Option<JointState> = None;
     let mut latest_fs: Option<ForceSensor> = None;
     let mut latest_est: Option<ParameterEstimate> = None;
@@ -164,74 +157,28 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut telemetry_written = false;
     let mut last_wait_log = monotonic_ns();
     while !signals::termination_requested() {
-        let mut sample_event = false;
-        let mut timer_event = false;
-        waitset
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&sample_guard) {
-                        sample_event = true;
-                    }
-                    if id.has_event_from(&timer_guard) {
-                        timer_event = true;
-                    }
-                    CallbackProgression::Continue
-                },
-                POLL,
-            )
-            .map_err(|e| iox("WaitSet wait", cx.names.joint_state(), e))?;
-        // Own lateness behind the deadline timer's instant: > T means the controller itself
-        // was not running (a host stall), not that its inputs failed.
-        let own_late_ns = match (timer_at, lockstep) {
-            (Some(at), false) => monotonic_ns().saturating_sub(at),
-            _ => 0,
-        };
-        let own_stall = mon.stalls.observe(own_late_ns);
-        if timer_event {
-            deadline_timer.drain();
-            timer_at = None;
-            if !finished && timer_armed_for > last_seq {
-                // Sample `timer_armed_for` did not come within its deadline (not a miss when
-                // the controller itself was stalled past it).
-                if !own_stall.excused() {
-                    mon.missed();
-                }
-                timer_missed_upto = timer_armed_for;
-                timer_armed_for = timer_armed_for.saturating_add(1);
-                // The peer's stamp is validated, not trusted not to overflow.
-                let at = js
-                    .header
-                    .stamp_ns
-                    .saturating_add(
-                        (timer_armed_for - last_seq)
-                            .saturating_mul(cx.period_ns)
-                            .saturating_add(cx.period_ns / 2),
-                    )
-                    .max(monotonic_ns().saturating_add(cx.period_ns / 2));
-                deadline_timer.arm_at(at).map_err(setup)?;
-                timer_at = Some(at);
-            }
-        }
-        if sample_event {
-            drain(&sample_listener)?;
-        }
-        match safety.poll()? {
-            Some(SafetyRequest::Estop) => {
-                cx.diag.latch(
-                    FAULT_ESTOP,
-                    "e-stop raised on the safety service: commanding 0 V",
-                );
-            }
-            Some(SafetyRequest::Enable) => {
-                cx.diag.enable();
-                contact_lost_since = None;
-            }
-            None => {}
-        }
-        cx.diag.tick(&mon, sim_s)?;
         if finished {
+            // The run is over: only the safety events and the diagnostics until SIGTERM.
+            std::thread::sleep(POLL);
+            poll_safety(&mut cx, &safety, &mut contact_lost_since)?;
+            cx.diag.tick(&mon, sim_s)?;
             continue;
         }
+        let wake = sched.wait_input(&js_sub, &mut latest_js)?;
+        // Own lateness behind the schedule's instant: > T means the controller itself was
+        // not running (a host stall), not that its inputs failed.
+        let own_late_ns = sched.own_late_ns();
+        let own_stall = mon.stalls.observe(own_late_ns);
+        if let Wake::Missing { seq } = wake {
+            // Sample `seq` did not come within its wait (not a miss when the controller itself
+            // was stalled past it).
+            if seq > last_seq && !own_stall.excused() {
+                mon.missed();
+            }
+            missed_upto = missed_upto.max(seq);
+        }
+        poll_safety(&mut cx, &safety, &mut contact_lost_since)?;
+        cx.diag.tick(&mon, sim_s)?;
         // A controller stalled with the host did not see the samples of the stall either.
         let own_excused_ns = if own_stall.excused() { own_late_ns } else { 0 };
         let absent = monotonic_ns()
@@ -246,18 +193,18 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                     limits_cfg.plant_timeout_s
                 );
                 cx.diag.msg.flags |= FLAG_PLANT_ABSENT;
-                // Not the controller's misses: stop the deadline timer while the plant is away.
-                deadline_timer.disarm().map_err(setup)?;
-                timer_at = None;
-                timer_armed_for = 0;
+                // Not the controller's misses: no periods are due while the plant is away.
+                sched.lose_grid();
             } else {
                 cx.diag.msg.flags &= !FLAG_PLANT_ABSENT;
             }
             cx.diag.publish(&mon, sim_s)?;
         }
+        if wake != Wake::Input {
+            continue;
+        }
         // The newest sample with the force sample of the same sequence number (the plant
         // publishes force, then joints, then notifies).
-        take_latest(&js_sub, &mut latest_js)?;
         let Some(j) = latest_js else { continue };
         if j.header.seq < last_seq && j.header.seq > 0 {
             // Sequence numbers restarted: a new plant instance (the old one died).
@@ -268,8 +215,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             );
             last_seq = 0;
             last_signals_seq = 0;
-            timer_armed_for = 0;
-            timer_missed_upto = 0;
+            missed_upto = 0;
             latest_fs = None;
             est.answers_seq = 0;
         }
@@ -277,8 +223,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             continue;
         }
         let woke = monotonic_ns();
+        let stamp_now = sched.stamp_clock_ns(woke);
         let last = (last_seq, last_sample_ns, js.header.stamp_ns);
-        if let Some(why) = implausible(&j, last, woke, cx.period_ns, lockstep) {
+        if let Some(why) = implausible(&j, last, woke, stamp_now, cx.period_ns) {
             // Not a sample this plant can have published: refused as stale, answered 0 V,
             // safe stop. Its seq is not followed (a seq far ahead would end the run).
             mon.stale();
@@ -298,6 +245,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             tracing::info!(seq = j.header.seq, "plant back: samples flowing");
         }
         let (j, matched) = newest_pair(&js_sub, &fs_sub, j, &mut latest_js, &mut latest_fs)?;
+        // The grid is the plant's: it follows every plausible sample (a plant restarted or
+        // resumed after a stall sets it again).
+        sched.follow(&j.header);
         let (Some(fs), true) = (latest_fs, matched) else {
             mon.stale();
             last_seq = j.header.seq;
@@ -321,27 +271,28 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         // Host stalls: the plant's own lateness in publishing the sample (it stamps the
         // scheduled instant and sends when it ran) plus the controller's own lateness. Within
         // the ride-through bound that much of the sample's age is the host's, not a peer's.
-        let plant_late_ns = j.header.sent_ns.saturating_sub(j.header.stamp_ns);
-        let excused_ns = if lockstep {
-            0
-        } else {
-            mon.stalls
-                .excusable_ns(plant_late_ns.saturating_add(own_late_ns))
+        let (excused_ns, age_ns) = match stamp_now {
+            Some(now) => {
+                let plant_late_ns = j.header.sent_ns.saturating_sub(j.header.stamp_ns);
+                let excused = mon
+                    .stalls
+                    .excusable_ns(plant_late_ns.saturating_add(own_late_ns));
+                (excused, now.saturating_sub(j.header.stamp_ns))
+            }
+            // Simulated time stands still while the controller computes: no age, no stall.
+            None => (0, 0),
         };
         let in_stall = excused_ns > cx.period_ns;
-        if !lockstep {
-            let age_ns = woke.saturating_sub(j.header.stamp_ns);
-            if age_ns.saturating_sub(excused_ns) > max_age_ns {
-                cx.diag.latch(
-                    FAULT_STALE_INPUT,
-                    format_args!(
-                        "sample {} is {:.1} ms old (safety.max_input_age_s = {} s)",
-                        j.header.seq,
-                        age_ns as f64 * 1e-6,
-                        limits_cfg.max_input_age_s
-                    ),
-                );
-            }
+        if age_ns.saturating_sub(excused_ns) > max_age_ns {
+            cx.diag.latch(
+                FAULT_STALE_INPUT,
+                format_args!(
+                    "sample {} is {:.1} ms old (safety.max_input_age_s = {} s)",
+                    j.header.seq,
+                    age_ns as f64 * 1e-6,
+                    limits_cfg.max_input_age_s
+                ),
+            );
         }
         if in_stall && last_seq > 0 {
             // No adaptation signals from a stall (below): the estimator's answers for these
@@ -361,14 +312,19 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         js = j;
         last_seq = js.header.seq;
         sim_s = js.header.sim_time_s;
-        mon.wakeup(woke.saturating_sub(js.header.sent_ns));
+        mon.wakeup(sched.wakeup_latency_ns(&js.header, woke));
 
-        // The estimate: lockstep waits for the one answering the previous period's signals.
+        // The estimate: in lockstep the one answering the previous period's signals is an
+        // input of this period; in real time the newest is taken as it is.
         if adaptive {
             let want = last_signals_seq;
+            let must_wait = sched.estimate_is_input();
             loop {
-                take_latest(&est_sub, &mut latest_est)?;
-                if let Some(e) = latest_est.take() {
+                let mut fresh = || -> Result<bool, BusError> {
+                    take_latest(&est_sub, &mut latest_est)?;
+                    let Some(e) = latest_est.take() else {
+                        return Ok(have_est && est.answers_seq >= want);
+                    };
                     match e.validate(&limits) {
                         Ok(()) => {
                             // Latest-value QoS delivers only newer publications; a smaller
@@ -387,14 +343,15 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                             tracing::warn!(reason = %r, "refused parameter estimate");
                         }
                     }
-                }
-                if !lockstep || (have_est && est.answers_seq >= want) {
+                    Ok(have_est && est.answers_seq >= want)
+                };
+                let ready = sched.wait_estimate(&mut fresh)?;
+                if !must_wait || ready {
                     break;
                 }
                 if signals::termination_requested() {
                     break;
                 }
-                wait_event(&est_listener, POLL)?;
                 cx.diag.tick(&mon, sim_s)?;
                 let now = monotonic_ns();
                 if now - last_wait_log > 5_000_000_000 {
@@ -414,7 +371,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                         .answers_seq
                         .saturating_add(timeout_periods)
                         .saturating_add(credit);
-            if have_est && est.answers_seq.saturating_add(1) < js.header.seq && !lockstep {
+            if have_est && est.answers_seq.saturating_add(1) < js.header.seq && !must_wait {
                 mon.stale();
             }
             let flagged = cx.diag.msg.flags & FLAG_ADAPTATION_FROZEN != 0;
@@ -497,20 +454,22 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             notify(&sig_notifier)?;
             last_signals_seq = js.header.seq;
         }
-        let origin = if lockstep {
-            js.header.sent_ns
-        } else {
-            js.header.stamp_ns
+        // From the scheduled t_k on the host's clock; from the sample's publication in
+        // simulated time (its stamp is not on this clock).
+        let origin = match stamp_now {
+            Some(_) => js.header.stamp_ns,
+            None => js.header.sent_ns,
         };
         mon.sample_to_command(now.saturating_sub(origin));
-        if !lockstep && now > js.header.stamp_ns.saturating_add(latch_ns) {
-            // Late command (not counted twice when the deadline timer already counted it, nor
-            // when a host stall made it late).
-            if js.header.seq > timer_missed_upto && !in_stall {
-                mon.missed();
+        match sched.command_deadline_ns(&js.header) {
+            Some(latch) if now > latch => {
+                // Late command (not counted twice when its sample was counted missing, nor
+                // when a host stall made it late).
+                if js.header.seq > missed_upto && !in_stall {
+                    mon.missed();
+                }
             }
-        } else {
-            mon.met();
+            _ => mon.met(),
         }
         let done = monotonic_ns();
         prof[2].record(done.saturating_sub(t_out));
@@ -518,8 +477,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
 
         if js.header.seq >= last_seq_of_run {
             finished = true;
-            deadline_timer.disarm().map_err(setup)?;
-            timer_at = None;
+            sched.lose_grid();
             telemetry_written = finish_telemetry(&cx, core.as_mut());
             cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
             tracing::info!(
@@ -531,22 +489,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 outputs_p50_p99_us = ?us(prof[2].percentiles()),
                 "controller run over; waiting for SIGTERM"
             );
-        } else {
-            if mon.cycles == 1 {
-                cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
-            }
-            if !lockstep {
-                timer_armed_for = js.header.seq.saturating_add(1);
-                // Not in the past (a sample published late by a stalled plant): the timer is
-                // the controller's own schedule, its lateness is measured against it.
-                let at = js
-                    .header
-                    .stamp_ns
-                    .saturating_add(cx.period_ns + cx.period_ns / 2)
-                    .max(now.saturating_add(cx.period_ns / 2));
-                deadline_timer.arm_at(at).map_err(setup)?;
-                timer_at = Some(at);
-            }
+        } else if mon.cycles == 1 {
+            cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
         }
     }
     if !telemetry_written {
@@ -557,134 +501,27 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     Ok(0)
 }
 
-/// Samples a plant ahead of this one by more than this many sequence numbers, beyond one per
-/// period elapsed since the last sample, are not its samples (a plant numbers at most one
-/// sample per period of its grid).
-const SEQ_SLACK: u64 = 10;
-
-/// Why sample `j` cannot come from the plant whose last sample `last` = (seq, receive instant,
-/// its stamp) was (`woke` = now): in real time, an instant (`CLOCK_MONOTONIC`, this host's)
-/// more than a period in the future; a sequence number further ahead than twice the periods
-/// elapsed plus [`SEQ_SLACK`] — elapsed on this side or on the plant's grid (its stamps,
-/// checked not to be in the future), whichever is longer: a plant resumed after a host stall
-/// numbers the periods it skipped, a controller resumed before it read an old sample last.
-/// `None` for a plausible sample.
-fn implausible(
-    j: &JointState,
-    (last_seq, last_sample_ns, last_stamp_ns): (u64, u64, u64),
-    woke: u64,
-    period_ns: u64,
-    lockstep: bool,
-) -> Option<&'static str> {
-    if !lockstep && j.header.stamp_ns > woke.saturating_add(period_ns) {
-        return Some("its time stamp is in the future");
-    }
-    let grid_ns = if lockstep {
-        0
-    } else {
-        j.header.stamp_ns.saturating_sub(last_stamp_ns)
-    };
-    let elapsed = woke.saturating_sub(last_sample_ns).max(grid_ns) / period_ns.max(1);
-    let bound = elapsed.saturating_mul(2).saturating_add(SEQ_SLACK);
-    if last_seq > 0 && j.header.seq.saturating_sub(last_seq) > bound {
-        return Some("its sequence number is further ahead than the periods elapsed");
-    }
-    None
-}
-
-/// p50 and p99 in µs, for the log.
-fn us(p: hfpc_bus::Percentiles) -> (f64, f64) {
-    (p.p50_ns as f64 * 1e-3, p.p99_ns as f64 * 1e-3)
-}
-
-/// Answer sample `j` with a stopped command (0 V, `enable = 0`).
-fn send_stop(
-    cmd_pub: &Pub<MotorCommand>,
-    notifier: &Notifier,
-    j: &JointState,
-    cmd_seq: u64,
-    n: usize,
-) -> Result<(), ServiceError> {
-    let mut c = MotorCommand::zeroed();
-    c.header = Header {
-        seq: cmd_seq,
-        stamp_ns: j.header.stamp_ns,
-        sim_time_s: j.header.sim_time_s,
-        sent_ns: monotonic_ns(),
-    };
-    c.answers_seq = j.header.seq;
-    c.n_joints = n as u32;
-    publish(cmd_pub, c)?;
-    notify(notifier)?;
-    Ok(())
-}
-
-/// The controller's safe-stop limits after a cycle (docs/safety.md): contact lost longer than
-/// `safety.max_contact_loss_s` (in sample time), in-plane tracking error beyond
-/// `safety.max_tracking_error_m`. A tripped limit latches its fault (the caller sends 0 V).
-fn check_limits(
+/// Poll `<root>/safety`: an e-stop latches `FAULT_ESTOP` (the caller answers with 0 V), an
+/// enable clears the latched faults.
+fn poll_safety(
     cx: &mut Context,
-    limits: &hfpc_config::SafetyConfig,
-    js: &JointState,
-    fs: &ForceSensor,
-    tracking_error_m: f64,
+    safety: &SafetyEvents,
     contact_lost_since: &mut Option<f64>,
-) {
-    let t = js.header.sim_time_s;
-    let in_contact = fs.in_contact == 1 && fs.normal_force_n > 0.0;
-    if in_contact {
-        *contact_lost_since = None;
-    } else {
-        let since = *contact_lost_since.get_or_insert(t);
-        if t - since > limits.max_contact_loss_s {
+) -> Result<(), ServiceError> {
+    match safety.poll()? {
+        Some(SafetyRequest::Estop) => {
             cx.diag.latch(
-                FAULT_CONTACT_LOSS,
-                format_args!(
-                    "contact lost since t = {since:.4} s (> safety.max_contact_loss_s = {} s)",
-                    limits.max_contact_loss_s
-                ),
+                FAULT_ESTOP,
+                "e-stop raised on the safety service: commanding 0 V",
             );
         }
-    }
-    if tracking_error_m > limits.max_tracking_error_m {
-        cx.diag.latch(
-            FAULT_TRACKING_ERROR,
-            format_args!(
-                "tracking error {:.3} mm at t = {t:.4} s (> safety.max_tracking_error_m = {} m)",
-                tracking_error_m * 1e3,
-                limits.max_tracking_error_m
-            ),
-        );
-    }
-}
-
-/// The newest joint state `j` with the force sample of the same `seq`. When a newer sample
-/// overtakes the pair being read (force k+1 is published before joints k+1), the newest joint
-/// state is read again, so the controller always answers the newest sample (the skipped ones
-/// are counted by the caller as stale inputs). Returns the sample and whether the pair matched.
-fn newest_pair(
-    js_sub: &Sub<JointState>,
-    fs_sub: &Sub<ForceSensor>,
-    mut j: JointState,
-    latest_js: &mut Option<JointState>,
-    latest_fs: &mut Option<ForceSensor>,
-) -> Result<(JointState, bool), BusError> {
-    for _ in 0..100 {
-        take_latest(fs_sub, latest_fs)?;
-        match latest_fs.map(|f| f.header.seq) {
-            Some(s) if s == j.header.seq => return Ok((j, true)),
-            Some(s) if s > j.header.seq => {
-                // The joints of the newer sample follow the force at once.
-                take_latest(js_sub, latest_js)?;
-                if let Some(newer) = *latest_js {
-                    j = newer;
-                }
-                std::thread::yield_now();
-            }
-            _ => std::thread::yield_now(),
+        Some(SafetyRequest::Enable) => {
+            cx.diag.enable();
+            *contact_lost_since = None;
         }
+        None => {}
     }
-    Ok((j, false))
+    Ok(())
 }
 
 fn finish_telemetry(cx: &Context, core: &mut dyn ControllerCore) -> bool {
@@ -701,53 +538,5 @@ fn finish_telemetry(cx: &Context, core: &mut dyn ControllerCore) -> bool {
             tracing::error!(path = %path.display(), "telemetry: {e}");
             false
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    const T: u64 = 5_000_000;
-
-    fn sample(seq: u64, stamp_ns: u64) -> JointState {
-        let mut j = JointState::zeroed();
-        j.header.seq = seq;
-        j.header.stamp_ns = stamp_ns;
-        j
-    }
-
-    #[test]
-    fn a_sample_far_ahead_or_from_the_future_is_implausible() {
-        let now = 1_000 * T;
-        let last = (10, now - T, now - T);
-        // The next sample, one a period later, and a catch-up after a 20-period stall.
-        assert_eq!(implausible(&sample(11, now), last, now, T, false), None);
-        let stalled = (10, now - 20 * T, now - 20 * T);
-        assert_eq!(implausible(&sample(40, now), stalled, now, T, false), None);
-        // The controller resumed first and read the old sample just now; the plant resumes
-        // 80 periods on along its grid: plausible by its stamps.
-        let read_late = (10, now, now - 80 * T);
-        assert_eq!(
-            implausible(&sample(90, now), read_late, now, T, false),
-            None
-        );
-        // A plant restarted (seq 1) is not refused here (the caller follows it).
-        assert_eq!(
-            implausible(&sample(1, now), (0, now, 0), now, T, false),
-            None
-        );
-        // Far ahead of the periods elapsed: refused, in both modes.
-        for lockstep in [false, true] {
-            for seq in [10 + (1 << 40), u64::MAX] {
-                assert!(implausible(&sample(seq, now), last, now, T, lockstep).is_some());
-            }
-        }
-        // Stamped in the future (real time): 10 s ahead, near u64 overflow.
-        let future = sample(11, now + 10 * 1_000_000_000);
-        assert!(implausible(&future, last, now, T, false).is_some());
-        assert!(implausible(&sample(11, u64::MAX), last, now, T, false).is_some());
-        // Lockstep stamps are simulated time, not this host's clock.
-        assert_eq!(implausible(&sample(11, u64::MAX), last, now, T, true), None);
     }
 }
