@@ -164,6 +164,12 @@ fn cases(neg_mass_config: &Path) -> Vec<(PathBuf, Vec<&'static str>, Vec<&'stati
             vec!["controller.k2_per_s", "K·T < 1"],
         ),
         (
+            // The controller's wakeup at t_k + offset at or after the latch t_k + d.
+            paper.clone(),
+            vec!["runtime.controller_offset_s=0.0009"],
+            vec!["runtime.controller_offset_s", "realtime_actuation_delay_s"],
+        ),
+        (
             paper,
             vec!["robot.urdf=robots/missing.urdf"],
             vec!["robot.urdf", "missing.urdf", "not found"],
