@@ -298,7 +298,7 @@ fn default_controller_spin() -> f64 {
 }
 
 fn default_lockstep_spin() -> f64 {
-    5.0e-5
+    0.0
 }
 
 impl Default for RuntimeConfig {

@@ -79,7 +79,7 @@ fn default_host_stall_ride_through() -> f64 {
 }
 
 fn default_lockstep_spin() -> f64 {
-    5.0e-5
+    0.0
 }
 
 /// What the bus validation accepts ([`Limits::new`]).

@@ -129,6 +129,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut est_credit = (0_u64, 0_u64);
     // Samples up to this one were counted missing (a late command for one is not counted twice).
     let mut missed_upto = 0_u64;
+    // The last command left after its latch instant (real time).
+    let mut prev_late = false;
     let mut latest_js: Option<JointState> = None;
     let mut latest_fs: Option<ForceSensor> = None;
     let mut latest_est: Option<ParameterEstimate> = None;
@@ -446,8 +448,18 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         // law's assumption that its command acts from t_k + d does not hold for it, and the
         // update law (eqs. 37–46) would integrate errors the command never shaped. Measured:
         // with these signals an 80 ms stall drove π̂ onto its projection bounds and the
-        // tracking error to 0.1 m for the rest of the run.
-        if adaptive && has_signals && !in_stall {
+        // tracking error to 0.1 m for the rest of the run. The same holds for a command that
+        // leaves after its latch instant t_k + d (the plant holds the previous one over
+        // [t_k + d, t_{k+1} + d)) and for the sample after it (the compensation of spec §7.4
+        // predicted the state at t_k + d under a command that was not applied). Measured: a
+        // 60 s run through a burst of host preemption (probe p99 5 ms) with these signals
+        // drove π̂1 from 16.5 to its projection bound in 0.2 s and then faulted.
+        let late = sched
+            .command_deadline_ns(&js.header)
+            .is_some_and(|latch| now > latch);
+        let latched_as_assumed = !late && !prev_late;
+        prev_late = late;
+        if adaptive && has_signals && !in_stall && latched_as_assumed {
             sig.header = cmd.header;
             sig.answers_seq = js.header.seq;
             publish(&sig_pub, sig)?;
@@ -461,15 +473,14 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             None => js.header.sent_ns,
         };
         mon.sample_to_command(now.saturating_sub(origin));
-        match sched.command_deadline_ns(&js.header) {
-            Some(latch) if now > latch => {
-                // Late command (not counted twice when its sample was counted missing, nor
-                // when a host stall made it late).
-                if js.header.seq > missed_upto && !in_stall {
-                    mon.missed();
-                }
+        if late {
+            // Late command (not counted twice when its sample was counted missing, nor when a
+            // host stall made it late).
+            if js.header.seq > missed_upto && !in_stall {
+                mon.missed();
             }
-            _ => mon.met(),
+        } else {
+            mon.met();
         }
         let done = monotonic_ns();
         prof[2].record(done.saturating_sub(t_out));
