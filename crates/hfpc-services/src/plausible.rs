@@ -115,22 +115,23 @@ impl ProjectionSet {
 /// Whether the controller may use estimate `e` (already field-checked): inside the projection
 /// set, answering signals it sent (`last_signals_seq`, the sample seq of its last signals), not
 /// older than `held` (the estimate in use, if any) unless from a new estimator instance (a lower
-/// sequence number: it starts again at π̂(0)), and in real time not stamped more than a period
-/// ahead of `now_ns`.
+/// sequence number: it starts again at π̂(0)), and not stamped more than a period ahead of
+/// `stamp_now_ns`, this host's clock when the stamps are on it (`None` in simulated time).
 pub fn estimate(
     e: &ParameterEstimate,
     set: &ProjectionSet,
     held: Option<&ParameterEstimate>,
     last_signals_seq: u64,
-    now_ns: u64,
+    stamp_now_ns: Option<u64>,
     period_ns: u64,
-    lockstep: bool,
 ) -> Result<(), Implausible> {
     if let Some(why) = set.outside(&e.pi_hat) {
         return Err(why);
     }
-    if !lockstep && in_future(e.header.stamp_ns, e.header.sent_ns, now_ns, period_ns) {
-        return Err(Implausible::Stale("the estimate is stamped in the future"));
+    if let Some(now_ns) = stamp_now_ns {
+        if in_future(e.header.stamp_ns, e.header.sent_ns, now_ns, period_ns) {
+            return Err(Implausible::Stale("the estimate is stamped in the future"));
+        }
     }
     if e.answers_seq > last_signals_seq {
         return Err(Implausible::Stale(
@@ -232,16 +233,16 @@ mod tests {
     fn an_estimate_outside_the_projection_set_is_refused() {
         let now = 1_000 * T;
         let held = est(5, 9, now);
-        assert_eq!(estimate(&held, &set(), None, 10, now, T, false), Ok(()));
+        assert_eq!(estimate(&held, &set(), None, 10, Some(now), T), Ok(()));
         // On the bound (where the estimator's clamp puts it): used.
         let mut e = est(6, 10, now);
         e.pi_hat[1] = PRIOR[1] * (1.0 + 0.7);
         e.pi_hat[2] = PRIOR[2] * (1.0 - 0.7);
-        assert_eq!(estimate(&e, &set(), Some(&held), 10, now, T, false), Ok(()));
+        assert_eq!(estimate(&e, &set(), Some(&held), 10, Some(now), T), Ok(()));
         for bad in [-PRIOR[1], PRIOR[1] * 1.71, 1e11, f64::NAN] {
             let mut e = est(6, 10, now);
             e.pi_hat[1] = bad;
-            let r = estimate(&e, &set(), Some(&held), 10, now, T, false);
+            let r = estimate(&e, &set(), Some(&held), 10, Some(now), T);
             assert!(
                 matches!(r, Err(Implausible::OutsideProjection { index: 1, .. })),
                 "{bad}: {r:?}"
@@ -254,9 +255,9 @@ mod tests {
     fn an_estimate_not_of_now_is_stale() {
         let now = 1_000 * T;
         let held = est(5, 9, now);
-        let stale = |e: &ParameterEstimate, lockstep| {
+        let stale = |e: &ParameterEstimate, lockstep: bool| {
             matches!(
-                estimate(e, &set(), Some(&held), 10, now, T, lockstep),
+                estimate(e, &set(), Some(&held), 10, (!lockstep).then_some(now), T),
                 Err(Implausible::Stale(_))
             )
         };
@@ -269,7 +270,7 @@ mod tests {
         assert!(stale(&est(6, 3, now), false));
         // A new estimator instance (lower seq) starts from π̂(0), answering 0: used.
         assert_eq!(
-            estimate(&est(1, 0, now), &set(), Some(&held), 10, now, T, false),
+            estimate(&est(1, 0, now), &set(), Some(&held), 10, Some(now), T),
             Ok(())
         );
         // Stamped or sent in the future, near overflow (real time only).
