@@ -81,6 +81,69 @@ fn jitter_bench_emits_services_next_to_the_probe() {
     // The deployment ran (as its summary says) with the watchdog and the stale-input stop
     // relaxed: a host stall cannot end a measurement, so a report is not a stall-free sample.
     relaxed(&v["limits"][0]);
+    // The bare pipeline of both shapes ran beside them, with the services' sizes.
+    for shape in ["time_triggered", "event_driven"] {
+        let p = &v["pipeline"][shape];
+        for k in ["p50", "p99", "p999", "max"] {
+            assert!(p["sample_to_command_ns"][k].is_number(), "{shape}.{k}: {v:#}");
+        }
+        // A publishes N + 1 = 301 samples; every one is latched, missed, or excused.
+        assert_eq!(p["cycles"], 301, "{shape}: {v:#}");
+        let run = &p["per_run"][0];
+        let latched = 301
+            - run["a"]["latch_misses"].as_u64().unwrap()
+            - run["a"]["latch_misses_excused"].as_u64().unwrap();
+        assert!(latched <= run["b"]["replies"].as_u64().unwrap(), "{shape}: {v:#}");
+        assert!(run["b"]["replies"].as_u64().unwrap() <= 301, "{shape}: {v:#}");
+        assert_eq!(p["latch_ns"], 800_000, "{shape}: {v:#}");
+    }
+    let tt = &v["pipeline"]["time_triggered"]["per_run"][0]["b"];
+    // Time-triggered B: each of the 301 instants is answered or counted as a late sample
+    // (or skipped after a host stall).
+    assert_eq!(
+        tt["replies"].as_u64().unwrap()
+            + tt["sample_late"].as_u64().unwrap()
+            + tt["skipped_periods"].as_u64().unwrap(),
+        301,
+        "{v:#}"
+    );
+    assert_eq!(v["pipeline"]["time_triggered"]["offset_ns"], 100_000);
+    has(&v, "ratio_p99_sample_to_command_to_pipeline");
+}
+
+#[test]
+fn completion_bench_counts_every_run_with_the_default_limits() {
+    let _host = realtime_host();
+    let v = bench("completion");
+    assert_eq!(v["runs"], 2);
+    let (c, f, x) = (
+        v["completed"].as_u64().unwrap(),
+        v["faulted"].as_u64().unwrap(),
+        v["failed"].as_u64().unwrap(),
+    );
+    assert_eq!(c + f + x, 2, "every run is a result: {v:#}");
+    assert_eq!(v["per_run"].as_array().unwrap().len(), 2);
+    assert_eq!(v["faults"].as_array().unwrap().len() as u64, f);
+    for run in v["per_run"].as_array().unwrap() {
+        let o = run["outcome"].as_str().unwrap();
+        assert!(["completed", "faulted", "failed"].contains(&o), "{v:#}");
+        // A run that did not complete says why.
+        assert_eq!(o == "completed", run["reason"].is_null(), "{v:#}");
+    }
+    for k in [
+        "position_error_max_m",
+        "position_error_max_after_transients_m",
+        "force_error_rms_after_transients_n",
+    ] {
+        let s = &v["metrics"][k];
+        assert_eq!(s["n"].as_u64().unwrap(), c + f, "{k}: {v:#}");
+        if c + f > 0 {
+            assert!(s["min"].as_f64().unwrap() <= s["median"].as_f64().unwrap());
+            assert!(s["median"].as_f64().unwrap() <= s["max"].as_f64().unwrap());
+        }
+    }
+    has(&v, "host_stalls.n");
+    assert_eq!(v["meets_goal"], c == 2);
 }
 
 /// Limits of a benchmark's real-time run, from its summary.json: relaxed.
@@ -132,6 +195,14 @@ fn realtime_bench_emits_probe_cpu_and_tracking() {
         has(&v, k);
     }
     assert_eq!(v["tracking"]["lockstep"]["samples"], 301);
+    // Resident memory of every service over the run, read every second (0.3 s: one reading).
+    for role in ["plant", "controller", "estimator"] {
+        let r = &v["rss"][role];
+        assert!(r["samples"].as_u64().unwrap_or(0) >= 1, "{role}: {v:#}");
+        assert!(r["max_kb"].as_u64() >= r["start_kb"].as_u64(), "{role}: {v:#}");
+        assert!(r["max_kb"].as_u64() >= r["end_kb"].as_u64(), "{role}: {v:#}");
+        assert!(r["slope_kb_per_s"].is_number(), "{role}: {v:#}");
+    }
     // The reference in simulated time latches at the same t_k + d as the real-time run.
     let d = &v["tracking"]["realtime"]["actuation_delay_s"];
     assert!(d.as_f64() > Some(0.0), "{v:#}");

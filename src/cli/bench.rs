@@ -3,7 +3,9 @@
 //!
 //! ```text
 //! hfpc bench bus      [--round-trips N] [--runs R] [--period-us P]   round trip vs bare iceoryx2
-//! hfpc bench jitter   [--duration S] [--runs R]                      services vs absolute-sleep probe
+//! hfpc bench jitter   [--duration S] [--runs R] [--pipeline-offset-us O] [--pipeline-spin-us S]
+//!                     [--no-event-pipeline]                          services vs probe and bare pipeline
+//! hfpc bench completion [--runs 50]                                  the main command N times back to back
 //! hfpc bench lockstep [--duration S] [--runs R]                      3 processes vs 1 process
 //! hfpc bench realtime [--duration 60]                                long real-time run
 //! hfpc bench viewer   [--duration 40] [--window 2]                   controller with/without a Foxglove viewer
@@ -68,9 +70,54 @@ pub struct JitterArgs {
     /// Length of each run (s).
     #[arg(long, default_value_t = 10.0)]
     duration: f64,
-    /// Runs of each kind (probe, services).
+    /// Runs of each kind (probe, bare pipeline, services).
     #[arg(long, default_value_t = 3)]
     runs: u32,
+    /// The bare pipeline's controller-shaped process wakes this long after t_k (µs).
+    #[arg(long, default_value_t = bench::pipeline::DEFAULT_OFFSET_NS / 1000)]
+    pipeline_offset_us: u64,
+    /// … and spins at most this long for a sample not there yet (µs).
+    #[arg(long, default_value_t = bench::pipeline::DEFAULT_SPIN_NS / 1000)]
+    pipeline_spin_us: u64,
+    /// Leave out the event-driven variant of the bare pipeline.
+    #[arg(long)]
+    no_event_pipeline: bool,
+}
+
+/// `hfpc bench completion`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CompletionArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Consecutive runs of the main command.
+    #[arg(long, default_value_t = 50)]
+    runs: u32,
+    /// Run length (s); default: the reference's own, as `hfpc run` without `--duration`.
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+/// `hfpc bench pipe` (internal: one end of a bare-pipeline run).
+#[derive(Debug, Clone, clap::Args)]
+pub struct PipeArgs {
+    #[arg(long)]
+    config: PathBuf,
+    #[arg(long = "set")]
+    set: Vec<String>,
+    /// a | b.
+    #[arg(long)]
+    end: bench::pipeline::End,
+    /// time-triggered | event-driven.
+    #[arg(long)]
+    shape: bench::pipeline::Shape,
+    #[arg(long)]
+    prefix: String,
+    #[arg(long)]
+    duration: f64,
+    #[arg(long)]
+    offset_ns: u64,
+    #[arg(long)]
+    spin_ns: u64,
 }
 
 /// `hfpc bench lockstep`.
@@ -179,9 +226,14 @@ pub enum BenchCommand {
     /// Internal: one end of a bus-benchmark run.
     #[command(hide = true)]
     Peer(PeerArgs),
+    /// The main command N times back to back: completed / faulted runs, spread of the metrics.
+    Completion(CompletionArgs),
     /// Internal: the reference probe.
     #[command(hide = true)]
     Probe(ProbeArgs),
+    /// Internal: one end of the bare pipeline.
+    #[command(hide = true)]
+    Pipe(PipeArgs),
 }
 
 /// Arguments of `hfpc bench`.
@@ -248,16 +300,17 @@ fn run_bench(cmd: &BenchCommand) -> Result<(Report, CommonArgs, Common, bool), B
         }
         BenchCommand::Jitter(a) => {
             let (c, tmp) = common(&a.common)?;
-            let spec = if a.common.quick {
-                bench::jitter::JitterSpec {
-                    duration_s: 0.3,
-                    runs: 1,
-                }
+            let (duration_s, runs) = if a.common.quick {
+                (0.3, 1)
             } else {
-                bench::jitter::JitterSpec {
-                    duration_s: check_duration(a.duration)?,
-                    runs: a.runs.max(1),
-                }
+                (check_duration(a.duration)?, a.runs.max(1))
+            };
+            let spec = bench::jitter::JitterSpec {
+                duration_s,
+                runs,
+                pipeline_offset_ns: a.pipeline_offset_us.saturating_mul(1000),
+                pipeline_spin_ns: a.pipeline_spin_us.saturating_mul(1000),
+                pipeline_event: !a.no_event_pipeline,
             };
             (bench::jitter::run(&c, &spec)?, a.common.clone(), c, tmp)
         }
@@ -317,7 +370,22 @@ fn run_bench(cmd: &BenchCommand) -> Result<(Report, CommonArgs, Common, bool), B
                 tmp,
             )
         }
-        BenchCommand::Peer(_) | BenchCommand::Probe(_) => {
+        BenchCommand::Completion(a) => {
+            let (c, tmp) = common(&a.common)?;
+            let spec = if a.common.quick {
+                bench::completion::CompletionSpec {
+                    runs: 2,
+                    duration_s: Some(0.5),
+                }
+            } else {
+                bench::completion::CompletionSpec {
+                    runs: a.runs.max(1),
+                    duration_s: a.duration.map(check_duration).transpose()?,
+                }
+            };
+            (bench::completion::run(&c, &spec)?, a.common.clone(), c, tmp)
+        }
+        BenchCommand::Peer(_) | BenchCommand::Probe(_) | BenchCommand::Pipe(_) => {
             unreachable!("children are dispatched before")
         }
     })
@@ -348,6 +416,21 @@ fn child(cmd: &BenchCommand) -> Option<Result<(), BenchError>> {
                 ProbeRole::Estimator => Role::Estimator,
             };
             check_duration(a.duration).and_then(|d| bench::probe::child_main(&cfg, role, d))
+        })),
+        BenchCommand::Pipe(a) => Some(load(&a.config, &a.set).and_then(|cfg| {
+            check_duration(a.duration).and_then(|d| {
+                bench::pipeline::child_main(
+                    &cfg,
+                    &bench::pipeline::PipeChildSpec {
+                        end: a.end,
+                        shape: a.shape,
+                        prefix: a.prefix.clone(),
+                        duration_s: d,
+                        offset_ns: a.offset_ns,
+                        spin_ns: a.spin_ns,
+                    },
+                )
+            })
         })),
         _ => None,
     }

@@ -125,7 +125,7 @@ impl PeerSpec {
     }
 }
 
-fn iox(op: &'static str, service: &str, e: impl core::fmt::Debug) -> BenchError {
+pub(crate) fn iox(op: &'static str, service: &str, e: impl core::fmt::Debug) -> BenchError {
     BenchError::Bus(BusError::Iceoryx {
         op,
         service: service.to_string(),
@@ -493,10 +493,10 @@ impl HfpcController {
     }
 }
 
-type Request = [u8; REQUEST_BYTES];
-type Reply = [u8; REPLY_BYTES];
+pub(crate) type Request = [u8; REQUEST_BYTES];
+pub(crate) type Reply = [u8; REPLY_BYTES];
 
-fn bare_service<T: core::fmt::Debug + ZeroCopySend + Copy + 'static>(
+pub(crate) fn bare_service<T: core::fmt::Debug + ZeroCopySend + Copy + 'static>(
     node: &IoxNode,
     name: &str,
 ) -> Result<PubSub<T>, BenchError> {
@@ -510,7 +510,7 @@ fn bare_service<T: core::fmt::Debug + ZeroCopySend + Copy + 'static>(
         .map_err(|e| iox("open_or_create", name, e))
 }
 
-fn bare_event(node: &IoxNode, name: &str) -> Result<Event, BenchError> {
+pub(crate) fn bare_event(node: &IoxNode, name: &str) -> Result<Event, BenchError> {
     let sn = ServiceName::new(name).map_err(|e| iox("name", name, e))?;
     node.service_builder(&sn)
         .event()

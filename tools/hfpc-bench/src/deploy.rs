@@ -24,12 +24,15 @@ pub struct DeploySpec {
     pub sets: Vec<String>,
     /// Lockstep or real time.
     pub mode: Mode,
-    /// Run length (s).
-    pub duration_s: f64,
+    /// Run length (s); `None`: the reference's own length (the main command as a user runs it).
+    pub duration_s: Option<f64>,
     /// Output directory of `hfpc run` (created).
     pub out: PathBuf,
     /// Start a reference probe (with the controller's scheduling) when the plant starts.
     pub probe: bool,
+    /// Real time: relax the watchdog and the stale-input stop ([`RELAXED_LIMITS`]) so that a
+    /// host stall cannot end a timing measurement; `false` for runs about completion.
+    pub relax_limits: bool,
 }
 
 /// CPU time of the processes over the run (from `/proc/<pid>/stat`, utime + stime).
@@ -47,6 +50,61 @@ pub struct CpuUse {
     pub clock_ticks_per_s: i64,
 }
 
+/// Resident memory of one service over the cycling phase (`/proc/<pid>/status` VmRSS, read
+/// every [`RSS_EVERY_NS`]).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RssSeries {
+    /// Readings.
+    pub samples: usize,
+    /// First reading (kB).
+    pub start_kb: u64,
+    /// Last reading (kB).
+    pub end_kb: u64,
+    /// Largest reading (kB).
+    pub max_kb: u64,
+    /// Least-squares slope of RSS over time (kB/s): 0 for a flat memory.
+    pub slope_kb_per_s: f64,
+    /// Time between the first and the last reading (s).
+    pub span_s: f64,
+}
+
+/// RSS readings interval (ns).
+pub const RSS_EVERY_NS: u64 = 1_000_000_000;
+
+/// VmRSS of a process (kB; `None` when it is gone).
+pub fn rss_kb(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+impl RssSeries {
+    /// Summary of readings (t s, kB); `None` when there are none.
+    pub fn of(readings: &[(f64, u64)]) -> Option<RssSeries> {
+        let (first, last) = (readings.first()?, readings.last()?);
+        let n = readings.len() as f64;
+        let mt = readings.iter().map(|r| r.0).sum::<f64>() / n;
+        let mk = readings.iter().map(|r| r.1 as f64).sum::<f64>() / n;
+        let sxx: f64 = readings.iter().map(|r| (r.0 - mt).powi(2)).sum();
+        let sxy: f64 = readings
+            .iter()
+            .map(|r| (r.0 - mt) * (r.1 as f64 - mk))
+            .sum();
+        Some(RssSeries {
+            samples: readings.len(),
+            start_kb: first.1,
+            end_kb: last.1,
+            max_kb: readings.iter().map(|r| r.1).max().unwrap_or(0),
+            slope_kb_per_s: if sxx > 0.0 { sxy / sxx } else { 0.0 },
+            span_s: last.0 - first.0,
+        })
+    }
+}
+
 /// A finished deployment run.
 #[derive(Debug, Clone)]
 pub struct DeployResult {
@@ -58,6 +116,8 @@ pub struct DeployResult {
     pub cycling_s: Option<f64>,
     /// CPU of the services over the cycling phase.
     pub cpu: Option<CpuUse>,
+    /// Resident memory of every service over the cycling phase.
+    pub rss: BTreeMap<&'static str, RssSeries>,
     /// The probe run during the cycling phase (when asked for).
     pub probe: Option<ProbeResult>,
     /// The run faulted (`hfpc run` exit 4, with its summary): the faults it names. A faulted
@@ -119,11 +179,13 @@ pub const RELAXED_LIMITS: [&str; 2] = [
 /// Run `hfpc run` once and watch it.
 pub fn run(spec: &DeploySpec) -> Result<DeployResult, BenchError> {
     let mut sets: Vec<String> = Vec::new();
-    if spec.mode == Mode::Realtime {
+    if spec.mode == Mode::Realtime && spec.relax_limits {
         sets.extend(RELAXED_LIMITS.iter().map(|s| s.to_string()));
     }
     sets.extend(spec.sets.iter().cloned());
     let cfg = hfpc_config::Config::load(&spec.config, &sets)
+        .map_err(|e| BenchError::Config(e.to_string()))?;
+    let probe_s = hfpc_services::run_duration_s(&cfg, spec.duration_s)
         .map_err(|e| BenchError::Config(e.to_string()))?;
     let prefix = unique_prefix(spec.mode.name());
     sets.push(format!("runtime.iceoryx2_prefix={prefix}"));
@@ -153,9 +215,11 @@ pub fn run(spec: &DeploySpec) -> Result<DeployResult, BenchError> {
     for s in &sets {
         cmd.arg("--set").arg(s);
     }
-    cmd.args(["--mode", spec.mode.name(), "--quiet", "--duration"])
-        .arg(format!("{}", spec.duration_s))
-        .arg("--out")
+    cmd.args(["--mode", spec.mode.name(), "--quiet"]);
+    if let Some(d) = spec.duration_s {
+        cmd.arg("--duration").arg(format!("{d}"));
+    }
+    cmd.arg("--out")
         .arg(&spec.out)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
@@ -171,6 +235,8 @@ pub fn run(spec: &DeploySpec) -> Result<DeployResult, BenchError> {
     let mut cpu_start: Option<CpuReading> = None;
     let mut cpu_end: Option<CpuReading> = None;
     let mut probe_child = None;
+    let mut rss: BTreeMap<&'static str, Vec<(f64, u64)>> = BTreeMap::new();
+    let mut next_rss_ns = 0_u64;
     let snapshot = |ws: &[Watch]| -> Vec<(Role, u32, u64)> {
         ws.iter()
             .filter_map(|w| {
@@ -196,7 +262,7 @@ pub fn run(spec: &DeploySpec) -> Result<DeployResult, BenchError> {
                         &spec.config,
                         &sets,
                         Role::Controller,
-                        spec.duration_s,
+                        probe_s,
                     )?);
                 }
                 cpu_start = Some((
@@ -214,6 +280,19 @@ pub fn run(spec: &DeploySpec) -> Result<DeployResult, BenchError> {
                     snapshot(&watches),
                     cpu_ticks(launcher_pid).unwrap_or(0),
                 ));
+            }
+        }
+        if let (Some(t_run), None) = (running_ns, finished_ns) {
+            let now = monotonic_ns();
+            if now >= next_rss_ns {
+                next_rss_ns = now + RSS_EVERY_NS;
+                for w in &watches {
+                    if let Some(kb) = w.latest.and_then(|d| rss_kb(d.pid)) {
+                        rss.entry(w.role.name())
+                            .or_default()
+                            .push((now.saturating_sub(t_run) as f64 * 1e-9, kb));
+                    }
+                }
             }
         }
         match child.try_wait() {
@@ -273,7 +352,12 @@ pub fn run(spec: &DeploySpec) -> Result<DeployResult, BenchError> {
         }
         _ => None,
     };
+    let rss = rss
+        .iter()
+        .filter_map(|(k, v)| Some((*k, RssSeries::of(v)?)))
+        .collect();
     Ok(DeployResult {
+        rss,
         summary,
         wall_s,
         cycling_s,
@@ -296,5 +380,19 @@ mod tests {
     fn cpu_ticks_of_this_process_and_of_no_process() {
         assert!(cpu_ticks(std::process::id()).is_some());
         assert_eq!(cpu_ticks(u32::MAX), None);
+    }
+
+    #[test]
+    fn rss_of_this_process_and_its_slope() {
+        assert!(rss_kb(std::process::id()).is_some_and(|kb| kb > 0));
+        assert_eq!(rss_kb(u32::MAX), None);
+        let flat = RssSeries::of(&[(0.0, 100), (1.0, 100), (2.0, 100)]).unwrap();
+        assert_eq!(flat.slope_kb_per_s, 0.0);
+        // 270 kB/s, the growth of a controller keeping its telemetry in memory.
+        let grow: Vec<(f64, u64)> = (0..10).map(|i| (i as f64, 1000 + 270 * i)).collect();
+        let g = RssSeries::of(&grow).unwrap();
+        assert!((g.slope_kb_per_s - 270.0).abs() < 1e-9, "{g:?}");
+        assert_eq!((g.start_kb, g.end_kb, g.max_kb, g.samples), (1000, 3430, 3430, 10));
+        assert_eq!(RssSeries::of(&[]), None);
     }
 }

@@ -10,6 +10,7 @@
 //! Across runs: the median of the per-run percentiles; misses summed and given per 10⁵ cycles.
 
 use super::deploy::{self, DeployResult};
+use super::pipeline::{self, PipeResult, Shape};
 use super::probe::{self, ProbeResult};
 use super::{fmt_ratio, median, per_1e5, ratio, us, BenchError, Common, Machine, Report};
 use hfpc_bus::Role;
@@ -23,6 +24,21 @@ pub struct JitterSpec {
     pub duration_s: f64,
     /// Runs of each kind.
     pub runs: u32,
+    /// The bare pipeline's B offset after t_k (ns).
+    pub pipeline_offset_ns: u64,
+    /// The bare pipeline's B spin bound (ns).
+    pub pipeline_spin_ns: u64,
+    /// Also run the event-driven bare pipeline.
+    pub pipeline_event: bool,
+}
+
+/// The kinds of run, interleaved round by round in a rotating order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Probe,
+    PipeTimed,
+    PipeEvent,
+    Services,
 }
 
 /// The figures of one service in one run, from `summary.json`'s `timing`.
@@ -84,6 +100,50 @@ fn agg(runs: &[[u64; 4]]) -> Value {
            "per_run_p99": runs.iter().map(|r| r[1]).collect::<Vec<_>>()})
 }
 
+/// The bare pipeline's runs of one shape: B's sample→command latency (median of the per-run
+/// percentiles), A's latch misses and B's counters summed.
+fn pipe_agg(runs: &[PipeResult]) -> Value {
+    if runs.is_empty() {
+        return Value::Null;
+    }
+    let s2c: Vec<[u64; 4]> = runs
+        .iter()
+        .map(|r| {
+            let d = r.b.sample_to_command_ns;
+            [d.p50, d.p99, d.p999, d.max]
+        })
+        .collect();
+    let a_wake: Vec<[u64; 4]> = runs
+        .iter()
+        .map(|r| {
+            let d = r.a.wakeup_latency_ns;
+            [d.p50, d.p99, d.p999, d.max]
+        })
+        .collect();
+    let sum = |f: &dyn Fn(&PipeResult) -> u64| runs.iter().map(f).sum::<u64>();
+    let cycles = sum(&|r| r.a.cycles);
+    let misses = sum(&|r| r.a.latch_misses);
+    json!({
+        "shape": runs[0].shape.name(),
+        "offset_ns": runs[0].offset_ns,
+        "latch_ns": runs[0].latch_ns,
+        "runs": runs.len(),
+        "cycles": cycles,
+        "sample_to_command_ns": agg(&s2c),
+        "a_wakeup_latency_ns": agg(&a_wake),
+        "latch_misses": misses,
+        "latch_misses_per_1e5": per_1e5(misses, cycles),
+        "latch_misses_excused": sum(&|r| r.a.latch_misses_excused),
+        "host_stalls": sum(&|r| r.a.host_stalls),
+        "replies": sum(&|r| r.b.replies),
+        "late_replies": sum(&|r| r.b.late_replies),
+        "spun": sum(&|r| r.b.spun),
+        "sample_late": sum(&|r| r.b.sample_late),
+        "skipped_periods": sum(&|r| r.b.skipped_periods),
+        "per_run": runs,
+    })
+}
+
 fn probe_pcts(p: &ProbeResult) -> [u64; 4] {
     let d = p.wakeup_latency_ns;
     [d.p50, d.p99, d.p999, d.max]
@@ -96,21 +156,47 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
     let runs = spec.runs.max(1);
     let mut probes: Vec<ProbeResult> = Vec::new();
     let mut deploys: Vec<DeployResult> = Vec::new();
-    for r in 0..runs {
-        let probe_first = r % 2 == 0;
-        for step in 0..2 {
-            if (step == 0) == probe_first {
-                let child = probe::spawn(&c.config, &c.sets, Role::Controller, spec.duration_s)?;
-                probes.push(probe::collect(child)?);
-            } else {
-                deploys.push(deploy::run(&deploy::DeploySpec {
+    let mut pipes_tt: Vec<PipeResult> = Vec::new();
+    let mut pipes_ev: Vec<PipeResult> = Vec::new();
+    let mut kinds = vec![Kind::Probe, Kind::PipeTimed];
+    if spec.pipeline_event {
+        kinds.push(Kind::PipeEvent);
+    }
+    kinds.push(Kind::Services);
+    let pipe = |shape| pipeline::PipeSpec {
+        shape,
+        duration_s: spec.duration_s,
+        offset_ns: spec.pipeline_offset_ns,
+        spin_ns: spec.pipeline_spin_ns,
+    };
+    for r in 0..runs as usize {
+        // Rotate the order from round to round: a phase of the shared machine hits every kind.
+        for i in 0..kinds.len() {
+            match kinds[(i + r) % kinds.len()] {
+                Kind::Probe => {
+                    let child =
+                        probe::spawn(&c.config, &c.sets, Role::Controller, spec.duration_s)?;
+                    probes.push(probe::collect(child)?);
+                }
+                Kind::PipeTimed => pipes_tt.push(pipeline::run(
+                    &c.config,
+                    &c.sets,
+                    &pipe(Shape::TimeTriggered),
+                )?),
+                Kind::PipeEvent => pipes_ev.push(pipeline::run(
+                    &c.config,
+                    &c.sets,
+                    &pipe(Shape::EventDriven),
+                )?),
+                Kind::Services => deploys.push(deploy::run(&deploy::DeploySpec {
                     config: c.config.clone(),
                     sets: c.sets.clone(),
                     mode: Mode::Realtime,
-                    duration_s: spec.duration_s,
+                    duration_s: Some(spec.duration_s),
                     out: deploy::out_dir(&c.work_dir, "jitter"),
                     probe: false,
-                })?);
+                    relax_limits: true,
+                })?),
             }
         }
     }
@@ -179,6 +265,23 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
     );
     let ctrl_r99 = ctrl["ratio_p99_to_probe"].as_f64();
     let ctrl_rate = ctrl["deadline_misses_per_1e5"].as_f64().unwrap_or(f64::NAN);
+    // hfpc ÷ the bare pipeline: the same quantity (sample→command from the scheduled t_k, the
+    // same d, the same scheduling), the ratio isolates what hfpc's work and bookkeeping add.
+    let tt = pipe_agg(&pipes_tt);
+    let ev = pipe_agg(&pipes_ev);
+    let ctrl_s2c_p99 = ctrl["sample_to_command_ns"]["p99"].as_f64().unwrap_or(0.0);
+    let ratio_tt = ratio(
+        ctrl_s2c_p99,
+        tt["sample_to_command_ns"]["p99"].as_f64().unwrap_or(0.0),
+    );
+    let ratio_ev = ratio(
+        ctrl_s2c_p99,
+        ev["sample_to_command_ns"]["p99"].as_f64().unwrap_or(0.0),
+    );
+    let plant_rate = services["plant"]["deadline_misses_per_1e5"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    let tt_rate = tt["latch_misses_per_1e5"].as_f64().unwrap_or(f64::NAN);
     const GOAL: f64 = 1.2;
     let json = json!({
         "bench": "jitter",
@@ -206,12 +309,18 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
         "faulted_runs": faulted.len(),
         "faults": faulted,
         "ratio_p99_plant": services["plant"]["ratio_p99_to_probe"],
+        "pipeline": {"time_triggered": tt, "event_driven": ev},
+        "ratio_p99_sample_to_command_to_pipeline": ratio_tt,
+        "ratio_p99_sample_to_command_to_pipeline_event": ratio_ev,
+        "meets_goal_pipeline_ratio": ratio_tt.map(|r| r <= GOAL),
+        "meets_goal_plant_misses_vs_probe": plant_rate <= probe_rate,
+        "pipeline_misses_vs_probe": ratio(tt_rate, probe_rate),
         "goal_ratio_max": GOAL,
         "meets_goal_ratio": ctrl_r99.map(|r| r <= GOAL),
         "meets_goal_misses": ctrl_rate <= probe_rate,
     });
     let mut t = format!(
-        "hfpc bench jitter: {runs} interleaved runs of {} s each (probe alone / three services, alternating)\n",
+        "hfpc bench jitter: {runs} interleaved rounds of {} s runs (probe alone / bare pipeline / three services, order rotating)\n",
         spec.duration_s
     );
     t.push_str(&format!(
@@ -264,6 +373,54 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
         } else {
             format!(" ({})", faulted.join("; "))
         }
+    ));
+    let pipe_row = |name: &str, v: &Value, r: Option<f64>| {
+        if v.is_null() {
+            return String::new();
+        }
+        let d = &v["sample_to_command_ns"];
+        let f = |k: &str| us(d[k].as_f64().unwrap_or(f64::NAN));
+        format!(
+            "  {:<34}{:>12}{:>12}{:>12}{:>10}{:>14.1}\n",
+            name,
+            f("p50"),
+            f("p99"),
+            f("p999"),
+            fmt_ratio(r),
+            v["latch_misses_per_1e5"].as_f64().unwrap_or(f64::NAN)
+        )
+    };
+    t.push_str(&format!(
+        "  {:<34}{:>12}{:>12}{:>12}{:>10}{:>14}\n",
+        "sample→command from t_k (median)", "p50", "p99", "p99.9", "hfpc ÷", "misses/1e5"
+    ));
+    t.push_str(&format!(
+        "  {:<34}{:>12}{:>12}{:>12}{:>10}{:>14.1}\n",
+        "hfpc (controller; plant misses)",
+        us(ctrl["sample_to_command_ns"]["p50"].as_f64().unwrap_or(f64::NAN)),
+        us(ctrl_s2c_p99),
+        us(ctrl["sample_to_command_ns"]["p999"].as_f64().unwrap_or(f64::NAN)),
+        "1.00×",
+        plant_rate
+    ));
+    t.push_str(&pipe_row(
+        &format!(
+            "bare pipeline, B at t_k + {} µs",
+            spec.pipeline_offset_ns / 1000
+        ),
+        &tt,
+        ratio_tt,
+    ));
+    t.push_str(&pipe_row("bare pipeline, B on the event", &ev, ratio_ev));
+    t.push_str(&format!(
+        "  goal: hfpc ÷ bare pipeline (time-triggered) ≤ {GOAL} at p99: {}; plant misses {:.1} vs probe {:.1} /1e5; bare pipeline latch at t_k + {} µs, B spins ≤ {} µs for a late sample ({} spins, {} samples late)\n",
+        fmt_ratio(ratio_tt),
+        plant_rate,
+        probe_rate,
+        tt["latch_ns"].as_u64().unwrap_or(0) / 1000,
+        spec.pipeline_spin_ns / 1000,
+        tt["spun"],
+        tt["sample_late"],
     ));
     t.push_str(&format!(
         "  safety limits relaxed for the measurement (a host stall must not end it): {}\n",

@@ -7,20 +7,26 @@
 //!   iceoryx2 ping-pong of the same payload sizes and the same event wakeups (two processes
 //!   each, interleaved runs).
 //! - [`jitter`]: the services' wakeup latency and deadline misses vs a bare absolute-sleep probe
-//!   ([`probe`]) with the same scheduling, in interleaved runs.
+//!   ([`probe`]) with the same scheduling, and their sample→command latency vs a bare
+//!   two-process pipeline of the same shape with no control work ([`pipeline`]), in
+//!   interleaved runs.
+//! - [`completion`]: the main command run N times back to back: completed / faulted runs and
+//!   the spread of the paper's metrics.
 //! - [`lockstep`]: simulated seconds per wall second of the paper experiment across three
 //!   processes (`hfpc run --mode lockstep`) vs the single-process runner of `hfpc simulate`.
 //! - [`realtime`]: the long real-time run: controller wakeup latency and misses next to a probe
-//!   running at the same time with the same scheduling, CPU of every service, and the tracking
-//!   metrics in real time against lockstep.
+//!   running at the same time with the same scheduling, CPU and resident memory of every
+//!   service, and the tracking metrics in real time against lockstep.
 //!
-//! Child processes are this same executable (`hfpc bench peer|probe`, hidden subcommands) and
+//! Child processes are this same executable (`hfpc bench peer|probe|pipe`, hidden subcommands) and
 //! `hfpc run` / `hfpc simulate`; every run gets its own iceoryx2 prefix.
 
 pub mod bus;
+pub mod completion;
 pub mod deploy;
 pub mod jitter;
 pub mod lockstep;
+pub mod pipeline;
 pub mod probe;
 pub mod realtime;
 

@@ -119,9 +119,10 @@ pub fn run(c: &Common, spec: &LockstepSpec) -> Result<Report, BenchError> {
                     config: c.config.clone(),
                     sets: all,
                     mode: Mode::Lockstep,
-                    duration_s,
+                    duration_s: Some(duration_s),
                     out: deploy::out_dir(&c.work_dir, "lockstep"),
                     probe: false,
+                    relax_limits: false,
                 })?);
             } else {
                 let (w, s) = single(c, &sets)?;

@@ -3,7 +3,9 @@
 //! in its own process with the controller's scheduling; reported next to each other: the
 //! controller's wakeup latency and deadline misses against the probe's (ratio at p99), the CPU
 //! of every service over the run (`/proc/<pid>/stat` utime + stime, as a share of one core),
-//! and the tracking metrics of the real-time run against a lockstep run of the same length.
+//! the resident memory of every service over the run (VmRSS every second: start, end, max and
+//! the least-squares slope, which is 0 for memory that stays flat), and the tracking metrics
+//! of the real-time run against a lockstep run of the same length.
 //!
 //! When the run is longer than the reference, `task.laps` is raised (unless given with `--set`)
 //! so that the triangle is traced for the whole run instead of holding the end point.
@@ -100,17 +102,19 @@ pub fn run(c: &Common, spec: &RealtimeSpec) -> Result<Report, BenchError> {
         config: c.config.clone(),
         sets: lock_sets,
         mode: Mode::Lockstep,
-        duration_s: spec.duration_s,
+        duration_s: Some(spec.duration_s),
         out: deploy::out_dir(&c.work_dir, "rt-lockstep"),
         probe: false,
+        relax_limits: true,
     })?;
     let rt: DeployResult = deploy::run(&deploy::DeploySpec {
         config: c.config.clone(),
         sets: sets.clone(),
         mode: Mode::Realtime,
-        duration_s: spec.duration_s,
+        duration_s: Some(spec.duration_s),
         out: deploy::out_dir(&c.work_dir, "rt-realtime"),
         probe: true,
+        relax_limits: true,
     })?;
     machine.finish();
     let probe = rt
@@ -191,6 +195,7 @@ pub fn run(c: &Common, spec: &RealtimeSpec) -> Result<Report, BenchError> {
             "longest_ns": rt.summary["timing"]["plant"]["longest_host_stall_ns"],
         },
         "cpu": cpu,
+        "rss": rt.rss,
         "tracking": {"realtime": tr_rt, "lockstep": tr_lock, "ratio": tr_ratio},
         "limits": rt.summary["limits"],
         "goal_ratio_max": GOAL_RATIO,
@@ -260,6 +265,16 @@ pub fn run(c: &Common, spec: &RealtimeSpec) -> Result<Report, BenchError> {
         100.0 * GOAL_CPU,
         100.0 * cpu.launcher
     ));
+    t.push_str(&format!(
+        "  {:<30}{:>10}{:>10}{:>10}{:>14}{:>10}\n",
+        "RSS over the run (VmRSS)", "start kB", "end kB", "max kB", "slope kB/s", "readings"
+    ));
+    for (k, r) in &rt.rss {
+        t.push_str(&format!(
+            "  {:<30}{:>10}{:>10}{:>10}{:>14.2}{:>10}\n",
+            k, r.start_kb, r.end_kb, r.max_kb, r.slope_kb_per_s, r.samples
+        ));
+    }
     t.push_str(&format!(
         "  {:<40}{:>14}{:>14}{:>10}\n",
         "tracking", "real time", "lockstep", "ratio"
