@@ -85,7 +85,10 @@ fn jitter_bench_emits_services_next_to_the_probe() {
     for shape in ["time_triggered", "event_driven"] {
         let p = &v["pipeline"][shape];
         for k in ["p50", "p99", "p999", "max"] {
-            assert!(p["sample_to_command_ns"][k].is_number(), "{shape}.{k}: {v:#}");
+            assert!(
+                p["sample_to_command_ns"][k].is_number(),
+                "{shape}.{k}: {v:#}"
+            );
         }
         // A publishes N + 1 = 301 samples; every one is latched, missed, or excused.
         assert_eq!(p["cycles"], 301, "{shape}: {v:#}");
@@ -93,8 +96,14 @@ fn jitter_bench_emits_services_next_to_the_probe() {
         let latched = 301
             - run["a"]["latch_misses"].as_u64().unwrap()
             - run["a"]["latch_misses_excused"].as_u64().unwrap();
-        assert!(latched <= run["b"]["replies"].as_u64().unwrap(), "{shape}: {v:#}");
-        assert!(run["b"]["replies"].as_u64().unwrap() <= 301, "{shape}: {v:#}");
+        assert!(
+            latched <= run["b"]["replies"].as_u64().unwrap(),
+            "{shape}: {v:#}"
+        );
+        assert!(
+            run["b"]["replies"].as_u64().unwrap() <= 301,
+            "{shape}: {v:#}"
+        );
         assert_eq!(p["latch_ns"], 800_000, "{shape}: {v:#}");
     }
     let tt = &v["pipeline"]["time_triggered"]["per_run"][0]["b"];
@@ -199,8 +208,14 @@ fn realtime_bench_emits_probe_cpu_and_tracking() {
     for role in ["plant", "controller", "estimator"] {
         let r = &v["rss"][role];
         assert!(r["samples"].as_u64().unwrap_or(0) >= 1, "{role}: {v:#}");
-        assert!(r["max_kb"].as_u64() >= r["start_kb"].as_u64(), "{role}: {v:#}");
-        assert!(r["max_kb"].as_u64() >= r["end_kb"].as_u64(), "{role}: {v:#}");
+        assert!(
+            r["max_kb"].as_u64() >= r["start_kb"].as_u64(),
+            "{role}: {v:#}"
+        );
+        assert!(
+            r["max_kb"].as_u64() >= r["end_kb"].as_u64(),
+            "{role}: {v:#}"
+        );
         assert!(r["slope_kb_per_s"].is_number(), "{role}: {v:#}");
     }
     // The reference in simulated time latches at the same t_k + d as the real-time run.

@@ -48,10 +48,7 @@ pub fn outcome(r: &Result<DeployResult, BenchError>) -> Outcome {
         Ok(d) => match &d.fault {
             Some(f) => Outcome::Faulted(f.clone()),
             None if d.summary["completed"] == Value::Bool(true) => Outcome::Completed,
-            None => Outcome::Failed(format!(
-                "not completed ({} samples)",
-                d.summary["samples"]
-            )),
+            None => Outcome::Failed(format!("not completed ({} samples)", d.summary["samples"])),
         },
     }
 }
@@ -239,7 +236,10 @@ mod tests {
     #[test]
     fn spread_and_stalls_of_summaries() {
         let s = spread(&[3.0, 1.0, 2.0]);
-        assert_eq!((s["min"].as_f64(), s["median"].as_f64(), s["max"].as_f64()), (Some(1.0), Some(2.0), Some(3.0)));
+        assert_eq!(
+            (s["min"].as_f64(), s["median"].as_f64(), s["max"].as_f64()),
+            (Some(1.0), Some(2.0), Some(3.0))
+        );
         assert_eq!(spread(&[])["n"], 0);
         let summary = json!({"timing": {
             "plant": {"host_stalls": 2, "longest_host_stall_ns": 38_000_000},

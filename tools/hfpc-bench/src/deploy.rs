@@ -392,7 +392,10 @@ mod tests {
         let grow: Vec<(f64, u64)> = (0..10).map(|i| (i as f64, 1000 + 270 * i)).collect();
         let g = RssSeries::of(&grow).unwrap();
         assert!((g.slope_kb_per_s - 270.0).abs() < 1e-9, "{g:?}");
-        assert_eq!((g.start_kb, g.end_kb, g.max_kb, g.samples), (1000, 3430, 3430, 10));
+        assert_eq!(
+            (g.start_kb, g.end_kb, g.max_kb, g.samples),
+            (1000, 3430, 3430, 10)
+        );
         assert_eq!(RssSeries::of(&[]), None);
     }
 }

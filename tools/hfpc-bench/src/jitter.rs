@@ -397,9 +397,13 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
     t.push_str(&format!(
         "  {:<34}{:>12}{:>12}{:>12}{:>10}{:>14.1}\n",
         "hfpc (controller; plant misses)",
-        us(ctrl["sample_to_command_ns"]["p50"].as_f64().unwrap_or(f64::NAN)),
+        us(ctrl["sample_to_command_ns"]["p50"]
+            .as_f64()
+            .unwrap_or(f64::NAN)),
         us(ctrl_s2c_p99),
-        us(ctrl["sample_to_command_ns"]["p999"].as_f64().unwrap_or(f64::NAN)),
+        us(ctrl["sample_to_command_ns"]["p999"]
+            .as_f64()
+            .unwrap_or(f64::NAN)),
         "1.00×",
         plant_rate
     ));

@@ -553,15 +553,22 @@ fn spawn(
     for s in sets {
         cmd.arg("--set").arg(s);
     }
-    cmd.args(["--end", end, "--shape", spec.shape.name(), "--prefix", prefix])
-        .arg("--duration")
-        .arg(format!("{}", spec.duration_s))
-        .arg("--offset-ns")
-        .arg(spec.offset_ns.to_string())
-        .arg("--spin-ns")
-        .arg(spec.spin_ns.to_string())
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped());
+    cmd.args([
+        "--end",
+        end,
+        "--shape",
+        spec.shape.name(),
+        "--prefix",
+        prefix,
+    ])
+    .arg("--duration")
+    .arg(format!("{}", spec.duration_s))
+    .arg("--offset-ns")
+    .arg(spec.offset_ns.to_string())
+    .arg("--spin-ns")
+    .arg(spec.spin_ns.to_string())
+    .stdin(Stdio::piped())
+    .stdout(Stdio::piped());
     let mut child = cmd
         .spawn()
         .map_err(|e| BenchError::Child(format!("cannot start a pipeline end: {e}")))?;
@@ -607,7 +614,9 @@ impl Kid {
             .wait()
             .map_err(|e| BenchError::Child(format!("pipeline {what}: {e}")))?;
         if !status.success() {
-            return Err(BenchError::Child(format!("pipeline {what} failed ({status})")));
+            return Err(BenchError::Child(format!(
+                "pipeline {what} failed ({status})"
+            )));
         }
         let v = super::parse_child_json(&format!("pipeline {what}"), rest.as_bytes())?;
         serde_json::from_value(v)
