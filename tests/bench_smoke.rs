@@ -143,6 +143,7 @@ fn completion_bench_counts_every_run_with_the_default_limits() {
         "position_error_max_m",
         "position_error_max_after_transients_m",
         "force_error_rms_after_transients_n",
+        "contact_lost_s",
     ] {
         let s = &v["metrics"][k];
         assert_eq!(s["n"].as_u64().unwrap(), c + f, "{k}: {v:#}");

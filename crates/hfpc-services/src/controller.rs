@@ -522,7 +522,10 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             timer_at = None;
             telemetry_written = finish_telemetry(&cx, core.as_mut());
             cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
+            let split = core.profile().unwrap_or_default();
             tracing::info!(
+                law_p50_p99_us = ?us(split.law),
+                telemetry_p50_p99_us = ?us(split.telemetry),
                 cycles = mon.cycles,
                 misses = mon.deadline_misses,
                 exec_p50_p99_us = ?us(mon.exec_time.percentiles()),

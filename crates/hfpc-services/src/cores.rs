@@ -41,6 +41,21 @@ pub trait ControllerCore {
     /// In-plane distance of the measured tool point to the reference at the last cycle's
     /// sample (m; NaN before the first cycle).
     fn tracking_error_m(&self) -> f64;
+    /// Where the core's own time went over the cycles so far: the law's step (reference
+    /// sample, measurement checks, the law) and the telemetry of the cycle (tool point, row,
+    /// hand-off to the stream's queue); `None` when the core does not measure it.
+    fn profile(&self) -> Option<CoreProfile> {
+        None
+    }
+}
+
+/// Per-cycle durations inside [`ControllerCore::cycle`] (ns).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CoreProfile {
+    /// The law's step ([`hfpc_nodes::nodes::ControllerNode::step`]).
+    pub law: hfpc_bus::Percentiles,
+    /// The telemetry of the cycle: flags, tool point, row, queue hand-off.
+    pub telemetry: hfpc_bus::Percentiles,
 }
 
 /// The estimator: one update per adaptation-signals message.

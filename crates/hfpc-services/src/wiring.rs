@@ -2,7 +2,7 @@
 //! bus messages and the experiment's nodes ([`hfpc_nodes::nodes`]), the very code that
 //! `hfpc simulate` runs, so that the three processes compute the same numbers as one process.
 
-use crate::cores::{ControllerCore, CoreError, EstimatorCore};
+use crate::cores::{ControllerCore, CoreError, CoreProfile, EstimatorCore};
 use hfpc_bus::{self as bus, ForceSensor, JointState, MotorCommand, MAX_BASE_PARAMS, MAX_JOINTS};
 use hfpc_config::DriverKind;
 use hfpc_config::{Config, ControllerKind};
@@ -296,6 +296,9 @@ pub struct ControllerAdapter {
     jv: DMatrix<f64>,
     jdq: Vector3<f64>,
     tracking_error_m: f64,
+    // The core's own split (ControllerCore::profile): law step, telemetry.
+    law_ns: hfpc_rt::LatencyHistogram,
+    telemetry_ns: hfpc_rt::LatencyHistogram,
 }
 
 impl ControllerCore for ControllerAdapter {
@@ -321,7 +324,10 @@ impl ControllerCore for ControllerAdapter {
     ) -> Result<bool, CoreError> {
         bus_to_reading(js, fs, &mut self.reading);
         let n = self.q.len();
+        let t_law = hfpc_rt::monotonic_ns();
         let step = self.node.step(&self.reading, pi_hat);
+        let t_telemetry = hfpc_rt::monotonic_ns();
+        self.law_ns.record(t_telemetry.saturating_sub(t_law));
         cmd.n_joints = n as u32;
         cmd.enable = 1;
         cmd.voltage_v[..n].copy_from_slice(&step.voltages_v[..n]);
@@ -362,7 +368,8 @@ impl ControllerCore for ControllerAdapter {
         self.qd.copy_from(&self.reading.qd);
         self.arm
             .tool_point(&self.q, &self.qd, &mut self.p, &mut self.jv, &mut self.jdq);
-        self.tracking_error_m = (self.frame.in_plane(&self.p) - reference.position_m).norm();
+        let tool_in_plane_m = self.frame.in_plane(&self.p);
+        self.tracking_error_m = (tool_in_plane_m - reference.position_m).norm();
         let row = TelemetrySample {
             t_s: self.reading.t_s,
             q: self.reading.q.as_slice(),
@@ -372,7 +379,7 @@ impl ControllerCore for ControllerAdapter {
             voltage_applied_v: &self.applied_v,
             tool_position_m: self.p,
             reference_position_m: self.frame.to_world(&reference.position_m),
-            tool_in_plane_m: self.frame.in_plane(&self.p),
+            tool_in_plane_m,
             reference_in_plane_m: reference.position_m,
             normal_force_n: self.reading.normal_force_n,
             desired_force_n: self.desired_force_n,
@@ -389,6 +396,8 @@ impl ControllerCore for ControllerAdapter {
         if has_signals {
             signals_to_bus(&self.signals, sig);
         }
+        self.telemetry_ns
+            .record(hfpc_rt::monotonic_ns().saturating_sub(t_telemetry));
         match fault {
             Some(e) => Err(e),
             None => Ok(has_signals),
@@ -410,6 +419,12 @@ impl ControllerCore for ControllerAdapter {
     }
     fn tracking_error_m(&self) -> f64 {
         self.tracking_error_m
+    }
+    fn profile(&self) -> Option<CoreProfile> {
+        Some(CoreProfile {
+            law: self.law_ns.percentiles(),
+            telemetry: self.telemetry_ns.percentiles(),
+        })
     }
 }
 
@@ -457,6 +472,8 @@ pub fn controller_core(cfg: &Config) -> Result<Box<dyn ControllerCore>, CoreErro
         jv: DMatrix::zeros(3, n),
         jdq: Vector3::zeros(),
         tracking_error_m: f64::NAN,
+        law_ns: hfpc_rt::LatencyHistogram::new(),
+        telemetry_ns: hfpc_rt::LatencyHistogram::new(),
     }))
 }
 

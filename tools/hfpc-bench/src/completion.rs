@@ -5,8 +5,8 @@
 //! Every run is a result: completed, faulted (exit 4 with its summary: the fault it names), or
 //! failed (no summary: the error). Reported: the counts, the spread (min / median / max over
 //! the runs that wrote a summary) of the paper's metrics (spec §9: maximum position error,
-//! maximum after the transients, force error RMS after the transients) and of the host stalls
-//! the services counted and rode through.
+//! maximum after the transients, force error RMS after the transients, time without contact)
+//! and of the host stalls the services counted and rode through.
 
 use super::deploy::{self, DeployResult};
 use super::{median, BenchError, Common, Machine, Report};
@@ -24,10 +24,13 @@ pub struct CompletionSpec {
 }
 
 /// The metrics whose spread is reported (keys of `summary.json`), with their display unit.
-pub const METRICS: [(&str, &str, f64); 3] = [
+pub const METRICS: [(&str, &str, f64); 4] = [
     ("position_error_max_m", "mm", 1e3),
     ("position_error_max_after_transients_m", "mm", 1e3),
     ("force_error_rms_after_transients_n", "N", 1.0),
+    // A run can complete and still have lost the contact for a while (a disturbance after a
+    // host stall that was ridden through): completion alone does not say it was a good run.
+    ("contact_lost_s", "s", 1.0),
 ];
 
 /// How one run ended.
