@@ -1,13 +1,16 @@
 //! Jitter and deadlines. The services' wakeup latency and deadline misses in
 //! real-time runs (`hfpc run --mode realtime`) against the bare absolute-sleep probe
-//! ([`super::probe`]) with the controller's scheduling, in interleaved runs of the same length
-//! (probe alone, deployment alone, order alternating).
+//! ([`super::probe`]) with the controller's scheduling, and their sample→command latency
+//! against the bare two-process pipeline of the same shape with no control work
+//! ([`super::pipeline`], time-triggered and event-driven), in interleaved runs of the same
+//! length (each kind alone, the order rotating from round to round).
 //!
 //! Figures per run: the plant's timer wakeup latency (the same mechanism as the probe's), the
 //! controller's wakeup latency (event wakeup: woke − the sample's publication, docs/bus.md),
 //! the controller's sample→command latency, and misses: the plant's missed commands and
-//! overruns, the controller's deadline misses, the probe's wakeups after the next deadline.
-//! Across runs: the median of the per-run percentiles; misses summed and given per 10⁵ cycles.
+//! overruns, the controller's deadline misses, the probe's wakeups after the next deadline,
+//! the bare pipeline's latch misses. Across runs: the median of the per-run percentiles;
+//! misses summed and given per 10⁵ cycles.
 
 use super::deploy::{self, DeployResult};
 use super::pipeline::{self, PipeResult, Shape};
