@@ -158,7 +158,8 @@ pub struct EndB {
     pub sample_late: u64,
     /// Replies sent after the latch instant t_k + d.
     pub late_replies: u64,
-    /// Periods B skipped after waking more than T late (it answers the newest grid instant).
+    /// Instants B did not serve: skipped after waking more than T late (it answers the newest
+    /// grid instant), or whose sample it had answered already.
     pub skipped_periods: u64,
 }
 
@@ -453,6 +454,7 @@ fn run_b_timed(p: &Ports, g: &Grid, offset_ns: u64, spin_ns: u64) -> Result<EndB
     let mut st = BState::new(g);
     let (mut spun, mut sample_late, mut skipped) = (0, 0, 0);
     let mut newest_seen: Option<(u64, u64)> = None;
+    let mut answered = 0_u64;
     let mut k = 0_u64;
     while k <= g.periods {
         let wake_at = g.t(k) + offset_ns;
@@ -468,6 +470,13 @@ fn run_b_timed(p: &Ports, g: &Grid, offset_ns: u64, spin_ns: u64) -> Result<EndB
             k += behind;
         }
         let seq = k + 1;
+        if answered >= seq {
+            // Answered already: late by less than T, B found this instant's sample at the
+            // previous wakeup.
+            skipped += 1;
+            k += 1;
+            continue;
+        }
         if let Some(s) = newest(sub, A2B)? {
             newest_seen = Some(s);
         }
@@ -485,7 +494,10 @@ fn run_b_timed(p: &Ports, g: &Grid, offset_ns: u64, spin_ns: u64) -> Result<EndB
             }
         }
         match newest_seen {
-            Some((s, t_k)) if s >= seq => st.reply(publisher, g, s, t_k)?,
+            Some((s, t_k)) if s >= seq => {
+                st.reply(publisher, g, s, t_k)?;
+                answered = s;
+            }
             _ => sample_late += 1,
         }
         k += 1;
