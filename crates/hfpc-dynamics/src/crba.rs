@@ -10,26 +10,9 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::data::Data;
+use super::joint_axis::{inertia_times_subspace, subspace_dot};
 use super::kinematics::update_placements;
-use super::regressor::subspace_dot;
-use hfpc_model::{Force, Inertia, JointKind, Model};
-
-/// `I S_i` for joint `i` (a unit revolute or prismatic axis) and an inertia about the body
-/// origin: `(−h × a, I_O a)` for a rotation about `a`, `(m a, h × a)` for a translation.
-#[inline]
-fn inertia_times_subspace(model: &Model, i: usize, y: &Inertia) -> Force {
-    let j = &model.joints[i];
-    match j.kind {
-        JointKind::Revolute => Force {
-            lin: j.axis.cross(&y.h),
-            ang: y.i_o * j.axis,
-        },
-        JointKind::Prismatic => Force {
-            lin: j.axis * y.mass,
-            ang: y.h.cross(&j.axis),
-        },
-    }
-}
+use hfpc_model::Model;
 
 /// D(q), full symmetric, stored in `data.m`.
 pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>) -> &'a DMatrix<f64> {

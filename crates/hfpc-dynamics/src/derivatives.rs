@@ -23,9 +23,11 @@
 
 use nalgebra::{DVector, Vector3};
 
-use super::data::{check_len, motion_subspace, Data};
+use super::data::{check_len, Data};
+use super::joint_axis::{
+    add_subspace, motion_cross_subspace, subspace_cross_force, subspace_cross_motion, subspace_dot,
+};
 use super::kinematics::update_placements;
-use super::regressor::subspace_dot;
 use hfpc_model::{FrameId, Inertia, Model, Motion};
 
 /// Inverse dynamics τ = D(q)w + C(q,u)u + g(q) for the body inertias `inertias` (gravity only
@@ -62,10 +64,6 @@ pub fn rnea_directional_derivative(
     };
     for i in 0..n {
         let x = data.li_m_i[i];
-        let s = motion_subspace(model, i);
-        let vj = s.scale(u[i]);
-        let dvj = s.scale(du[i]);
-        let vf = s.scale(dq[i]);
         let (xv, xa, xdv, xda) = match model.joints[i].parent {
             Some(p) => (
                 x.act_inv_motion(&data.v[p]),
@@ -80,10 +78,18 @@ pub fn rnea_directional_derivative(
                 Motion::ZERO,
             ),
         };
-        let v = xv + vj;
-        let dv = xdv - vf.cross_motion(&xv) + dvj;
-        let a = xa + s.scale(w[i]) + v.cross_motion(&vj);
-        let da = xda - vf.cross_motion(&xa) + dv.cross_motion(&vj) + v.cross_motion(&dvj);
+        // With v_J = S u_i, v_f = S δq_i: v = X v_p + v_J, δv = (X δv_p − v_f × X v_p) + S δu_i,
+        // a = (X a_p + S w_i) + v × v_J, δa = ((X δa_p − v_f × X a_p) + δv × v_J) + v × S δu_i.
+        let mut v = xv;
+        add_subspace(model, i, u[i], &mut v);
+        let mut dv = xdv - subspace_cross_motion(model, i, dq[i], &xv);
+        add_subspace(model, i, du[i], &mut dv);
+        let mut a = xa;
+        add_subspace(model, i, w[i], &mut a);
+        let a = a + motion_cross_subspace(model, &v, i, u[i]);
+        let da = xda - subspace_cross_motion(model, i, dq[i], &xa)
+            + motion_cross_subspace(model, &dv, i, u[i])
+            + motion_cross_subspace(model, &v, i, du[i]);
         data.v[i] = v;
         data.dv[i] = dv;
         data.a[i] = a;
@@ -103,9 +109,8 @@ pub fn rnea_directional_derivative(
         dtau[i] = subspace_dot(model, i, &df);
         if let Some(p) = model.joints[i].parent {
             let x = data.li_m_i[i];
-            let vf = motion_subspace(model, i).scale(dq[i]);
             let fp = x.act_force(&f);
-            let dfp = x.act_force(&(df + vf.cross_force(&f)));
+            let dfp = x.act_force(&(df + subspace_cross_force(model, i, dq[i], &f)));
             data.f[p] += fp;
             data.df[p] += dfp;
         }
@@ -132,10 +137,6 @@ pub fn frame_acceleration_directional_derivative(
     update_placements(model, data, q);
     for i in 0..n {
         let x = data.li_m_i[i];
-        let s = motion_subspace(model, i);
-        let vj = s.scale(u[i]);
-        let dvj = s.scale(du[i]);
-        let vf = s.scale(dq[i]);
         let (xv, xa, xdv, xda, xvf) = match model.joints[i].parent {
             Some(p) => (
                 x.act_inv_motion(&data.v[p]),
@@ -152,15 +153,21 @@ pub fn frame_acceleration_directional_derivative(
                 Motion::ZERO,
             ),
         };
-        let v = xv + vj;
-        let dv = xdv - vf.cross_motion(&xv) + dvj;
-        let a = xa + v.cross_motion(&vj);
-        let da = xda - vf.cross_motion(&xa) + dv.cross_motion(&vj) + v.cross_motion(&dvj);
+        let mut v = xv;
+        add_subspace(model, i, u[i], &mut v);
+        let mut dv = xdv - subspace_cross_motion(model, i, dq[i], &xv);
+        add_subspace(model, i, du[i], &mut dv);
+        let a = xa + motion_cross_subspace(model, &v, i, u[i]);
+        let da = xda - subspace_cross_motion(model, i, dq[i], &xa)
+            + motion_cross_subspace(model, &dv, i, u[i])
+            + motion_cross_subspace(model, &v, i, du[i]);
+        let mut vf = xvf;
+        add_subspace(model, i, dq[i], &mut vf);
         data.v[i] = v;
         data.dv[i] = dv;
         data.a[i] = a;
         data.da[i] = da;
-        data.vf[i] = xvf + vf;
+        data.vf[i] = vf;
     }
     let f = &model.frames[frame];
     let Some(b) = f.body else {

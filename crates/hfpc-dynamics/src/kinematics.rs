@@ -1,21 +1,11 @@
 //! Forward kinematics (Pinocchio `forwardKinematics`, `updateFramePlacement`).
 
-use nalgebra::{DVector, Matrix3, Vector3};
+use nalgebra::DVector;
 
 use super::data::{check_len, motion_subspace, Data};
-use hfpc_model::spatial::axis_angle;
-use hfpc_model::{FrameId, JointKind, Model, Motion, Se3};
+use hfpc_model::{FrameId, Model, Motion, Se3};
 
-/// Placement of body `i` in its parent for joint position `qi`.
-#[inline]
-pub(crate) fn joint_placement(model: &Model, i: usize, qi: f64) -> Se3 {
-    let j = &model.joints[i];
-    let motion = match j.kind {
-        JointKind::Revolute => Se3::new(axis_angle(&j.axis, qi), Vector3::zeros()),
-        JointKind::Prismatic => Se3::new(Matrix3::identity(), j.axis * qi),
-    };
-    j.placement.compose(&motion)
-}
+pub(crate) use super::joint_axis::joint_placement;
 
 /// Updates `li_m_i` and `o_m_i` for configuration `q`.
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &DVector<f64>) {

@@ -15,6 +15,7 @@ mod data;
 mod derivatives;
 mod energy;
 mod jacobian;
+mod joint_axis;
 mod kinematics;
 mod regressor;
 mod rnea;

@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use super::data::Data;
 use super::rnea::forward_pass;
 use hfpc_model::spatial::skew;
-use hfpc_model::{Force, JointKind, Model, Motion};
+use hfpc_model::{Force, Model, Motion};
 
 /// `L(x)`: the 3×6 map with `L(x) [Ixx, Ixy, Iyy, Ixz, Iyz, Izz] = I x`.
 #[inline]
@@ -53,17 +53,7 @@ pub(crate) fn body_force_columns(v: &Motion, a: &Motion, cols: &mut [Force; 10])
     }
 }
 
-/// `S_kᵀ f` for joint `k`: the axis against the moment (revolute) or the force (prismatic).
-/// Equal to `motion_subspace(model, k).dot(f)` (the other half of the pairing is a sum of
-/// zeros).
-#[inline]
-pub(crate) fn subspace_dot(model: &Model, k: usize, f: &Force) -> f64 {
-    let j = &model.joints[k];
-    match j.kind {
-        JointKind::Revolute => j.axis.dot(&f.ang),
-        JointKind::Prismatic => j.axis.dot(&f.lin),
-    }
-}
+pub(crate) use super::joint_axis::subspace_dot;
 
 /// Whether standard column `c` (0–9 within a body) is a rotational-inertia column: its force
 /// at the body is a pure moment (`lin = 0`), and a pure moment stays pure under every

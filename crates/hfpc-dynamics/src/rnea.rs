@@ -3,7 +3,8 @@
 
 use nalgebra::DVector;
 
-use super::data::{check_len, motion_subspace, Data};
+use super::data::{check_len, Data};
+use super::joint_axis::{add_subspace, motion_cross_subspace, subspace_dot};
 use super::kinematics::update_placements;
 use hfpc_model::{Model, Motion};
 
@@ -26,15 +27,17 @@ pub(crate) fn forward_pass(
     update_placements(model, data, q);
     for i in 0..model.nv() {
         let li = data.li_m_i[i];
-        let s = motion_subspace(model, i);
-        let vj = s.scale(qd[i]);
         let (vp, ap) = match model.joints[i].parent {
             Some(p) => (data.v[p], data.a[p]),
             None => (Motion::ZERO, a0),
         };
-        let v = li.act_inv_motion(&vp) + vj;
+        // v = X v_p + S q̇, a = (X a_p + S q̈) + v × S q̇.
+        let mut v = li.act_inv_motion(&vp);
+        add_subspace(model, i, qd[i], &mut v);
         data.v[i] = v;
-        data.a[i] = li.act_inv_motion(&ap) + s.scale(qdd[i]) + v.cross_motion(&vj);
+        let mut a = li.act_inv_motion(&ap);
+        add_subspace(model, i, qdd[i], &mut a);
+        data.a[i] = a + motion_cross_subspace(model, &v, i, qd[i]);
     }
 }
 
@@ -57,7 +60,7 @@ pub fn rnea<'a>(
         data.f[i] = ine.mul_motion(&data.a[i]) + v.cross_force(&ine.mul_motion(&v));
     }
     for i in (0..n).rev() {
-        data.tau[i] = motion_subspace(model, i).dot(&data.f[i]);
+        data.tau[i] = subspace_dot(model, i, &data.f[i]);
         if let Some(p) = model.joints[i].parent {
             let fp = data.li_m_i[i].act_force(&data.f[i]);
             data.f[p] += fp;

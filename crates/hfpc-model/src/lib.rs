@@ -32,6 +32,29 @@ pub enum JointKind {
     Prismatic,
 }
 
+/// `Some((k, s))` when the unit vector `axis` is exactly `s e_k` with s = ±1, else `None`.
+///
+/// ```
+/// use hfpc_model::aligned_axis;
+/// use nalgebra::Vector3;
+/// assert_eq!(aligned_axis(&Vector3::new(0.0, -1.0, 0.0)), Some((1, -1.0)));
+/// assert_eq!(aligned_axis(&Vector3::new(0.6, 0.8, 0.0)), None);
+/// ```
+pub fn aligned_axis(axis: &Vector3<f64>) -> Option<(usize, f64)> {
+    let mut found = None;
+    for k in 0..3 {
+        if axis[k] != 0.0 {
+            if found.is_some() {
+                return None;
+            }
+            found = Some(k);
+        }
+    }
+    found
+        .filter(|&k| axis[k].abs() == 1.0)
+        .map(|k| (k, axis[k]))
+}
+
 /// A moving joint and the body it carries.
 #[derive(Debug, Clone)]
 pub struct Joint {
@@ -43,6 +66,10 @@ pub struct Joint {
     pub kind: JointKind,
     /// Unit axis in the joint frame.
     pub axis: Vector3<f64>,
+    /// `Some((k, s))` when `axis = s e_k` (s = ±1), a coordinate axis of the joint frame, as
+    /// Pinocchio's `JointModelRX/RY/RZ` and `PX/PY/PZ`: products with the motion subspace are
+    /// then a pick of component k ([`aligned_axis`]).
+    pub aligned_axis: Option<(usize, f64)>,
     /// Placement of the joint frame (at q = 0) in the parent body's frame.
     pub placement: Se3,
     /// Parent body (`None`: the fixed base / world).

@@ -369,6 +369,7 @@ fn build(robot: &urdf_rs::Robot, locks: &[JointLock]) -> Result<Model, ModelErro
                         urdf_type: p.urdf_type,
                         kind,
                         axis: p.axis,
+                        aligned_axis: super::aligned_axis(&p.axis),
                         placement: pl,
                         parent: body,
                         child_link: p.child.clone(),
