@@ -14,7 +14,7 @@ use std::process::Command;
 
 /// SHA-256 of `telemetry.csv` of `hfpc run --config config/paper.toml --mode lockstep`.
 const PAPER_LOCKSTEP_TELEMETRY_SHA256: &str =
-    "945e75220aff143ecb0f31cc8a9063480da642664f9b5a7b18d925e2e19bd6d5";
+    "a8284ce1fe50d320671aab7e4db09358d15f57ed0f060d407b49d8ddaad84e8f";
 
 #[test]
 fn paper_lockstep_telemetry_is_pinned() {

@@ -6,7 +6,9 @@
 //! are scratch space, preallocated in the constructor; nothing is allocated per step).
 //!
 //! One step (spec §7.1–7.5), with every model term from π̂:
-//! 1. compliance-frame model at the measured (q, q̇): Ĥ_c, n̂_c, J_c, J̇_c q̇ (eq. 14);
+//! 1. compliance-frame model at the measured (q, q̇): Ĥ_c, n̂_c, J_c, J̇_c q̇ (eq. 14), with D̂
+//!    and ĥ from the tangent calls that also give D̂̇ along q̇ and ∂n̂_c/∂ẋ_p
+//!    ([`ComplianceModel::evaluate`]);
 //!    F_ce = J_c⁻ᵀ N K_T i = (F1, F2) from the measured currents;
 //! 2. position backstepping (eqs. 20–23, 31–32): e1, e2, ξ1, ξ2, a_r, α2 = Ĥ11 a_r + n̂1,
 //!    ξ3 = Ĥ11⁻¹(F1 − α2), ẍ_p,est = a_r + ξ3, q̈_est = J_c⁻¹([ẍ_p,est; 0] − J̇_c q̇);
@@ -27,7 +29,8 @@
 //!    the only state the controller then keeps between periods);
 //! 6. adaptation signals (spec §7.5): Y_c = J_c⁻ᵀY_b(q, q̇, q̈_est), W2 = Y_c\[0:2\], W4 = Y_c\[2\],
 //!    W3 = −(∂α2/∂ẋ_p)Ĥ11⁻¹W2 with the full partial ∂α2/∂ẋ_p = −(K1 + K2)Ĥ11 + ∂n̂1/∂ẋ_p,
-//!    ∂n̂1/∂ẋ_p e_k the partial of n̂1 in q̇ along J_c⁻¹e_k ([`ComplianceModel::nc_velocity_partial`]).
+//!    ∂n̂1/∂ẋ_p e_k the partial of n̂1 in q̇ along J_c⁻¹e_k (computed in step 1 with ĥ,
+//!    [`ComplianceState::dnc_dxd_p`]).
 
 use super::backstepping::{in_plane_force_rate, stack_xi, BacksteppingGains, PositionErrors};
 use super::compliance_model::{ComplianceModel, ComplianceState};
@@ -394,15 +397,11 @@ impl AdaptiveController {
         self.model
             .compliance_regressor(&q, &qd, &qdd_est, &c.jc_inv, &mut self.yc);
         // ∂α2/∂ẋ_p = −(K1 + K2)Ĥ11 + ∂n̂1/∂ẋ_p.
+        // ∂n̂1/∂ẋ_p comes with the model evaluation (ComplianceState::dnc_dxd_p).
         let mut dalpha_dxp = h11 * (-(g.k1 + g.k2));
         for k in 0..2 {
-            let dir: Vector3<f64> = c.jc_inv.column(k).into_owned();
-            let col = self
-                .model
-                .nc_velocity_partial(&q, &qd, &dir, &c, params)
-                .xy();
-            dalpha_dxp[(0, k)] += col.x;
-            dalpha_dxp[(1, k)] += col.y;
+            dalpha_dxp[(0, k)] += c.dnc_dxd_p[(0, k)];
+            dalpha_dxp[(1, k)] += c.dnc_dxd_p[(1, k)];
         }
         // −Ĥ11⁻¹W2 and −Ĥ11⁻¹W3 = −Ĥ11⁻¹(∂α2/∂ẋ_p)(−Ĥ11⁻¹W2).
         let m3 = -(h11_inv * dalpha_dxp);

@@ -5,14 +5,16 @@
 //! Ĥ_c ẍ_c + n̂_c = F_ce + F_cint, with
 //! Ĥ_c = J_c⁻ᵀ D̂ J_c⁻¹ and n̂_c = J_c⁻ᵀ(ĥ − D̂ J_c⁻¹ J̇_c q̇) (= Ĉ_c ẋ_c + Ĝ_c).
 //!
-//! The estimated joint-space terms come from the base regressor with the estimates π̂ only, so
-//! any model implementing [`ArmDynamics`] works (spec §7.1, §7.5):
-//! ĝ = Y_b(q, 0, 0)π̂, column j of D̂ = Y_b(q, 0, e_j)π̂ − ĝ, ĥ = Y_b(q, q̇, 0)π̂.
+//! The estimated joint-space terms are the model's torques with the estimates π̂ only,
+//! τ̂(q, u, w) = Y_b(q, u, w)π̂, so any model implementing [`ArmDynamics`] works (spec §7.1,
+//! §7.5): column j of D̂ = τ̂(q, 0, e_j) without gravity, ĥ = τ̂(q, q̇, 0). Both come from the
+//! tangent calls ([`ArmDynamics::base_torque_derivative`]) that the law needs anyway for D̂̇
+//! along q̇ and for ∂n̂_c/∂ẋ_p, so evaluating the model costs no extra model call.
 
 use super::{ControlError, CONTROLLED_JOINTS};
 use hfpc_dynamics::ArmDynamics;
 use hfpc_task::ComplianceFrame;
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x2, Vector3};
 
 /// Smallest accepted |det J_c| relative to the product of its column norms (a cheap,
 /// scale-free singularity test: 1 for orthogonal columns, 0 at a singularity).
@@ -33,10 +35,15 @@ pub struct ComplianceState {
     pub jc_inv: Matrix3<f64>,
     /// J̇_c q̇ = R_c J̇_v q̇ (acceleration of the tool point at q̈ = 0, compliance axes).
     pub jc_dot_qd: Vector3<f64>,
-    /// D̂(q) from the regressor with π̂.
+    /// D̂(q) = Y_b(q, 0, ·)π̂ without gravity (symmetrized).
     pub d_hat: Matrix3<f64>,
-    /// ĥ(q, q̇) = Ĉq̇ + ĝ from the regressor with π̂.
+    /// D̂̇ = Σ_k ∂D̂/∂q_k q̇_k, the rate of D̂ along the joint velocity (symmetrized).
+    pub d_hat_dot: Matrix3<f64>,
+    /// ĥ(q, q̇) = Ĉq̇ + ĝ = Y_b(q, q̇, 0)π̂.
     pub h_hat: Vector3<f64>,
+    /// ∂n̂_c/∂ẋ_p at fixed q: the partials of n̂_c in q̇ along J_c⁻¹e_0 and J_c⁻¹e_1 (the
+    /// in-plane velocity directions, spec §7.5 W3).
+    pub dnc_dxd_p: Matrix3x2<f64>,
     /// Ĥ_c = J_c⁻ᵀ D̂ J_c⁻¹ (eq. 14).
     pub hc: Matrix3<f64>,
     /// n̂_c = J_c⁻ᵀ(ĥ − D̂ J_c⁻¹ J̇_c q̇) (eq. 14).
@@ -53,7 +60,9 @@ impl Default for ComplianceState {
             jc_inv: Matrix3::zeros(),
             jc_dot_qd: Vector3::zeros(),
             d_hat: Matrix3::zeros(),
+            d_hat_dot: Matrix3::zeros(),
             h_hat: Vector3::zeros(),
+            dnc_dxd_p: Matrix3x2::zeros(),
             hc: Matrix3::zeros(),
             nc: Vector3::zeros(),
         }
@@ -213,7 +222,8 @@ impl ComplianceModel {
         Ok(())
     }
 
-    /// Evaluate Ĥ_c, n̂_c and the kinematics at (q, q̇) with the estimates π̂ (spec §7.1).
+    /// Evaluate Ĥ_c, n̂_c, the kinematics, D̂̇ along q̇ and ∂n̂_c/∂ẋ_p at (q, q̇) with the
+    /// estimates π̂ (spec §7.1).
     pub fn evaluate(
         &mut self,
         q: &Vector3<f64>,
@@ -225,30 +235,55 @@ impl ComplianceModel {
         self.load(q, qd);
         self.kinematics(out)?;
 
-        // ĝ = Y_b(q, 0, 0)π̂; D̂ e_j = Y_b(q, 0, e_j)π̂ − ĝ; ĥ = Y_b(q, q̇, 0)π̂ (spec §7.1).
-        self.qdd.fill(0.0);
-        self.model
-            .base_regressor(&self.q, &self.zeros, &self.qdd, &mut self.y);
-        let g_hat = self.y_times(params);
-        for j in 0..3 {
-            self.qdd.fill(0.0);
-            self.qdd[j] = 1.0;
-            self.model
-                .base_regressor(&self.q, &self.zeros, &self.qdd, &mut self.y);
-            let col = self.y_times(params) - g_hat;
-            out.d_hat.set_column(j, &col);
+        // D̂ e_j = τ̂(q, 0, e_j) without gravity (no velocity, so no Coriolis term), and its
+        // derivative along (δq, δu) = (q̇, 0): D̂̇ e_j.
+        for k in 0..3 {
+            self.dq[k] = qd[k];
+            self.du[k] = 0.0;
         }
-        self.qdd.fill(0.0);
-        self.model
-            .base_regressor(&self.q, &self.qd, &self.qdd, &mut self.y);
-        out.h_hat = self.y_times(params);
+        let mut d_hat = Matrix3::zeros();
+        let mut d_dot = Matrix3::zeros();
+        for j in 0..3 {
+            self.w.fill(0.0);
+            self.w[j] = 1.0;
+            self.model.base_torque_derivative(
+                params,
+                false,
+                &self.q,
+                &self.zeros,
+                &self.w,
+                &self.dq,
+                &self.du,
+                &mut self.tau,
+                &mut self.dtau,
+            );
+            for r in 0..3 {
+                d_hat[(r, j)] = self.tau[r];
+                d_dot[(r, j)] = self.dtau[r];
+            }
+        }
         // Remove the rounding asymmetry of the column-wise construction (D is symmetric).
-        out.d_hat = (out.d_hat + out.d_hat.transpose()) * 0.5;
+        out.d_hat = (d_hat + d_hat.transpose()) * 0.5;
+        out.d_hat_dot = (d_dot + d_dot.transpose()) * 0.5;
 
-        let jc_inv_t = out.jc_inv.transpose();
-        let hc = jc_inv_t * out.d_hat * out.jc_inv;
+        // ĥ = τ̂(q, q̇, 0) and the partials of ĥ and J̇_c q̇ in q̇ along J_c⁻¹e_k (k = 0, 1):
+        // ∂n̂_c/∂ẋ_p e_k = J_c⁻ᵀ(∂ĥ − D̂ J_c⁻¹ ∂(J̇_c q̇)) (D̂ and J_c do not depend on q̇). The
+        // value ĥ does not depend on the direction: both calls return the same.
+        let a = out.jc_inv;
+        for k in 0..2 {
+            for r in 0..3 {
+                self.du[r] = a[(r, k)];
+            }
+            let (h, dh, djdq) = self.bias_derivatives(params, false);
+            out.h_hat = h;
+            let col = a.transpose() * (dh - out.d_hat * (a * djdq));
+            out.dnc_dxd_p.set_column(k, &col);
+        }
+
+        let jc_inv_t = a.transpose();
+        let hc = jc_inv_t * out.d_hat * a;
         out.hc = (hc + hc.transpose()) * 0.5;
-        out.nc = jc_inv_t * (out.h_hat - out.d_hat * (out.jc_inv * out.jc_dot_qd));
+        out.nc = jc_inv_t * (out.h_hat - out.d_hat * (a * out.jc_dot_qd));
         Ok(())
     }
 
@@ -281,10 +316,11 @@ impl ComplianceModel {
     /// (spec §7.2–7.3), analytically, at (q, q̇) = those `base` was evaluated at with
     /// `jc_dot` = J̇_c(q, q̇) ([`Self::jc_dot`]). With A = J_c⁻¹, Ȧ = −A J̇_c A:
     /// Ḣ_c = ȦᵀD̂A + AᵀD̂̇A + AᵀD̂Ȧ and, with r = ĥ − D̂ A J̇_c q̇,
-    /// ṅ_c = Ȧᵀr + Aᵀ(ĥ̇ − D̂̇ A J̇_c q̇ − D̂ Ȧ J̇_c q̇ − D̂ A d/dt(J̇_c q̇)), where D̂̇ e_j, ĥ̇ and
-    /// d/dt(J̇_v q̇) = J̈_v q̇ + J̇_v q̈ come from the tangent recursions of the model
-    /// ([`ArmDynamics::base_torque_derivative`], [`ArmDynamics::tool_acceleration_derivative`]).
-    /// Returns (Ḣ_c, ṅ_c); Ḣ_c is symmetrized like Ĥ_c.
+    /// ṅ_c = Ȧᵀr + Aᵀ(ĥ̇ − D̂̇ A J̇_c q̇ − D̂ Ȧ J̇_c q̇ − D̂ A d/dt(J̇_c q̇)), where D̂̇ is
+    /// `base.d_hat_dot` and ĥ̇ and d/dt(J̇_v q̇) = J̈_v q̇ + J̇_v q̈ come from the tangent
+    /// recursions of the model ([`ArmDynamics::base_torque_derivative`],
+    /// [`ArmDynamics::tool_acceleration_derivative`]). Returns (Ḣ_c, ṅ_c); Ḣ_c is symmetrized
+    /// like Ĥ_c.
     pub fn rates_along_flow(
         &mut self,
         q: &Vector3<f64>,
@@ -297,34 +333,13 @@ impl ComplianceModel {
         self.load(q, qd);
         for k in 0..3 {
             self.dq[k] = qd[k];
-            self.du[k] = 0.0;
         }
-        // D̂̇ e_j: the derivative of the gravity-free torque at (u, w) = (0, e_j) along (q̇, 0).
-        let mut d_dot = Matrix3::zeros();
-        for j in 0..3 {
-            self.w.fill(0.0);
-            self.w[j] = 1.0;
-            self.model.base_torque_derivative(
-                params,
-                false,
-                &self.q,
-                &self.zeros,
-                &self.w,
-                &self.dq,
-                &self.du,
-                &mut self.tau,
-                &mut self.dtau,
-            );
-            for r in 0..3 {
-                d_dot[(r, j)] = self.dtau[r];
-            }
-        }
-        let d_dot = (d_dot + d_dot.transpose()) * 0.5;
+        let d_dot = base.d_hat_dot;
         // ĥ̇ along (q̇, q̈) at (u, w) = (q̇, 0).
         for k in 0..3 {
             self.du[k] = qdd[k];
         }
-        let (h_dot, jdq_dot) = self.bias_derivatives(params, true);
+        let (_, h_dot, jdq_dot) = self.bias_derivatives(params, true);
         let a = &base.jc_inv;
         let a_dot = -(a * jc_dot * a);
         let d = &base.d_hat;
@@ -352,13 +367,17 @@ impl ComplianceModel {
         for k in 0..3 {
             self.du[k] = dir[k];
         }
-        let (dh, djdq) = self.bias_derivatives(params, false);
+        let (_, dh, djdq) = self.bias_derivatives(params, false);
         base.jc_inv.transpose() * (dh - base.d_hat * (base.jc_inv * djdq))
     }
 
-    /// The derivatives of ĥ and of the compliance-frame tool bias R_c J̇_v q̇ at the loaded
-    /// (q, u = q̇, w = 0) along (δq, δu) = (`self.dq` if `along_q`, else 0; `self.du`).
-    fn bias_derivatives(&mut self, params: &[f64], along_q: bool) -> (Vector3<f64>, Vector3<f64>) {
+    /// ĥ at the loaded (q, u = q̇, w = 0), and the derivatives of ĥ and of the compliance-frame
+    /// tool bias R_c J̇_v q̇ there along (δq, δu) = (`self.dq` if `along_q`, else 0; `self.du`).
+    fn bias_derivatives(
+        &mut self,
+        params: &[f64],
+        along_q: bool,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         self.w.fill(0.0);
         let dq = if along_q { &self.dq } else { &self.zeros };
         self.model.base_torque_derivative(
@@ -372,12 +391,13 @@ impl ComplianceModel {
             &mut self.tau,
             &mut self.dtau,
         );
+        let h = Vector3::new(self.tau[0], self.tau[1], self.tau[2]);
         let dh = Vector3::new(self.dtau[0], self.dtau[1], self.dtau[2]);
         let mut acc = Vector3::zeros();
         let mut dacc = Vector3::zeros();
         self.model
             .tool_acceleration_derivative(&self.q, &self.qd, dq, &self.du, &mut acc, &mut dacc);
-        (dh, self.frame.rotation * dacc)
+        (h, dh, self.frame.rotation * dacc)
     }
 
     /// J̇_c = R_c J̇_v(q, q̇) (spec §7.4).
@@ -461,6 +481,56 @@ mod tests {
         let plane = Plane::new(cfg.task.plane_normal, cfg.task.plane_offset).unwrap();
         let frame = ComplianceFrame::new(&plane, Vector3::from(cfg.task.triangle_centroid_m));
         ComplianceModel::new(Box::new(arm), frame).unwrap()
+    }
+
+    /// D̂ and ĥ of `evaluate` (from the tangent calls) against the regressor identity
+    /// τ̂ = Y_b(q, q̇, q̈)π̂: ĝ = Y_b(q, 0, 0)π̂, D̂ e_j = Y_b(q, 0, e_j)π̂ − ĝ, ĥ = Y_b(q, q̇, 0)π̂,
+    /// to 1e-9 relative; ∂n̂_c/∂ẋ_p equal to `nc_velocity_partial` along J_c⁻¹e_k bit for bit.
+    #[test]
+    fn model_terms_satisfy_the_regressor_identity() {
+        let mut m = model();
+        let pi = m.true_params().to_vec();
+        let prior: Vec<f64> = pi.iter().map(|p| p * 1.3).collect();
+        for params in [&pi, &prior] {
+            for (q, qd) in [
+                (
+                    Vector3::new(0.342782, -2.677945, 0.618335),
+                    Vector3::new(0.05, -0.4, 0.3),
+                ),
+                (Vector3::new(0.30, -2.5, 0.8), Vector3::new(-0.2, 0.6, -0.5)),
+            ] {
+                let mut c = ComplianceState::default();
+                m.evaluate(&q, &qd, params, &mut c).unwrap();
+                let g = m.gravity_hat(&q, params);
+                let mut d_ref = Matrix3::zeros();
+                for j in 0..3 {
+                    m.load(&q, &Vector3::zeros());
+                    m.qdd.fill(0.0);
+                    m.qdd[j] = 1.0;
+                    m.model.base_regressor(&m.q, &m.zeros, &m.qdd, &mut m.y);
+                    d_ref.set_column(j, &(m.y_times(params) - g));
+                }
+                m.load(&q, &qd);
+                m.qdd.fill(0.0);
+                m.model.base_regressor(&m.q, &m.qd, &m.qdd, &mut m.y);
+                let h_ref = m.y_times(params);
+                assert!(
+                    (c.d_hat - d_ref).norm() <= 1e-9 * d_ref.norm(),
+                    "D̂ {} vs {d_ref}",
+                    c.d_hat
+                );
+                assert!(
+                    (c.h_hat - h_ref).norm() <= 1e-9 * h_ref.norm(),
+                    "ĥ {} vs {h_ref}",
+                    c.h_hat
+                );
+                for k in 0..2 {
+                    let dir: Vector3<f64> = c.jc_inv.column(k).into_owned();
+                    let partial = m.nc_velocity_partial(&q, &qd, &dir, &c, params);
+                    assert_eq!(partial, c.dnc_dxd_p.column(k).into_owned());
+                }
+            }
+        }
     }
 
     /// The analytic Ḣ_c, ṅ_c and ∂n̂_c/∂q̇ (tangent recursions of the URDF model) against the
