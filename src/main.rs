@@ -37,6 +37,8 @@ enum Command {
     Estop(hfpc::cli::safety::SafetyArgs),
     /// Re-enable after a fault or an e-stop: every service clears its latched faults.
     Enable(hfpc::cli::safety::SafetyArgs),
+    /// The bus across hosts over Zenoh: export (robot host) or import (remote host).
+    Bridge(hfpc::cli::bridge::BridgeArgs),
     /// Whole-system benchmarks, each next to a baseline measured in the same run.
     Bench(hfpc::cli::bench::BenchArgs),
 }
@@ -61,6 +63,7 @@ fn main() -> ExitCode {
         Command::Enable(args) => {
             return hfpc::cli::safety::run(args, hfpc_bus::safety::SafetyRequest::Enable)
         }
+        Command::Bridge(args) => return hfpc::cli::bridge::run(args),
         Command::Bench(args) => return hfpc::cli::bench::run(args),
     };
     match result {

@@ -63,6 +63,7 @@ const ALLOWED: &[(&str, &[&str])] = &[
         ],
     ),
     ("hfpc-record", &["hfpc-msgs", "hfpc-bus", "hfpc-rt"]),
+    ("hfpc-bridge", &["hfpc-msgs", "hfpc-rt", "hfpc-bus"]),
     (
         "hfpc-view",
         &[
@@ -103,6 +104,7 @@ const ALLOWED: &[(&str, &[&str])] = &[
             "hfpc-config",
             "hfpc-services",
             "hfpc-experiment",
+            "hfpc-bridge",
         ],
     ),
     ("hfpc-custom-driver", &["hfpc-driver"]),
@@ -119,7 +121,9 @@ const CONFINED: &[(&str, &[&str])] = &[
     ("mcap", &["hfpc", "hfpc-record", "hfpc-view"]),
     // The viewer's WebSocket server (and its tokio runtime): never in a real-time service.
     ("foxglove", &["hfpc", "hfpc-view"]),
-    ("tokio", &["hfpc", "hfpc-view"]),
+    // The bridge's Zenoh session (and its tokio runtime) likewise; `hfpc bench bridge` runs it.
+    ("zenoh", &["hfpc", "hfpc-bridge", "hfpc-bench"]),
+    ("tokio", &["hfpc", "hfpc-view", "hfpc-bridge", "hfpc-bench"]),
 ];
 
 fn metadata() -> Value {

@@ -174,3 +174,25 @@ fn viewer_bench_measures_both_arms_of_one_run_and_the_client_receives() {
     // The viewer arm had a real client that got the stream.
     assert!(v["client"]["messages"].as_u64().unwrap_or(0) > 100, "{v:#}");
 }
+
+#[test]
+fn bridge_bench_carries_every_robot_and_measures_bare_zenoh_beside_it() {
+    let _host = busy_host();
+    let v = bench("bridge");
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2, "{v:#}");
+    for r in rows {
+        for k in [
+            "bridge_msgs_per_s",
+            "bridge_latency_ns",
+            "bare_msgs_per_s",
+            "bare_latency_ns",
+            "p50_ratio",
+        ] {
+            has(r, k);
+        }
+        assert_eq!(r["failed_runs"], 0, "{r}");
+        assert_eq!(r["received"], r["expected"], "no joint state lost: {r}");
+        assert_eq!(r["bare_received"], r["received"], "{r}");
+    }
+}

@@ -163,8 +163,23 @@ pub struct ViewerArgs {
     settle: f64,
 }
 
+/// `hfpc bench bridge`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BridgeArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Robot counts (comma-separated).
+    #[arg(long, default_value = "1,4,16", value_delimiter = ',')]
+    robots: Vec<usize>,
+    /// Simulated seconds of each robot's lockstep run.
+    #[arg(long, default_value_t = 1.0)]
+    duration: f64,
+}
+
 #[derive(Debug, Clone, clap::Subcommand)]
 pub enum BenchCommand {
+    /// N lockstep robots bridged over Zenoh to one monitor vs bare Zenoh (N = 1, 4, 16).
+    Bridge(BridgeArgs),
     /// Bus overhead: hfpc round trip vs bare iceoryx2 ping-pong (goal ≤ 1.3×).
     Bus(BusArgs),
     /// Jitter and deadlines: services vs absolute-sleep probe, interleaved (goal ≤ 1.2× at p99).
@@ -316,6 +331,22 @@ fn run_bench(cmd: &BenchCommand) -> Result<(Report, CommonArgs, Common, bool), B
                 c,
                 tmp,
             )
+        }
+        BenchCommand::Bridge(a) => {
+            let (c, tmp) = common(&a.common)?;
+            let spec = bench::bridge::BridgeSpec {
+                robots: if a.common.quick {
+                    vec![1, 2]
+                } else {
+                    a.robots.iter().copied().filter(|&n| n > 0).collect()
+                },
+                duration_s: if a.common.quick {
+                    0.1
+                } else {
+                    check_duration(a.duration)?
+                },
+            };
+            (bench::bridge::run(&c, &spec)?, a.common.clone(), c, tmp)
         }
         BenchCommand::Peer(_) | BenchCommand::Probe(_) => {
             unreachable!("children are dispatched before")

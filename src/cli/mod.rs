@@ -1,6 +1,7 @@
 //! The `hfpc` command line: one module per subcommand group; `src/main.rs` only dispatches.
 
 pub mod bench;
+pub mod bridge;
 pub mod bench_viewer;
 pub mod model;
 pub mod plant;

@@ -12,7 +12,10 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+mod bridge;
 pub mod build;
+
+pub use bridge::{BridgeConfig, BridgeMode};
 
 pub use hfpc_settings::{apply_override, ConfigError};
 
@@ -66,6 +69,9 @@ pub struct Config {
     /// Safe-stop limits of the controller and the drive protections (docs/safety.md).
     #[serde(default)]
     pub safety: SafetyConfig,
+    /// The bus across hosts (`hfpc bridge`, docs/deploy.md); not used by the services.
+    #[serde(default)]
+    pub bridge: BridgeConfig,
     /// Directory of the config file (set by the loader; paths are resolved against it).
     #[serde(skip)]
     pub base_dir: PathBuf,

@@ -14,9 +14,13 @@
 //!   running at the same time with the same scheduling, CPU of every service, and the tracking
 //!   metrics in real time against lockstep.
 //!
+//! - [`bridge`]: N lockstep robots bridged over Zenoh to one monitor vs bare Zenoh
+//!   publish → subscribe of the same count and rate.
+//!
 //! Child processes are this same executable (`hfpc bench peer|probe`, hidden subcommands) and
 //! `hfpc run` / `hfpc simulate`; every run gets its own iceoryx2 prefix.
 
+pub mod bridge;
 pub mod bus;
 pub mod deploy;
 pub mod jitter;
