@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod bench_viewer;
+pub mod bridge;
 pub mod model;
 pub mod plant;
 pub mod plot;

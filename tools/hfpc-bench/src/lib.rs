@@ -17,10 +17,13 @@
 //! - [`realtime`]: the long real-time run: controller wakeup latency and misses next to a probe
 //!   running at the same time with the same scheduling, CPU and resident memory of every
 //!   service, and the tracking metrics in real time against lockstep.
+//! - [`bridge`]: N lockstep robots bridged over Zenoh to one monitor vs bare Zenoh
+//!   publish → subscribe of the same count and rate.
 //!
 //! Child processes are this same executable (`hfpc bench peer|probe|pipe`, hidden subcommands) and
 //! `hfpc run` / `hfpc simulate`; every run gets its own iceoryx2 prefix.
 
+pub mod bridge;
 pub mod bus;
 pub mod completion;
 pub mod deploy;
