@@ -203,7 +203,9 @@ pub struct RuntimeConfig {
     pub controller_spin_s: f64,
     /// Lockstep: how long a service polls shared memory for the input of its period before it
     /// blocks on the event (s; 0 = block at once). A hand-off found while spinning costs no
-    /// kernel wakeup; a spin that outlasts the peer's work takes a CPU from it.
+    /// kernel wakeup; a spin that outlasts the peer's work takes a CPU from it. Default 0: on
+    /// the shared 2-core test host a 50 µs spin measured 0.24× the single process against
+    /// 0.43× without (docs/performance.md "Lockstep hand-off").
     #[serde(default = "default_lockstep_spin")]
     pub lockstep_spin_s: f64,
     /// Plant scheduling.
