@@ -331,7 +331,8 @@ fn main() {
     }
     println!(
         "* mass matrix + base regressor + tool point (p, J_v, J̇_v q̇) + J̇_v: one evaluation of each \
-         model term a control step uses (the paper's 3-joint law makes 20 regressor, 7 tool-point \
-         and 1 J̇ calls per step, 16 of them at the measured q, src/control/compliance_model.rs)"
+         model term a control step uses (the paper's 3-joint law makes 1 regressor, 1 tool-point, \
+         1 J̇, 6 tangent-RNEA and 3 tangent tool-acceleration calls per step, \
+         crates/hfpc-control/src/compliance_model.rs)"
     );
 }
