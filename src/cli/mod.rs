@@ -1,8 +1,8 @@
 //! The `hfpc` command line: one module per subcommand group; `src/main.rs` only dispatches.
 
 pub mod bench;
-pub mod bridge;
 pub mod bench_viewer;
+pub mod bridge;
 pub mod model;
 pub mod plant;
 pub mod plot;

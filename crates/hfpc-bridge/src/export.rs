@@ -166,9 +166,7 @@ fn open_export(
         MessageKind::ParameterEstimate => {
             export_of::<ParameterEstimate>(node, session, keys, channel)
         }
-        MessageKind::NodeDiagnostics => {
-            export_of::<NodeDiagnostics>(node, session, keys, channel)
-        }
+        MessageKind::NodeDiagnostics => export_of::<NodeDiagnostics>(node, session, keys, channel),
     }
 }
 
@@ -332,7 +330,10 @@ fn data_loop(
     ready: mpsc::Sender<Result<(), BridgeError>>,
 ) -> Result<(), BridgeError> {
     let opened = (|| {
-        let node = create_node(&format!("hfpc-bridge-export-{}", std::process::id()), prefix)?;
+        let node = create_node(
+            &format!("hfpc-bridge-export-{}", std::process::id()),
+            prefix,
+        )?;
         let mut ports = Vec::new();
         for c in channels {
             ports.push(open_export(c.kind, &node, session, keys, c)?);
@@ -384,7 +385,10 @@ fn safety_loop(
     ready: mpsc::Sender<Result<(), BridgeError>>,
 ) -> Result<(), BridgeError> {
     let opened = (|| {
-        let node = create_node(&format!("hfpc-bridge-safety-{}", std::process::id()), prefix)?;
+        let node = create_node(
+            &format!("hfpc-bridge-safety-{}", std::process::id()),
+            prefix,
+        )?;
         let service = open_safety_event(&node, &names.safety())?;
         let notifier = create_notifier(&service)?;
         Ok::<_, BridgeError>((node, service, notifier))
@@ -410,7 +414,10 @@ fn safety_loop(
         let key = sample.key_expr().as_str().to_string();
         let payload = sample.payload().to_bytes();
         let (request, verdict) = if key != safety_key {
-            ("other", Err("only hfpc/<root>/safety is taken from the wire"))
+            (
+                "other",
+                Err("only hfpc/<root>/safety is taken from the wire"),
+            )
         } else if payload.as_ref() == ESTOP_PAYLOAD {
             ("estop", Ok(SAFETY_EVENT_ESTOP))
         } else if payload.as_ref() == ENABLE_PAYLOAD {
@@ -441,9 +448,9 @@ fn safety_loop(
         }
         if r.requests.len() < MAX_LISTED_REQUESTS {
             r.requests.push(RemoteRequest {
-            key,
-            request,
-            forwarded,
+                key,
+                request,
+                forwarded,
                 reason: verdict.err().unwrap_or(""),
                 at_ns,
             });

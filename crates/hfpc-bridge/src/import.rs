@@ -37,6 +37,9 @@ use zenoh::Wait;
 /// Depth of the importer's Zenoh queue (samples).
 pub const IMPORT_QUEUE: usize = 16_384;
 
+/// How often late local subscribers are handed the last message (ns).
+const REFRESH_NS: u64 = 100_000_000;
+
 /// Samples published between two looks at the local safety listener.
 const DRAIN_BATCH: usize = 256;
 
@@ -58,6 +61,9 @@ pub struct ImportReport {
 trait Inbound {
     fn local(&self) -> &str;
     fn publish(&mut self, sample: &Sample) -> Result<(), String>;
+    /// Hand the last message to subscribers that connected since (`hfpc stats` started after
+    /// the run ended still sees the final diagnostics).
+    fn refresh(&self) -> Result<(), String>;
 }
 
 struct Import<T: BusMessage> {
@@ -83,6 +89,9 @@ impl<T: BusMessage> Inbound for Import<T> {
         let m = T::decode_json(&sample.payload().to_bytes()).map_err(|e| e.to_string())?;
         hfpc_bus::publish(&self.publisher, m).map_err(|e| e.to_string())
     }
+    fn refresh(&self) -> Result<(), String> {
+        hfpc_bus::update_connections(&self.publisher).map_err(|e| e.to_string())
+    }
 }
 
 fn import_of<T: BusMessage>(
@@ -94,19 +103,16 @@ fn import_of<T: BusMessage>(
     } else {
         open_latest::<T>(node, &local.service)?
     };
-    let publisher = service
-        .publisher_builder()
-        .create()
-        .map_err(|e| match e {
-            PublisherCreateError::ExceedsMaxSupportedPublishers => BridgeError::RootInUse {
-                service: local.service.clone(),
-            },
-            other => BridgeError::Bus(hfpc_bus::BusError::Iceoryx {
-                op: "create publisher",
-                service: local.service.clone(),
-                message: format!("{other:?}"),
-            }),
-        })?;
+    let publisher = service.publisher_builder().create().map_err(|e| match e {
+        PublisherCreateError::ExceedsMaxSupportedPublishers => BridgeError::RootInUse {
+            service: local.service.clone(),
+        },
+        other => BridgeError::Bus(hfpc_bus::BusError::Iceoryx {
+            op: "create publisher",
+            service: local.service.clone(),
+            message: format!("{other:?}"),
+        }),
+    })?;
     Ok(Box::new(Import {
         local: local.service.clone(),
         _service: service,
@@ -115,10 +121,7 @@ fn import_of<T: BusMessage>(
     }))
 }
 
-fn open_import(
-    node: &hfpc_bus::IoxNode,
-    local: &Channel,
-) -> Result<Box<dyn Inbound>, BridgeError> {
+fn open_import(node: &hfpc_bus::IoxNode, local: &Channel) -> Result<Box<dyn Inbound>, BridgeError> {
     match local.kind {
         MessageKind::JointState => import_of::<JointState>(node, local),
         MessageKind::ForceSensor => import_of::<ForceSensor>(node, local),
@@ -156,8 +159,10 @@ impl Importer {
         opts.validate()?;
         let remote = KeySpace::new(remote_root, "bridge.remote_root")?;
         KeySpace::new(local_root, "runtime.service_root")?;
-        let (remote_names, local_names) =
-            (ServiceNames::new(remote_root), ServiceNames::new(local_root));
+        let (remote_names, local_names) = (
+            ServiceNames::new(remote_root),
+            ServiceNames::new(local_root),
+        );
         // Remote and local channels pair up: the same services in the same order.
         let pairs: Vec<(String, Channel)> = channels_of(&opts.services, &remote_names)
             .into_iter()
@@ -219,7 +224,10 @@ impl Importer {
 
     /// A copy of the report so far.
     pub fn report(&self) -> ImportReport {
-        self.report.lock().unwrap_or_else(|p| p.into_inner()).clone()
+        self.report
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
     }
 
     /// Whether the import thread still runs.
@@ -262,7 +270,10 @@ fn import_loop(
     ready: mpsc::Sender<Result<(), BridgeError>>,
 ) -> Result<(), BridgeError> {
     let opened = (|| {
-        let node = create_node(&format!("hfpc-bridge-import-{}", std::process::id()), prefix)?;
+        let node = create_node(
+            &format!("hfpc-bridge-import-{}", std::process::id()),
+            prefix,
+        )?;
         let mut ports: HashMap<String, Box<dyn Inbound>> = HashMap::new();
         for (key, local) in &pairs {
             ports.insert(key.clone(), open_import(&node, local)?);
@@ -282,7 +293,17 @@ fn import_loop(
         }
     };
     let lock = || report.lock().unwrap_or_else(|p| p.into_inner());
+    let mut refreshed_ns = 0u64;
     while !stop.load(Ordering::Relaxed) {
+        let now = hfpc_rt::monotonic_ns();
+        if now.saturating_sub(refreshed_ns) > REFRESH_NS {
+            refreshed_ns = now;
+            for p in ports.values() {
+                if let Err(reason) = p.refresh() {
+                    tracing::warn!(%reason, "update_connections failed");
+                }
+            }
+        }
         // Requests first: an e-stop waits for no sample.
         let (mut estop, mut enable) = (0u64, 0u64);
         drain_ids(&listener, |id| match id {

@@ -75,9 +75,7 @@ impl Carried {
     pub fn channels(self, names: &ServiceNames) -> Vec<Channel> {
         let one = |service: String, kind, role| vec![Channel::new(names, service, kind, role)];
         match self {
-            Carried::JointState => {
-                one(names.joint_state(), MessageKind::JointState, Role::Plant)
-            }
+            Carried::JointState => one(names.joint_state(), MessageKind::JointState, Role::Plant),
             Carried::ForceSensor => {
                 one(names.force_sensor(), MessageKind::ForceSensor, Role::Plant)
             }
@@ -103,14 +101,7 @@ impl Carried {
             ),
             Carried::Diagnostics => Role::ALL
                 .into_iter()
-                .map(|r| {
-                    Channel::new(
-                        names,
-                        names.diagnostics(r),
-                        MessageKind::NodeDiagnostics,
-                        r,
-                    )
-                })
+                .map(|r| Channel::new(names, names.diagnostics(r), MessageKind::NodeDiagnostics, r))
                 .collect(),
         }
     }

@@ -161,7 +161,12 @@ impl BridgeOptions {
             c.insert_json5(key, &value)
                 .map_err(|e| BridgeError::option(option, format!("{value}: {e}")))
         };
-        set(&mut c, "mode", format!("\"{}\"", self.mode.name()), "bridge.mode")?;
+        set(
+            &mut c,
+            "mode",
+            format!("\"{}\"", self.mode.name()),
+            "bridge.mode",
+        )?;
         set(
             &mut c,
             "listen/endpoints",
@@ -181,7 +186,12 @@ impl BridgeOptions {
             scouting.clone(),
             "bridge.scouting",
         )?;
-        set(&mut c, "scouting/gossip/enabled", scouting, "bridge.scouting")?;
+        set(
+            &mut c,
+            "scouting/gossip/enabled",
+            scouting,
+            "bridge.scouting",
+        )?;
         Ok(c)
     }
 }
@@ -207,19 +217,27 @@ mod tests {
     fn bad_options_name_the_key() {
         assert!(with(|_| {}).validate().is_ok());
         let e = refusal(&with(|o| o.connect = vec!["udp/127.0.0.1:7447".into()]));
-        assert!(e.starts_with("bridge.connect[0]: ") && e.contains("only tcp/"), "{e}");
+        assert!(
+            e.starts_with("bridge.connect[0]: ") && e.contains("only tcp/"),
+            "{e}"
+        );
         let e = refusal(&with(|o| o.listen = vec!["nonsense".into()]));
         assert!(e.starts_with("bridge.listen[0]: "), "{e}");
         let e = refusal(&with(|o| o.connect.clear()));
         assert!(e.starts_with("bridge.connect: "), "{e}");
         let e = refusal(&with(|o| o.services.clear()));
         assert!(e.starts_with("bridge.services: "), "{e}");
-        let e = refusal(&with(|o| o.zenoh_config = Some("/nonexistent.json5".into())));
+        let e = refusal(&with(|o| {
+            o.zenoh_config = Some("/nonexistent.json5".into())
+        }));
         assert!(e.starts_with("bridge.zenoh_config: "), "{e}");
         let e = BridgeOptions::parse_services(&["joint_state".into(), "torque".into()])
             .unwrap_err()
             .to_string();
-        assert!(e.starts_with("bridge.services[1]: unknown service `torque`"), "{e}");
+        assert!(
+            e.starts_with("bridge.services[1]: unknown service `torque`"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -56,7 +56,10 @@ fn put_when_matched(remote: &zenoh::Session, key: &str, payload: &[u8]) {
     let p = remote.declare_publisher(key.to_string()).wait().unwrap();
     let start = Instant::now();
     while !p.matching_status().wait().unwrap().matching() {
-        assert!(start.elapsed() < BOUND, "the robot's bridge never matched {key}");
+        assert!(
+            start.elapsed() < BOUND,
+            "the robot's bridge never matched {key}"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
     p.put(payload).wait().unwrap();
@@ -117,13 +120,28 @@ fn run(allow: bool) -> (hfpc_bridge::ExportReport, Vec<SafetyRequest>) {
 fn by_default_only_the_estop_crosses() {
     let (r, seen) = run(false);
     assert_eq!(seen, [SafetyRequest::Estop]);
-    assert_eq!((r.estops_forwarded, r.enables_forwarded, r.refused), (1, 0, 3));
-    let what: Vec<(&str, bool)> = r.requests.iter().map(|q| (q.request, q.forwarded)).collect();
+    assert_eq!(
+        (r.estops_forwarded, r.enables_forwarded, r.refused),
+        (1, 0, 3)
+    );
+    let what: Vec<(&str, bool)> = r
+        .requests
+        .iter()
+        .map(|q| (q.request, q.forwarded))
+        .collect();
     assert_eq!(
         what,
-        [("estop", true), ("enable", false), ("other", false), ("other", false)]
+        [
+            ("estop", true),
+            ("enable", false),
+            ("other", false),
+            ("other", false)
+        ]
     );
-    assert_eq!(r.requests[1].reason, "bridge.allow_remote_commands is false");
+    assert_eq!(
+        r.requests[1].reason,
+        "bridge.allow_remote_commands is false"
+    );
     assert!(r.requests[2].key.ends_with("/motor_command"));
 }
 
@@ -131,5 +149,8 @@ fn by_default_only_the_estop_crosses() {
 fn allow_remote_commands_forwards_the_enable_and_nothing_else() {
     let (r, seen) = run(true);
     assert_eq!(seen, [SafetyRequest::Estop, SafetyRequest::Enable]);
-    assert_eq!((r.estops_forwarded, r.enables_forwarded, r.refused), (1, 1, 2));
+    assert_eq!(
+        (r.estops_forwarded, r.enables_forwarded, r.refused),
+        (1, 1, 2)
+    );
 }

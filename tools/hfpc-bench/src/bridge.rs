@@ -18,8 +18,8 @@
 use crate::{exe, unique_prefix, BenchError, Common, Dist, Machine, Report};
 use hfpc_bridge::{open_session, BridgeOptions, Exporter, Importer};
 use hfpc_bus::{
-    create_node, create_subscriber_with_buffer, open_latest, take_next, JointState,
-    ServiceNames, RECORDER_BUFFER_DEPTH,
+    create_node, create_subscriber_with_buffer, open_latest, take_next, JointState, ServiceNames,
+    RECORDER_BUFFER_DEPTH,
 };
 use hfpc_msgs::codec::BusMessage;
 use hfpc_rt::{monotonic_ns, LatencyHistogram};
@@ -157,7 +157,10 @@ fn bridged(c: &Common, spec: &BridgeSpec, n: usize) -> Result<BridgeRow, BenchEr
                 .map_err(|e| BenchError::Child(e.to_string()))?,
         );
     }
-    let (stop, last_ns) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicU64::new(0)));
+    let (stop, last_ns) = (
+        Arc::new(AtomicBool::new(false)),
+        Arc::new(AtomicU64::new(0)),
+    );
     let (tx, rx) = std::sync::mpsc::channel();
     let mon = monitor_thread(
         monitor_prefix.clone(),
@@ -372,7 +375,11 @@ fn bare(n: usize, per_robot: u64, rate_hz: f64) -> Result<(u64, f64, Dist), Benc
     }
     let _ = sub_session.close().wait();
     let window = (last - start) as f64 * 1e-9;
-    let rate = if window > 0.0 { got as f64 / window } else { 0.0 };
+    let rate = if window > 0.0 {
+        got as f64 / window
+    } else {
+        0.0
+    };
     Ok((got, rate, Dist::of(&h)))
 }
 
