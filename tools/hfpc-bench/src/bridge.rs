@@ -141,11 +141,15 @@ fn bridged(c: &Common, spec: &BridgeSpec, n: usize) -> Result<BridgeRow, BenchEr
     let monitor_prefix = unique_prefix("brmon");
     let ep = endpoint()?;
     let base = BridgeOptions::default();
-    let monitor = open_session(&BridgeOptions {
+    let mon_opts = BridgeOptions {
         listen: vec![ep.clone()],
         ..base.clone()
-    })
-    .map_err(|e| BenchError::Child(e.to_string()))?;
+    };
+    let robot_opts = BridgeOptions {
+        connect: vec![ep.clone()],
+        ..base.clone()
+    };
+    let monitor = open_session(&mon_opts).map_err(|e| BenchError::Child(e.to_string()))?;
     let robots: Vec<(String, String)> = (0..n)
         .map(|i| (unique_prefix(&format!("brr{i}")), format!("hfpc/robot{i}")))
         .collect();
@@ -153,7 +157,7 @@ fn bridged(c: &Common, spec: &BridgeSpec, n: usize) -> Result<BridgeRow, BenchEr
     let mut importers = Vec::new();
     for ((_, root), local) in robots.iter().zip(&local_roots) {
         importers.push(
-            Importer::start(&monitor, root, local, Some(&monitor_prefix), &base)
+            Importer::start(&monitor, root, local, Some(&monitor_prefix), &mon_opts)
                 .map_err(|e| BenchError::Child(e.to_string()))?,
         );
     }
@@ -175,13 +179,9 @@ fn bridged(c: &Common, spec: &BridgeSpec, n: usize) -> Result<BridgeRow, BenchEr
     let mut exporters = Vec::new();
     let mut sessions = Vec::new();
     for (prefix, root) in &robots {
-        let s = open_session(&BridgeOptions {
-            connect: vec![ep.clone()],
-            ..base.clone()
-        })
-        .map_err(|e| BenchError::Child(e.to_string()))?;
+        let s = open_session(&robot_opts).map_err(|e| BenchError::Child(e.to_string()))?;
         exporters.push(
-            Exporter::start(&s, root, Some(prefix), &base)
+            Exporter::start(&s, root, Some(prefix), &robot_opts)
                 .map_err(|e| BenchError::Child(e.to_string()))?,
         );
         sessions.push(s);
