@@ -107,13 +107,11 @@ fn run(allow: bool) -> (hfpc_bridge::ExportReport, Vec<SafetyRequest>) {
     put_when_matched(&remote, &keys.safety(), b"reboot");
     let report = wait_requests(&exporter, 4);
     seen.extend(local_requests(&events, 1));
-    let report = exporter.stop().map(|r| {
-        assert_eq!(r.requests, report.requests);
-        r
-    });
+    let stopped = exporter.stop().unwrap();
+    assert_eq!(stopped.requests, report.requests);
     drop((remote, robot, events, node));
     let _ = release_domain(&p);
-    (report.unwrap(), seen)
+    (stopped, seen)
 }
 
 #[test]
