@@ -37,6 +37,9 @@ use zenoh::Wait;
 /// Depth of the importer's Zenoh queue (samples).
 pub const IMPORT_QUEUE: usize = 16_384;
 
+/// How often late local subscribers are handed the last message (ns).
+const REFRESH_NS: u64 = 100_000_000;
+
 /// Samples published between two looks at the local safety listener.
 const DRAIN_BATCH: usize = 256;
 
@@ -58,6 +61,9 @@ pub struct ImportReport {
 trait Inbound {
     fn local(&self) -> &str;
     fn publish(&mut self, sample: &Sample) -> Result<(), String>;
+    /// Hand the last message to subscribers that connected since (`hfpc stats` started after
+    /// the run ended still sees the final diagnostics).
+    fn refresh(&self) -> Result<(), String>;
 }
 
 struct Import<T: BusMessage> {
@@ -82,6 +88,9 @@ impl<T: BusMessage> Inbound for Import<T> {
         }
         let m = T::decode_json(&sample.payload().to_bytes()).map_err(|e| e.to_string())?;
         hfpc_bus::publish(&self.publisher, m).map_err(|e| e.to_string())
+    }
+    fn refresh(&self) -> Result<(), String> {
+        hfpc_bus::update_connections(&self.publisher).map_err(|e| e.to_string())
     }
 }
 
@@ -284,7 +293,17 @@ fn import_loop(
         }
     };
     let lock = || report.lock().unwrap_or_else(|p| p.into_inner());
+    let mut refreshed_ns = 0u64;
     while !stop.load(Ordering::Relaxed) {
+        let now = hfpc_rt::monotonic_ns();
+        if now.saturating_sub(refreshed_ns) > REFRESH_NS {
+            refreshed_ns = now;
+            for p in ports.values() {
+                if let Err(reason) = p.refresh() {
+                    tracing::warn!(%reason, "update_connections failed");
+                }
+            }
+        }
         // Requests first: an e-stop waits for no sample.
         let (mut estop, mut enable) = (0u64, 0u64);
         drain_ids(&listener, |id| match id {
