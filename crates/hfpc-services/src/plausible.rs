@@ -19,7 +19,7 @@
 use hfpc_bus::{AdaptationSignals, ParameterEstimate, Refusal, MAX_BASE_PARAMS};
 
 /// Sequence numbers a sender may be ahead of the last one beyond one per period elapsed (the
-/// slack of the controller's sample check).
+/// same for samples, estimates and signals: a peer numbers at most one message per period).
 pub const SEQ_SLACK: u64 = 10;
 
 /// Relative tolerance of the projection bound: the estimator's clamp puts π̂_j at c_j ± b_j,
@@ -189,15 +189,24 @@ pub fn signals(
         } else {
             s.header.stamp_ns.saturating_sub(last.stamp_ns)
         };
-        let elapsed = now_ns.saturating_sub(last.received_ns).max(grid_ns) / period_ns;
-        let bound = elapsed.saturating_mul(2).saturating_add(SEQ_SLACK);
-        if s.answers_seq.saturating_sub(last.answered) > bound {
+        let elapsed_ns = now_ns.saturating_sub(last.received_ns).max(grid_ns);
+        if seq_too_far_ahead(s.answers_seq, last.answered, elapsed_ns, period_ns) {
             return Err(Implausible::Stale(
                 "the signals answer a sample further ahead than the periods elapsed",
             ));
         }
     }
     Ok(())
+}
+
+/// Whether `seq` is further ahead of `last_seq` than twice the periods in `elapsed_ns` plus
+/// [`SEQ_SLACK`]: a peer resumed after a stall numbers the periods it skipped, nothing numbers
+/// more (the rule for samples, estimates and signals alike).
+pub fn seq_too_far_ahead(seq: u64, last_seq: u64, elapsed_ns: u64, period_ns: u64) -> bool {
+    let bound = (elapsed_ns / period_ns.max(1))
+        .saturating_mul(2)
+        .saturating_add(SEQ_SLACK);
+    seq.saturating_sub(last_seq) > bound
 }
 
 /// A stamp or send instant more than a period after `now_ns` (same clock).

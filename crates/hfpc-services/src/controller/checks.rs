@@ -2,18 +2,14 @@
 //! hand-off helpers of the loop.
 
 use super::{Context, ServiceError};
+use crate::plausible::seq_too_far_ahead;
 use hfpc_bus::*;
 use hfpc_rt::monotonic_ns;
-
-/// Samples a plant ahead of this one by more than this many sequence numbers, beyond one per
-/// period elapsed since the last sample, are not its samples (a plant numbers at most one
-/// sample per period of its grid).
-pub(super) const SEQ_SLACK: u64 = 10;
 
 /// Why sample `j` cannot come from the plant whose last sample `last` = (seq, receive instant,
 /// its stamp) was (`woke` = now, `stamp_now` = now on the stamps' clock when this process can
 /// read it: real time): an instant more than a period in the future; a sequence number
-/// further ahead than twice the periods elapsed plus [`SEQ_SLACK`] — elapsed on this side or
+/// further ahead than twice the periods elapsed plus [`crate::plausible::SEQ_SLACK`] — elapsed on this side or
 /// on the plant's grid (its stamps, checked not to be in the future), whichever is longer: a
 /// plant resumed after a host stall numbers the periods it skipped, a controller resumed
 /// before it read an old sample last. `None` for a plausible sample.
@@ -31,9 +27,8 @@ pub(super) fn implausible(
         Some(_) => j.header.stamp_ns.saturating_sub(last_stamp_ns),
         None => 0,
     };
-    let elapsed = woke.saturating_sub(last_sample_ns).max(grid_ns) / period_ns.max(1);
-    let bound = elapsed.saturating_mul(2).saturating_add(SEQ_SLACK);
-    if last_seq > 0 && j.header.seq.saturating_sub(last_seq) > bound {
+    let elapsed_ns = woke.saturating_sub(last_sample_ns).max(grid_ns);
+    if last_seq > 0 && seq_too_far_ahead(j.header.seq, last_seq, elapsed_ns, period_ns) {
         return Some("its sequence number is further ahead than the periods elapsed");
     }
     None
