@@ -133,11 +133,17 @@ fn completion_bench_counts_every_run_with_the_default_limits() {
     assert_eq!(c + f + x, 2, "every run is a result: {v:#}");
     assert_eq!(v["per_run"].as_array().unwrap().len(), 2);
     assert_eq!(v["faults"].as_array().unwrap().len() as u64, f);
+    // The spread covers every run that wrote a summary: the completed and faulted ones, and a
+    // failed one that ended without completing (too few samples answered) but wrote one.
+    let mut with_summary = 0;
     for run in v["per_run"].as_array().unwrap() {
         let o = run["outcome"].as_str().unwrap();
         assert!(["completed", "faulted", "failed"].contains(&o), "{v:#}");
         // A run that did not complete says why.
         assert_eq!(o == "completed", run["reason"].is_null(), "{v:#}");
+        let has_summary = !run["host_stalls"].is_null();
+        assert!(has_summary || o == "failed", "{v:#}");
+        with_summary += u64::from(has_summary);
     }
     for k in [
         "position_error_max_m",
@@ -146,8 +152,8 @@ fn completion_bench_counts_every_run_with_the_default_limits() {
         "contact_lost_s",
     ] {
         let s = &v["metrics"][k];
-        assert_eq!(s["n"].as_u64().unwrap(), c + f, "{k}: {v:#}");
-        if c + f > 0 {
+        assert_eq!(s["n"].as_u64().unwrap(), with_summary, "{k}: {v:#}");
+        if with_summary > 0 {
             assert!(s["min"].as_f64().unwrap() <= s["median"].as_f64().unwrap());
             assert!(s["median"].as_f64().unwrap() <= s["max"].as_f64().unwrap());
         }

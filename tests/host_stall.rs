@@ -24,17 +24,11 @@ const PERIOD_NS: u64 = 1_000_000;
 
 /// Limits these tests are not about: a stall holds the commands in force, so the arm drifts
 /// for the length of the stall; the tracking and contact stops must not be what is tested.
-/// And the controller's poll for sample k: the debug build's plant publishes sample k later
-/// than a release build (its ten RK4 steps at opt-level 1), so past the shipped 0.15 ms the
-/// controller would count hundreds of samples missing that are not stalls (0.1 + 0.5 ms stays
-/// below d = 0.8 ms).
-const UNRELATED: [&str; 6] = [
+const UNRELATED: [&str; 4] = [
     "--set",
     "safety.max_tracking_error_m=inf",
     "--set",
     "safety.max_contact_loss_s=inf",
-    "--set",
-    "runtime.controller_spin_s=5e-4",
 ];
 
 fn kill(pid: u32, sig: i32) {

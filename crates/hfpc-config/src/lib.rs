@@ -205,8 +205,9 @@ pub struct RuntimeConfig {
     /// `realtime_actuation_delay_s` (the command must leave before the latch).
     #[serde(default = "default_controller_offset")]
     pub controller_offset_s: f64,
-    /// Real time: how long the controller polls shared memory for sample k after waking at
-    /// t_k + offset before it treats the sample as missing (s; a busy wait, bounded).
+    /// Real time: how long the controller busy-polls shared memory for sample k after waking
+    /// at t_k + offset (s). Past it, it polls in short sleeps until the last instant from which
+    /// its command can still make the latch t_k + d, and only then treats the sample as missing.
     #[serde(default = "default_controller_spin")]
     pub controller_spin_s: f64,
     /// Lockstep: how long a service polls shared memory for the input of its period before it

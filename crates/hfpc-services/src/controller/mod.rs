@@ -5,9 +5,10 @@
 //! sampling instant, read off the samples' stamps), takes the newest sample from shared
 //! memory, computes the command with the newest parameter estimate and publishes it (and the
 //! adaptation signals for the estimator) before the plant latches it at t_k + d
-//! (`runtime.realtime_actuation_delay_s`). A sample not there within
-//! `runtime.controller_spin_s` of the wakeup is a miss; so is a command published after its
-//! latch instant. A late controller always answers the newest sample; the samples it skipped
+//! (`runtime.realtime_actuation_delay_s`). A sample not there by the last instant from which
+//! its command can still make the latch is a miss (busy-polled for `runtime.controller_spin_s`,
+//! then polled in short sleeps: [`schedule::TimeTriggered`]); so is a command published after
+//! its latch instant. A late controller always answers the newest sample; the samples it skipped
 //! are counted as stale inputs. When the estimator is absent or stale for
 //! `runtime.estimator_timeout_s`, the controller keeps its last estimate, flags "adaptation
 //! frozen" and goes on. In lockstep the input of period k is sample k and the estimate of
@@ -513,6 +514,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         let done = monotonic_ns();
         prof[2].record(done.saturating_sub(t_out));
         mon.exec(done.saturating_sub(woke));
+        sched.cycle_done(done.saturating_sub(woke));
 
         if js.header.seq >= last_seq_of_run {
             finished = true;

@@ -8,7 +8,10 @@
 //!   deadline at t_k + offset, t_k = the plant's scheduled sampling instant (the plant stamps
 //!   every sample with its grid instant, never the instant it ran, so the grid is read off any
 //!   sample), takes the newest sample from shared memory and, if sample k is not there yet,
-//!   polls for at most `runtime.controller_spin_s` before treating it as missing. No event
+//!   busy-polls for `runtime.controller_spin_s`, then polls in short sleeps until the last
+//!   instant from which its command can still make the latch t_k + d (d less a reserve of
+//!   twice the recent cycle cost plus [`MIN_RESERVE_NS`]), and only then treats it as
+//!   missing: a sample that is late but still answerable in time is answered. No event
 //!   wakeup on the path sample → command: the wakeup is a timer's, as the plant's and the
 //!   probe's. The grid follows every sample taken, so it re-anchors by itself after a host
 //!   stall (the plant keeps its grid and catches up) and after a plant restart (a new t0).
@@ -20,6 +23,11 @@
 use super::POLL;
 use hfpc_bus::{spin_then_wait, take_latest, BusError, Header, JointState, Listener, Sub};
 use hfpc_rt::{monotonic_ns, sleep_until_ns};
+
+/// Least time kept between giving up on a late sample and the latch instant t_k + d, beyond
+/// twice the recent cycle cost: a sleep's wakeup latency (p99 tens of µs on the test host,
+/// docs/runtime.md) and the publication itself.
+pub const MIN_RESERVE_NS: u64 = 50_000;
 
 /// What the schedule found for the period the controller woke for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,9 +52,10 @@ pub trait Schedule {
         latest: &mut Option<JointState>,
     ) -> Result<Wake, BusError>;
 
-    /// Lateness (ns) of the last wakeup behind the instant this schedule set for it: more
-    /// than T means the controller itself was not running (a host stall). 0 without a
-    /// schedule of instants (simulated time, no grid yet).
+    /// Lateness (ns) of the last wakeup behind the instant this schedule set for it, or of the
+    /// end of its wait for the sample behind the bound it set for that wait, whichever is
+    /// more: more than T means the controller itself was not running (a host stall). 0
+    /// without a schedule of instants (simulated time, no grid yet).
     fn own_late_ns(&self) -> u64;
 
     /// Wakeup latency of the cycle answering `sample`, taken at `taken_ns`: the timer's
@@ -78,6 +87,10 @@ pub trait Schedule {
 
     /// Forget the grid (the plant is absent, or the run is over).
     fn lose_grid(&mut self);
+
+    /// The cost of the cycle just done (sample taken → outputs out), which bounds how long a
+    /// late sample may still be waited for. Nothing to bound in simulated time.
+    fn cycle_done(&mut self, _exec_ns: u64) {}
 }
 
 /// Real time: the controller's own absolute timer at t_k + offset (module doc).
@@ -95,6 +108,12 @@ pub struct TimeTriggered {
     /// The wakeup instant of the last wait (0 = none, polling).
     woke_for_ns: u64,
     late_ns: u64,
+    /// How far past its bound the last wait for a sample ended (0 when in time).
+    overrun_ns: u64,
+    /// Recent cycle cost: the maximum of the cycles' execution times, decaying by 1/256 per
+    /// cycle (a few hundred periods of memory: one slow cycle does not shorten the wait for
+    /// long, a slower build or a loaded host raises it at once).
+    cycle_ns: u64,
 }
 
 impl TimeTriggered {
@@ -110,7 +129,23 @@ impl TimeTriggered {
             due: 0,
             woke_for_ns: 0,
             late_ns: 0,
+            overrun_ns: 0,
+            cycle_ns: 0,
         }
+    }
+
+    /// The last instant at which sample `seq` may still be taken on the grid of `anchor`: its
+    /// command must be out by t_seq + d, and the cycle needs its recent cost, twice, plus
+    /// [`MIN_RESERVE_NS`] before that. Never before the end of the busy poll (`at + spin`).
+    fn give_up_at(&self, (seq_a, stamp_a): (u64, u64), seq: u64, at: u64) -> u64 {
+        let t_k = stamp_a.saturating_add(seq.saturating_sub(seq_a).saturating_mul(self.period_ns));
+        let reserve = self
+            .cycle_ns
+            .saturating_mul(2)
+            .saturating_add(MIN_RESERVE_NS);
+        t_k.saturating_add(self.latch_ns)
+            .saturating_sub(reserve)
+            .max(at.saturating_add(self.spin_ns))
     }
 
     /// Wakeup instant for sample `seq` on the grid of `anchor`: t_seq + offset.
@@ -148,6 +183,7 @@ impl Schedule for TimeTriggered {
             // No grid: poll shared memory every T/4 until a sample comes.
             self.woke_for_ns = 0;
             self.late_ns = 0;
+            self.overrun_ns = 0;
             if take_latest(js_sub, latest)? > 0 {
                 return Ok(Wake::Input);
             }
@@ -179,15 +215,28 @@ impl Schedule for TimeTriggered {
         }
         self.woke_for_ns = set;
         let mut received = false;
-        let until = at.saturating_add(self.spin_ns);
+        let spin_until = at.saturating_add(self.spin_ns);
+        let give_up = self.give_up_at(anchor, self.due, at);
+        // The slice of the sleeping polls: short against d, long against a timer wakeup.
+        let slice_ns = (self.period_ns / 40).max(1);
         loop {
-            if self.poll(js_sub, latest, &mut received, anchor.0)? {
+            let found = self.poll(js_sub, latest, &mut received, anchor.0)?;
+            let now = monotonic_ns();
+            // Past the instant this wait was bounded by: the controller was not running (a
+            // stop of the host during the wait) — its own lateness, as a late timer wakeup.
+            self.overrun_ns = now.saturating_sub(give_up);
+            if found {
                 return Ok(Wake::Input);
             }
-            if monotonic_ns() >= until {
+            if now >= give_up {
                 break;
             }
-            core::hint::spin_loop();
+            if now < spin_until {
+                core::hint::spin_loop();
+            } else {
+                // Past the busy poll the CPU goes to the others (the plant may share it).
+                sleep_until_ns(now.saturating_add(slice_ns).min(give_up));
+            }
         }
         if received {
             // A late sample (older than the due one) came: answered now, it is the newest.
@@ -199,7 +248,7 @@ impl Schedule for TimeTriggered {
     }
 
     fn own_late_ns(&self) -> u64 {
-        self.late_ns
+        self.late_ns.max(self.overrun_ns)
     }
 
     fn wakeup_latency_ns(&self, sample: &Header, taken_ns: u64) -> u64 {
@@ -236,6 +285,10 @@ impl Schedule for TimeTriggered {
 
     fn lose_grid(&mut self) {
         self.anchor = None;
+    }
+
+    fn cycle_done(&mut self, exec_ns: u64) {
+        self.cycle_ns = exec_ns.max(self.cycle_ns - self.cycle_ns / 256);
     }
 }
 
