@@ -45,18 +45,7 @@ fn every_fault_of_the_campaign_is_survived_refused_and_counted() {
         .arg("--bin-dir")
         .arg(&bin_dir)
         .args(["--config", CONFIG, "--tries", "2", "--seed", "7"])
-        // The kill -9 rows of the whole deployment are a known defect on this code (a
-        // restarted controller's adaptation does not resume, a restarted estimator answers no
-        // sample: docs/reliability.md "Known defect"); every other part is asserted.
-        .args([
-            "--part",
-            "commander",
-            "--part",
-            "plant",
-            "--part",
-            "estimator",
-        ])
-        .args(["--part", "controller", "--json"])
+        .arg("--json")
         .arg(&json)
         .output()
         .unwrap();
@@ -80,8 +69,14 @@ fn every_fault_of_the_campaign_is_survived_refused_and_counted() {
     assert_eq!(v["panicked"], false, "{text}");
     let faults = v["faults"].as_array().unwrap();
     // 19 rogue-commander rows, 23 rogue-plant rows, 18 rogue-estimator rows, 35
-    // rogue-controller rows.
-    assert!(faults.len() >= 95, "{text}");
+    // rogue-controller rows, 2 kill -9 rows.
+    assert!(faults.len() >= 97, "{text}");
+    for row in [
+        "kill -9 of the controller, restarted",
+        "kill -9 of the estimator, restarted",
+    ] {
+        assert!(faults.iter().any(|f| f["fault"] == row), "{row}: {text}");
+    }
     for prefix in ["sample ", "estimate ", "signals "] {
         assert!(
             faults

@@ -195,6 +195,71 @@ fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable
     remove_prefix_files(&prefix);
 }
 
+/// A controller restarted faster than the watchdog can trip (here the watchdog is set to
+/// 30 000 periods, 30 s) does not take over unnoticed: its first command, numbered below the
+/// last one the plant took, latches the watchdog fault; 0 V until `hfpc enable`, then it drives.
+#[test]
+fn a_controller_restarted_within_the_watchdog_latches_until_enable() {
+    let _host = realtime_host();
+    let prefix = unique_prefix("fkr");
+    let relaxed = [
+        "--set",
+        "safety.max_tracking_error_m=0.5",
+        "--set",
+        "safety.max_input_age_s=5",
+        "--set",
+        "runtime.watchdog_missed_commands=30000",
+    ];
+    let mut w = Watcher::new(&prefix);
+    let applied = Applied::new(&prefix);
+    let mut g = deployment(&prefix, &relaxed);
+    w.wait_for(Role::Plant, BOUND, |d| {
+        d.service_state() == ServiceState::Running && d.cycles > 200
+    });
+    applied.wait_for(BOUND, 0, is_driving);
+    let t_kill = monotonic_ns();
+    kill9(&mut g.0[1]);
+    g.0[1] = spawn(Role::Controller, &prefix, "realtime", 60.0, &relaxed);
+    let seq_at_kill = applied.last().unwrap().header.seq;
+    let p = w.wait_for(Role::Plant, BOUND, |d| d.fault_bits & FAULT_WATCHDOG != 0);
+    assert_eq!(p.last_fault, FAULT_WATCHDOG);
+    // Not the missed-command count: it cannot reach 30 000 periods in 30 s of wall clock.
+    assert!(p.max_consecutive_misses < 30_000, "{p:?}");
+    let latched_after_s = (p.last_fault_ns - t_kill) as f64 * 1e-9;
+    assert!(latched_after_s < 30.0, "{latched_after_s} s");
+    let c = w.wait_for(Role::Controller, BOUND, |d| {
+        d.pid == g.0[1].id() && d.cycles > 0
+    });
+    assert_eq!(c.fault_bits & FAULTS_STOPPING, 0, "{c:?}");
+    let zero = applied.wait_for(BOUND, seq_at_kill, is_zero);
+    println!(
+        "controller restarted at once: plant latched {:.1} ms after the kill (new instance's first \
+         command), first 0 V sample {:.1} ms after it",
+        latched_after_s * 1e3,
+        (zero.header.sent_ns as f64 - t_kill as f64) * 1e-6
+    );
+    // Latched: the new controller runs, the plant stays at 0 V.
+    let later = w.wait_for(Role::Plant, BOUND, |d| d.cycles > p.cycles + 100);
+    assert_ne!(later.fault_bits & FAULT_WATCHDOG, 0, "{later:?}");
+    let after: Vec<_> = applied
+        .snapshot()
+        .into_iter()
+        .filter(|m| m.header.seq > zero.header.seq)
+        .collect();
+    assert!(after.len() > 50 && after.iter().all(is_zero));
+    let before_enable = applied.last().unwrap();
+    safety_cli("enable", &prefix);
+    let p2 = w.wait_for(Role::Plant, BOUND, |d| d.enables >= 1);
+    assert_eq!(p2.fault_bits & FAULTS_STOPPING, 0, "{p2:?}");
+    applied.wait_for(BOUND, before_enable.header.seq, is_driving);
+    let p3 = w.wait_for(Role::Plant, BOUND, |d| d.cycles > p2.cycles + 200);
+    assert_eq!(p3.fault_bits & FAULTS_STOPPING, 0, "{p3:?}");
+    drop(w);
+    drop(applied);
+    stop_all(&mut g);
+    remove_prefix_files(&prefix);
+}
+
 #[test]
 fn estimator_kill9_freezes_adaptation_and_a_new_estimator_resumes_it() {
     let _host = realtime_host();

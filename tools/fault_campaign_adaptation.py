@@ -240,10 +240,13 @@ def estimator_try(rp, rest, mutate, expect, rng, proc, k, log_path, log_pos):
     commanding = bool(fc.commanding(rp.commands[-10:])) and rp.commands[-1].enable == 1
     if not commanding:
         commanding = fc.recover_controller(rp) is not None
-    r["survived"] = commanding and resumed and proc.poll() is None and refusals > 0
+    # Every refusal is counted in the diagnostics; the log says so at most once a second and
+    # kind (a try is shorter: its line may have been one of those left out, and counted).
+    counted = r["refused"] + r["missed"] > 0
+    r["survived"] = commanding and resumed and proc.poll() is None and counted
     r["why"] = ", ".join(w for w, bad in (("adaptation still frozen", not resumed),
                                           ("not commanding", not commanding),
-                                          ("no refusal logged", refusals == 0)) if bad)
+                                          ("no refusal counted", not counted)) if bad)
     return r, log_pos
 
 
@@ -321,7 +324,7 @@ def rogue_estimator_rows(a, rng, prefix, logdir):
                                                     hc.ParameterEstimate,
                                                     hc.ServiceNames(fc.ROOT).parameter_estimate())
         per_fault.append(("burst of 1e5 NaN estimates",
-                          [estimate_burst(rp, rest, proc) for _ in range(max(1, a.tries // 5))],
+                          [estimate_burst(rp, rest, proc, log_path) for _ in range(max(1, a.tries // 5))],
                           "refuse-hold"))
     finally:
         stop(proc)  # SIGTERM: the controller completes its telemetry file
@@ -410,8 +413,11 @@ def rogue_pub_prefix(rogue_pub):
     return rogue_pub.prefix
 
 
-def estimate_burst(rp, rest, proc):
-    """10⁵ NaN estimates as fast as Python sends them, samples kept at the plant period."""
+def estimate_burst(rp, rest, proc, log_path):
+    """10⁵ NaN estimates as fast as Python sends them, samples kept at the plant period. The
+    controller counts every one it takes and logs at most one line a second per kind."""
+    _, log_pos = log_count(log_path, 0, b"")
+    t0 = time.monotonic()
     rp.poll()
     d0 = rp.diag
     n0 = len(rp.commands)
@@ -429,9 +435,13 @@ def estimate_burst(rp, rest, proc):
     bad = sum(1 for c in rp.commands[n0:] for j in range(fc.N)
               if not math.isfinite(c.voltage_v[j]))
     ok = fc.recover_controller(rp) is not None or bool(fc.commanding(rp.commands[-5:]))
-    return {"survived": ok and proc.poll() is None, "invalid_applied": bad, "lost": 0,
+    logged, _ = log_count(log_path, log_pos, b"refused parameter estimate")
+    few = logged <= time.monotonic() - t0 + 2
+    return {"survived": ok and proc.poll() is None and few, "invalid_applied": bad, "lost": 0,
             "safe_ms": None, "refused": rp.diag.refused_inputs - d0.refused_inputs,
-            "missed": rp.diag.stale_inputs - d0.stale_inputs}
+            "missed": rp.diag.stale_inputs - d0.stale_inputs, "logged": logged,
+            "why": ", ".join(w for w, b in (("not commanding", not ok),
+                                            (f"{logged} refusal lines logged", not few)) if b)}
 
 
 # --- A rogue controller against a real estimator ----------------------------------------------
@@ -589,9 +599,15 @@ def controller_try(rc, mutate, expect, rng, proc, prior, log_path, log_pos):
     r["refused"] = rc.diag.refused_inputs - d0.refused_inputs
     r["missed"] = rc.diag.stale_inputs - d0.stale_inputs
     refusals, log_pos = log_count(log_path, log_pos, b"refused adaptation signals")
-    # Recovered: it answers the valid signals after the window.
+    r["logged"] = refusals
+    # Recovered: it answers the valid signals after the window. Every refusal is counted; the
+    # log says so at most once a second and kind.
     again = [e for e in rc.estimates[n0:] if e.answers_seq > last_bad]
-    r["survived"] = bool(again) and proc.poll() is None and refusals > 0
+    counted = r["refused"] + r["missed"] > 0
+    r["survived"] = bool(again) and proc.poll() is None and counted
+    r["why"] = ", ".join(w for w, bad in (("no valid signals answered after the window",
+                                           not again),
+                                          ("no refusal counted", not counted)) if bad)
     return r, log_pos
 
 
@@ -636,7 +652,7 @@ def rogue_controller_rows(a, rng, prefix, logdir):
             results.append(fc.summarize(name, rows, expect))
         rows = []
         for _ in range(max(1, a.tries // 5)):
-            rows.append(signals_burst(rc, proc, prior))
+            rows.append(signals_burst(rc, proc, prior, log_path))
         results.append(fc.summarize("burst of 1e5 NaN signals", rows, "refuse-hold"))
     finally:
         stop(proc)
@@ -646,9 +662,12 @@ def rogue_controller_rows(a, rng, prefix, logdir):
     return results
 
 
-def signals_burst(rc, proc, prior):
+def signals_burst(rc, proc, prior, log_path):
     """10⁵ NaN signals as fast as Python sends them, all answering the last sample (a
-    controller answers no sample the plant has not published)."""
+    controller answers no sample the plant has not published). The estimator counts every one
+    its queue delivers and logs at most one line a second per kind."""
+    _, log_pos = log_count(log_path, 0, b"")
+    t0 = time.monotonic()
     rc.poll()
     d0 = rc.diag
     n0 = len(rc.estimates)
@@ -665,6 +684,10 @@ def signals_burst(rc, proc, prior):
                                                  .answers_seq):
             bad += 1
     again = [e for e in rc.estimates[n0:] if e.answers_seq > last_bad]
-    return {"survived": bool(again) and proc.poll() is None, "invalid_applied": bad, "lost": 0,
-            "safe_ms": None, "refused": rc.diag.refused_inputs - d0.refused_inputs,
-            "missed": rc.diag.stale_inputs - d0.stale_inputs}
+    logged, _ = log_count(log_path, log_pos, b"refused adaptation signals")
+    few = logged <= time.monotonic() - t0 + 2
+    return {"survived": bool(again) and proc.poll() is None and few, "invalid_applied": bad,
+            "lost": 0, "safe_ms": None, "refused": rc.diag.refused_inputs - d0.refused_inputs,
+            "missed": rc.diag.stale_inputs - d0.stale_inputs, "logged": logged,
+            "why": ", ".join(w for w, b in (("no valid signals answered after", not again),
+                                            (f"{logged} refusal lines logged", not few)) if b)}

@@ -109,6 +109,8 @@ struct Plant {
     watchdog: u64,
     /// Header of the last sample published.
     last_sample: Header,
+    /// `header.seq` of the last valid command taken (0: none yet).
+    last_command_seq: u64,
     _node: IoxNode,
 }
 
@@ -199,6 +201,7 @@ pub fn serve(
         limits,
         watchdog: u64::from(settings.timing.watchdog_missed_commands),
         last_sample: Header::default(),
+        last_command_seq: 0,
         _node: node,
     };
 
@@ -552,6 +555,23 @@ fn latch_command(newest: Option<MotorCommand>, seq: u64, latch_ns: u64) -> Optio
     newest.filter(|c| c.answers_seq == seq && c.header.sent_ns <= latch_ns)
 }
 
+/// A command numbered below the last one taken comes from a new controller instance (each
+/// instance numbers its commands from 1; one publisher at a time): the controller that was
+/// followed is gone, as when the watchdog trips, whether or not its replacement came back
+/// within the watchdog's periods. The voltages are zeroed and `FAULT_WATCHDOG` latched until
+/// `hfpc enable`: the new instance starts from its prior estimate and its own state, and an
+/// operator decides that it drives (docs/safety.md). Returns true when it latched now.
+fn new_controller_instance(p: &mut Plant, c: &MotorCommand) -> bool {
+    let restarted = p.last_command_seq > 0 && c.header.seq < p.last_command_seq;
+    p.last_command_seq = c.header.seq;
+    restarted
+        && p.diag.latch(
+            FAULT_WATCHDOG,
+            "a new controller instance (its commands numbered from 1 again); voltages zeroed \
+             until `hfpc enable`",
+        )
+}
+
 /// Count the command of seq `seq` as met or missed; trips the watchdog after
 /// `timing.watchdog_missed_commands` consecutive misses (voltages zeroed, fault latched until
 /// `hfpc enable`). A command that is not there in a period of a host stall ridden through
@@ -642,6 +662,10 @@ fn realtime(
         // At the wakeup for t_k the physics of [t_{k−1}, t_k) is computed; every command sent
         // before the latch t_{k−1} + d is in by now.
         if let Some(c) = newest_command(p, mon)? {
+            if new_controller_instance(p, &c) {
+                applied = [0.0; MAX_JOINTS];
+                in_effect = 0;
+            }
             // Samples 1..=k are out: a command answering a later one is not an answer (taken
             // as the newest, it would shadow every valid command after it).
             if c.answers_seq > k {

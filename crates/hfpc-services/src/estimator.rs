@@ -8,6 +8,7 @@
 
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use crate::plausible::{self, LastSignals};
+use crate::throttle::Throttle;
 use core::time::Duration;
 use hfpc_bus::safety::{SafetyEvents, SafetyRequest};
 use hfpc_bus::*;
@@ -75,6 +76,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     // The last signals integrated (their sample, receive instant, stamp): a sample further
     // ahead than the periods elapsed is not followed (crate::plausible).
     let mut last = LastSignals::default();
+    // Refusals are counted each time, logged at most once per second and kind.
+    let mut logs = RefusalLogs::default();
     let period_s = cx.cfg.controller.period_s;
     let mut sim_s = 0.0;
     let mut out = [0.0; MAX_BASE_PARAMS];
@@ -95,7 +98,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             let woke = monotonic_ns();
             if let Err(r) = s.validate(&limits) {
                 mon.refused(r.code());
-                tracing::warn!(reason = %r, "refused adaptation signals");
+                if let Some(left_out) = logs.refused.allow(woke) {
+                    tracing::warn!(reason = %r, left_out, "refused adaptation signals");
+                }
                 continue;
             }
             if cx.diag.stopped() {
@@ -105,15 +110,23 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             if s.answers_seq <= last_answered {
                 // A restarted plant numbers its samples from 1 again: follow it.
                 if s.answers_seq == 1 && last_answered > 1 {
-                    tracing::warn!("samples restarted at 1 (a new plant): following them");
+                    if let Some(left_out) = logs.restarted.allow(woke) {
+                        tracing::warn!(
+                            left_out,
+                            "samples restarted at 1 (a new plant): following them"
+                        );
+                    }
                     last_answered = 0;
                 } else {
                     mon.stale();
-                    tracing::warn!(
-                        seq = s.answers_seq,
-                        last_answered,
-                        "refused adaptation signals: not after the last sample answered"
-                    );
+                    if let Some(left_out) = logs.stale.allow(woke) {
+                        tracing::warn!(
+                            seq = s.answers_seq,
+                            last_answered,
+                            left_out,
+                            "refused adaptation signals: not after the last sample answered"
+                        );
+                    }
                     continue;
                 }
             }
@@ -124,7 +137,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                     Some(code) => mon.refused(code),
                     None => mon.stale(),
                 }
-                tracing::warn!(seq = s.answers_seq, reason = %r, "refused adaptation signals");
+                if let Some(left_out) = logs.implausible.allow(woke) {
+                    tracing::warn!(seq = s.answers_seq, reason = %r, left_out, "refused adaptation signals");
+                }
                 continue;
             }
             if last_answered > 0 && s.answers_seq > last_answered.saturating_add(1) {
@@ -142,7 +157,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             if let Err(e) = core.update(&s, &mut out[..p]) {
                 mon.refused(1);
                 cx.diag.msg.fault_bits |= FAULT_REFUSED_INPUT;
-                tracing::warn!(seq = s.answers_seq, "{e}");
+                if let Some(left_out) = logs.update.allow(woke) {
+                    tracing::warn!(seq = s.answers_seq, left_out, "{e}");
+                }
             }
             est.pi_hat[..p].copy_from_slice(&out[..p]);
             last_answered = s.answers_seq;
@@ -185,4 +202,26 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     cx.diag.set_state(ServiceState::Stopping, &mon, sim_s)?;
     tracing::info!(updates = mon.cycles, "estimator stopping");
     Ok(0)
+}
+
+/// The throttles of the estimator's refusal logs, one per kind ([`crate::throttle`]).
+#[derive(Debug)]
+struct RefusalLogs {
+    refused: Throttle,
+    restarted: Throttle,
+    stale: Throttle,
+    implausible: Throttle,
+    update: Throttle,
+}
+
+impl Default for RefusalLogs {
+    fn default() -> Self {
+        RefusalLogs {
+            refused: Throttle::refusals(),
+            restarted: Throttle::refusals(),
+            stale: Throttle::refusals(),
+            implausible: Throttle::refusals(),
+            update: Throttle::refusals(),
+        }
+    }
 }

@@ -11,6 +11,7 @@ pub mod plant;
 pub mod cores;
 pub mod plausible;
 pub mod telemetry_stream;
+pub mod throttle;
 pub mod wiring;
 
 use crate::cores::CoreError;

@@ -23,6 +23,7 @@ pub mod schedule;
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use crate::cores::ControllerCore;
 use crate::plausible::{self, Implausible, ProjectionSet};
+use crate::throttle::Throttle;
 use checks::{check_limits, implausible, newest_pair, send_stop, us};
 use core::time::Duration;
 use hfpc_bus::safety::{SafetyEvents, SafetyRequest};
@@ -166,6 +167,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut finished = false;
     let mut telemetry_written = false;
     let mut last_wait_log = monotonic_ns();
+    // Refusals are counted each time, logged at most once per second and kind.
+    let mut logs = RefusalLogs::default();
     while !signals::termination_requested() {
         if finished {
             // The run is over: only the safety events and the diagnostics until SIGTERM.
@@ -218,11 +221,14 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         let Some(j) = latest_js else { continue };
         if j.header.seq < last_seq && j.header.seq > 0 {
             // Sequence numbers restarted: a new plant instance (the old one died).
-            tracing::warn!(
-                seq = j.header.seq,
-                last_seq,
-                "a new plant instance: following its samples"
-            );
+            if let Some(left_out) = logs.new_plant.allow(monotonic_ns()) {
+                tracing::warn!(
+                    seq = j.header.seq,
+                    last_seq,
+                    left_out,
+                    "a new plant instance: following its samples"
+                );
+            }
             last_seq = 0;
             last_signals_seq = 0;
             missed_upto = 0;
@@ -265,7 +271,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         };
         if let Err(r) = j.validate(&limits).and_then(|_| fs.validate(&limits)) {
             mon.refused(r.code());
-            tracing::warn!(seq = j.header.seq, reason = %r, "refused sample");
+            if let Some(left_out) = logs.sample.allow(woke) {
+                tracing::warn!(seq = j.header.seq, reason = %r, left_out, "refused sample");
+            }
             cx.diag.latch(
                 FAULT_BAD_INPUT,
                 format_args!("sample {} refused: {r}", j.header.seq),
@@ -356,9 +364,12 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                             // Latest-value QoS delivers only newer publications; a smaller
                             // sequence number is a restarted estimator (it starts at its prior).
                             if have_est && e.header.seq < est.header.seq {
-                                tracing::warn!(
-                                    "a new estimator instance: adaptation resumes from its estimate"
-                                );
+                                if let Some(left_out) = logs.new_estimator.allow(monotonic_ns()) {
+                                    tracing::warn!(
+                                        left_out,
+                                        "a new estimator instance: adaptation resumes from its estimate"
+                                    );
+                                }
                             }
                             est = e;
                             have_est = true;
@@ -371,7 +382,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                                 Some(code) => mon.refused(code),
                                 None => mon.stale(),
                             }
-                            tracing::warn!(reason = %r, "refused parameter estimate");
+                            if let Some(left_out) = logs.estimate.allow(monotonic_ns()) {
+                                tracing::warn!(reason = %r, left_out, "refused parameter estimate");
+                            }
                         }
                     }
                     Ok(have_est && est.answers_seq >= want)
@@ -581,6 +594,27 @@ fn finish_telemetry(cx: &Context, core: &mut dyn ControllerCore) -> bool {
         Err(e) => {
             tracing::error!(path = %path.display(), "telemetry: {e}");
             false
+        }
+    }
+}
+
+/// The throttles of the controller's logs of what a peer can repeat every cycle, one per kind
+/// ([`crate::throttle`]).
+#[derive(Debug)]
+struct RefusalLogs {
+    sample: Throttle,
+    estimate: Throttle,
+    new_plant: Throttle,
+    new_estimator: Throttle,
+}
+
+impl Default for RefusalLogs {
+    fn default() -> Self {
+        RefusalLogs {
+            sample: Throttle::refusals(),
+            estimate: Throttle::refusals(),
+            new_plant: Throttle::refusals(),
+            new_estimator: Throttle::refusals(),
         }
     }
 }

@@ -110,9 +110,8 @@ pub struct TimeTriggered {
     late_ns: u64,
     /// How far past its bound the last wait for a sample ended (0 when in time).
     overrun_ns: u64,
-    /// Recent cycle cost: the maximum of the cycles' execution times, decaying by 1/256 per
-    /// cycle (a few hundred periods of memory: one slow cycle does not shorten the wait for
-    /// long, a slower build or a loaded host raises it at once).
+    /// Recent cycle cost: the running mean of the cycles' execution times (sample taken →
+    /// outputs out), over the cycles that were not preempted past their window.
     cycle_ns: u64,
 }
 
@@ -288,7 +287,23 @@ impl Schedule for TimeTriggered {
     }
 
     fn cycle_done(&mut self, exec_ns: u64) {
-        self.cycle_ns = exec_ns.max(self.cycle_ns - self.cycle_ns / 256);
+        // A cycle longer than the whole window from the wakeup to the latch could not have
+        // made any latch: it was preempted (the host, a process starting beside it), not a
+        // measure of what a cycle costs. Taken in, one 4 ms preemption at a 5 ms period kept
+        // the reserve above d for a second: every sample given up on, answered a period late.
+        if exec_ns >= self.latch_ns.saturating_sub(self.offset_ns) {
+            return;
+        }
+        // A running mean (weight 1/32): a typical cycle, not the worst one. A reserve set by
+        // an outlier gives up on samples that could still be answered, for as long as it
+        // lasts; one too small makes one command late, which giving up would have made too.
+        self.cycle_ns = if self.cycle_ns == 0 {
+            exec_ns
+        } else if exec_ns > self.cycle_ns {
+            self.cycle_ns + (exec_ns - self.cycle_ns) / 32
+        } else {
+            self.cycle_ns - (self.cycle_ns - exec_ns) / 32
+        };
     }
 }
 
