@@ -370,6 +370,12 @@ fn plant_kill9_controller_stops_commanding_and_recovers_with_a_new_plant() {
     // controller's commands.
     let driven = applied.wait_for(BOUND, 0, |m| is_driving(m) && m.header.sent_ns > killed);
     assert!(driven.answers_seq >= 1, "{driven:?}");
+    // The estimator follows the new plant's numbering too: the controller's adaptation is
+    // active with it (frozen after 50 periods if the estimator refused the new numbers).
+    let adapting = w.wait_for(Role::Controller, BOUND, |d| {
+        d.cycles > c.cycles + 200 && d.flags & FLAG_ADAPTATION_FROZEN == 0
+    });
+    assert_eq!(adapting.fault_bits & FAULTS_STOPPING, 0, "{adapting:?}");
     assert_eq!(dead_nodes(&prefix), 0, "stale node cleaned up");
     drop(w);
     drop(applied);

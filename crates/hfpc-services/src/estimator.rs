@@ -108,8 +108,20 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 continue;
             }
             if s.answers_seq <= last_answered {
-                // A restarted plant numbers its samples from 1 again: follow it.
-                if s.answers_seq == 1 && last_answered > 1 {
+                // A restarted plant numbers its samples from 1 again: follow it, from whichever
+                // of its samples the controller answered first (real time: its grid began
+                // after the last signals; simulated time has no grid, sample 1 is the sign).
+                let restarted = if lockstep {
+                    s.answers_seq == 1 && last_answered > 1
+                } else {
+                    plausible::renumbered(
+                        s.answers_seq,
+                        s.header.stamp_ns,
+                        last.stamp_ns,
+                        cx.period_ns,
+                    )
+                };
+                if restarted {
                     if let Some(left_out) = logs.restarted.allow(woke) {
                         tracing::warn!(
                             left_out,

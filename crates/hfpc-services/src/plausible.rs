@@ -148,6 +148,19 @@ pub fn estimate(
     Ok(())
 }
 
+/// Whether a message answering sample `seq`, stamped `stamp_ns` (the sample's grid instant),
+/// comes from a plant whose numbering began after `last_stamp_ns` (the stamp of the last
+/// message followed): a restarted plant numbers its samples from 1 again on a new grid, so its
+/// sample 1 was due at t_1 = stamp − (seq − 1)·T. Whichever of its samples is the first one
+/// answered, t_1 is after the last instant of the old plant; a sequence number that merely goes
+/// backwards on the old grid (a rogue peer, a reordering) puts t_1 before it.
+pub fn renumbered(seq: u64, stamp_ns: u64, last_stamp_ns: u64, period_ns: u64) -> bool {
+    seq >= 1
+        && stamp_ns
+            .checked_sub((seq - 1).saturating_mul(period_ns))
+            .is_some_and(|t1| t1 > last_stamp_ns)
+}
+
 /// The last signals the estimator integrated: the sample seq they answered, when they were
 /// received (this host's clock) and their stamp (the plant's grid).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -330,6 +343,15 @@ mod tests {
                 assert!(matches!(r, Err(Implausible::Stale(_))), "{answers}: {r:?}");
             }
         }
+        // A restarted plant, whichever of its samples is answered first; not a seq going
+        // backwards on the old grid.
+        let t = 1_000_000;
+        assert!(renumbered(1, 50 * t, 40 * t, t));
+        assert!(renumbered(4, 53 * t, 40 * t, t));
+        assert!(!renumbered(4, 43 * t, 40 * t, t));
+        assert!(!renumbered(95, 140 * t, 100 * t, t));
+        assert!(!renumbered(0, 50 * t, 40 * t, t));
+        assert!(!renumbered(u64::MAX, 50 * t, 40 * t, t));
         let first = LastSignals::default();
         assert_eq!(signals(&sig(1 << 40, now), &first, T_S, now, false), Ok(()));
         // Stamped in the future (real time).

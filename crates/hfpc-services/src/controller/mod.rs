@@ -239,7 +239,13 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             continue;
         }
         let woke = monotonic_ns();
-        let stamp_now = sched.stamp_clock_ns(woke);
+        // The sample is judged as of when it was taken (a stop of the host since then makes
+        // this cycle's command late, not its sample stale).
+        let taken = match sched.input_taken_ns() {
+            0 => woke,
+            t => t.min(woke),
+        };
+        let stamp_now = sched.stamp_clock_ns(taken);
         let last = (last_seq, last_sample_ns, js.header.stamp_ns);
         if let Some(why) = implausible(&j, last, woke, stamp_now, cx.period_ns) {
             // Not a sample this plant can have published: refused as stale, answered 0 V,
@@ -287,14 +293,15 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             continue;
         }
         // Host stalls: the plant's own lateness in publishing the sample (it stamps the
-        // scheduled instant and sends when it ran) plus the controller's own lateness. Within
-        // the ride-through bound that much of the sample's age is the host's, not a peer's.
+        // scheduled instant and sends when it ran) or the controller's own lateness, the
+        // larger. Within the ride-through bound that much of the sample's age is the host's,
+        // not a peer's. Not their sum: one stop of the whole host makes both late by its
+        // length (an 80 ms stop summed to 160 ms, past the 150 ms bound, excused nothing and
+        // latched a stale input).
         let (excused_ns, age_ns) = match stamp_now {
             Some(now) => {
                 let plant_late_ns = j.header.sent_ns.saturating_sub(j.header.stamp_ns);
-                let excused = mon
-                    .stalls
-                    .excusable_ns(plant_late_ns.saturating_add(own_late_ns));
+                let excused = mon.stalls.excusable_ns(plant_late_ns.max(own_late_ns));
                 (excused, now.saturating_sub(j.header.stamp_ns))
             }
             // Simulated time stands still while the controller computes: no age, no stall.

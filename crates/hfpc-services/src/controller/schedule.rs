@@ -63,6 +63,14 @@ pub trait Schedule {
     /// (taken − published) when it wakes on its input.
     fn wakeup_latency_ns(&self, sample: &Header, taken_ns: u64) -> u64;
 
+    /// When the input of this period was taken from shared memory (this host's clock), 0 when
+    /// the schedule does not know. A sample's age is judged at that instant: a stop of the
+    /// controller after it (the host stopping it mid-cycle) makes the command late, a miss
+    /// the plant counts, not the sample stale.
+    fn input_taken_ns(&self) -> u64 {
+        0
+    }
+
     /// `now_ns` on the clock of the samples' stamps, when this process can read that clock
     /// (`CLOCK_MONOTONIC`, one host); None for simulated stamps, which have no "now" here.
     fn stamp_clock_ns(&self, now_ns: u64) -> Option<u64>;
@@ -110,6 +118,8 @@ pub struct TimeTriggered {
     late_ns: u64,
     /// How far past its bound the last wait for a sample ended (0 when in time).
     overrun_ns: u64,
+    /// When the last wait for a sample ended (the sample taken).
+    taken_ns: u64,
     /// Recent cycle cost: the running mean of the cycles' execution times (sample taken →
     /// outputs out), over the cycles that were not preempted past their window.
     cycle_ns: u64,
@@ -129,6 +139,7 @@ impl TimeTriggered {
             woke_for_ns: 0,
             late_ns: 0,
             overrun_ns: 0,
+            taken_ns: 0,
             cycle_ns: 0,
         }
     }
@@ -183,10 +194,12 @@ impl Schedule for TimeTriggered {
             self.woke_for_ns = 0;
             self.late_ns = 0;
             self.overrun_ns = 0;
+            self.taken_ns = monotonic_ns();
             if take_latest(js_sub, latest)? > 0 {
                 return Ok(Wake::Input);
             }
             sleep_until_ns(monotonic_ns().saturating_add(self.period_ns / 4));
+            self.taken_ns = monotonic_ns();
             return Ok(if take_latest(js_sub, latest)? > 0 {
                 Wake::Input
             } else {
@@ -224,6 +237,7 @@ impl Schedule for TimeTriggered {
             // Past the instant this wait was bounded by: the controller was not running (a
             // stop of the host during the wait) — its own lateness, as a late timer wakeup.
             self.overrun_ns = now.saturating_sub(give_up);
+            self.taken_ns = now;
             if found {
                 return Ok(Wake::Input);
             }
@@ -256,6 +270,10 @@ impl Schedule for TimeTriggered {
             return taken_ns.saturating_sub(sample.sent_ns);
         }
         self.late_ns
+    }
+
+    fn input_taken_ns(&self) -> u64 {
+        self.taken_ns
     }
 
     fn stamp_clock_ns(&self, now_ns: u64) -> Option<u64> {
