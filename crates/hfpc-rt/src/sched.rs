@@ -49,33 +49,33 @@ impl SchedOutcome {
     }
 }
 
-/// Apply `cfg` to the calling thread / process; `role` names the service in warnings and
-/// `key` is the config section (`runtime.controller`).
+/// Apply `cfg` to the calling thread / process; `role` names the service in the log and
+/// `key` is the config section (`runtime.controller`). One line says what is active, one
+/// warning (for the whole service) what the host refused and why.
 pub fn apply(cfg: &SchedConfig, role: &str, key: &str) -> SchedOutcome {
     let mut out = SchedOutcome::default();
+    // Set once at start: the refusals of this service, each with its key and reason.
+    let mut refused: Vec<String> = Vec::new();
     // SCHED_OTHER threads get 50 µs of timer slack by default: absolute sleeps would wake up
     // to 50 µs late. 1 ns = as exact as the hrtimer allows (no privilege needed).
     // SAFETY: plain prctl with constant arguments.
     if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) } != 0 {
-        tracing::warn!(
-            role,
-            error = %std::io::Error::last_os_error(),
-            "PR_SET_TIMERSLACK failed; wakeups may be up to 50 µs late"
-        );
+        refused.push(format!(
+            "PR_SET_TIMERSLACK ({}; wakeups may be up to 50 µs late)",
+            std::io::Error::last_os_error()
+        ));
     }
     if cfg.mlockall {
         // SAFETY: plain syscall with constant flags.
         let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
         if r == 0 {
             out.mlockall = true;
-            tracing::info!(role, "mlockall active");
         } else {
-            tracing::warn!(
-                role,
-                error = %std::io::Error::last_os_error(),
-                "{key}.mlockall = true but mlockall failed (needs CAP_IPC_LOCK or a large \
-                 RLIMIT_MEMLOCK); running with pageable memory"
-            );
+            refused.push(format!(
+                "{key}.mlockall ({}; needs CAP_IPC_LOCK or a large RLIMIT_MEMLOCK: pageable \
+                 memory)",
+                std::io::Error::last_os_error()
+            ));
         }
     }
     if let Some(cpu) = cfg.cpu {
@@ -92,19 +92,13 @@ pub fn apply(cfg: &SchedConfig, role: &str, key: &str) -> SchedOutcome {
         };
         if r == 0 {
             out.cpu = Some(cpu);
-            tracing::info!(role, cpu, "pinned to CPU");
         } else {
             let why = if r == -2 {
                 "CPU index too large".to_string()
             } else {
                 std::io::Error::last_os_error().to_string()
             };
-            tracing::warn!(
-                role,
-                cpu,
-                error = %why,
-                "{key}.cpu = {cpu} but sched_setaffinity failed; running unpinned"
-            );
+            refused.push(format!("{key}.cpu = {cpu} ({why}: unpinned)"));
         }
     }
     if let Some(prio) = cfg.fifo_priority {
@@ -115,16 +109,29 @@ pub fn apply(cfg: &SchedConfig, role: &str, key: &str) -> SchedOutcome {
         let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
         if r == 0 {
             out.fifo_priority = Some(prio);
-            tracing::info!(role, priority = prio, "SCHED_FIFO active");
         } else {
-            tracing::warn!(
-                role,
-                priority = prio,
-                error = %std::io::Error::last_os_error(),
-                "{key}.fifo_priority = {prio} but SCHED_FIFO was refused (needs root or \
-                 CAP_SYS_NICE / RLIMIT_RTPRIO); running under SCHED_OTHER"
-            );
+            refused.push(format!(
+                "{key}.fifo_priority = {prio} ({}; needs root or CAP_SYS_NICE / RLIMIT_RTPRIO: \
+                 SCHED_OTHER)",
+                std::io::Error::last_os_error()
+            ));
         }
+    }
+    if out != SchedOutcome::default() {
+        tracing::info!(
+            role,
+            fifo_priority = ?out.fifo_priority,
+            cpu = ?out.cpu,
+            mlockall = out.mlockall,
+            "real-time scheduling active"
+        );
+    }
+    if !refused.is_empty() {
+        tracing::warn!(
+            role,
+            "the host refused {}; the service runs on without it",
+            refused.join("; ")
+        );
     }
     out
 }

@@ -347,7 +347,7 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
     for (role, p50, p99, r99, rate, orate, _) in &rows {
         let what = match role {
             Role::Plant => "plant (timer; misses = commands)",
-            Role::Controller => "controller (sample event)",
+            Role::Controller => "controller (own timer)",
             Role::Estimator => "estimator (signals event)",
         };
         t.push_str(&format!(

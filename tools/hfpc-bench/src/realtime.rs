@@ -229,7 +229,7 @@ pub fn run(c: &Common, spec: &RealtimeSpec) -> Result<Report, BenchError> {
         [pw.p50, pw.p99, pw.p999, pw.max],
         probe_rate,
     ));
-    t.push_str(&row("controller (sample event)", ctrl.wakeup, ctrl_rate));
+    t.push_str(&row("controller (own timer)", ctrl.wakeup, ctrl_rate));
     t.push_str(&row(
         "plant (timer; missed commands)",
         plant.wakeup,
