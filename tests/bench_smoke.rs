@@ -104,7 +104,7 @@ fn jitter_bench_emits_services_next_to_the_probe() {
             run["b"]["replies"].as_u64().unwrap() <= 301,
             "{shape}: {v:#}"
         );
-        assert_eq!(p["latch_ns"], 800_000, "{shape}: {v:#}");
+        assert_eq!(p["latch_ns"], 400_000, "{shape}: {v:#}");
     }
     let tt = &v["pipeline"]["time_triggered"]["per_run"][0]["b"];
     // Time-triggered B: each of the 301 instants is answered or counted as a late sample

@@ -320,7 +320,7 @@ fn replayed_plant_drives_a_new_controller_to_the_recorded_commands() {
     let prefix = unique_prefix("rpl");
     let dir = tmp_dir("rpl");
     // Both controllers compensate the same actuation delay: the lockstep recording latches at
-    // d like the real-time run does (d = 0.8 ms, real time's default).
+    // d like a real-time run (d = 0.8 ms).
     let known = [
         "--set",
         "controller.kind=known",
@@ -347,9 +347,10 @@ fn replayed_plant_drives_a_new_controller_to_the_recorded_commands() {
             .spawn()
             .unwrap(),
     );
-    // A host stall must not make the controller's stale-input stop answer with 0 V.
+    // The replayed samples carry the recording's stamps, seconds old by now: the controller's
+    // stale-input stop (an age limit on the host's clock) is not what this test is about.
     let mut controller_args = known.to_vec();
-    controller_args.extend(["--set", "safety.max_input_age_s=5"]);
+    controller_args.extend(["--set", "safety.max_input_age_s=inf"]);
     guard.0.push(spawn(
         Role::Controller,
         &prefix2,
@@ -397,7 +398,11 @@ fn replayed_plant_drives_a_new_controller_to_the_recorded_commands() {
         .iter()
         .map(|c| (c.msg.answers_seq, c.msg.voltage_v))
         .collect();
-    assert_eq!(answered, recorded);
+    assert!(
+        answered == recorded,
+        "the new controller's commands differ from the recorded ones; its diagnostics: {:?}",
+        watcher.get(Role::Controller)
+    );
     let summary = &new.metadata[META_SUMMARY];
     assert_eq!(summary["missing"], "0");
     remove_prefix_files(&prefix);

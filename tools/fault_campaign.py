@@ -256,11 +256,14 @@ def run_try(rogue, fault, mutate, expect, rng, watchdog, out):
     refused0 = rogue.diag.refused_inputs
     missed0 = rogue.diag.deadline_misses
     n_before = len(rogue.applied)
-    # Inject for (watchdog + 30) periods plus a random part of a period.
+    # Inject for (watchdog + 30) periods plus a random part of a period: a host stall within
+    # the ride-through bound (0.15 s = 30 periods) holds the watchdog's count, so the 0 V can
+    # come up to 30 periods after the watchdog's 20 (seen: 2 tries of 20 under a build's load
+    # with a window of watchdog + 10).
     bad = []
     t_fault = now_ns()
     period_ns = int(PERIOD_S * 1e9)
-    pump(t_fault + (watchdog + 10) * period_ns + rng.randrange(0, period_ns), mutate, bad)
+    pump(t_fault + (watchdog + 30) * period_ns + rng.randrange(0, period_ns), mutate, bad)
     during = rogue.applied[n_before:]
     bad_values = {(j, b.voltage_v[j]) for b in bad for j in range(N)}
     for _, a in during:

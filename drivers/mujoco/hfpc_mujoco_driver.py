@@ -331,11 +331,11 @@ class Bus:
 
 def actuation_delay(tree: dict, mode: str, step_s: float, period_s: float) -> tuple[float, int]:
     """The actuation delay d of the mode (docs/bus.md timing contract; `Config::resolve_mode`):
-    `runtime.realtime_actuation_delay_s` (default 0.8 ms) in real time, `plant.actuation_delay_s`
+    `runtime.realtime_actuation_delay_s` (default 0.4 ms) in real time, `plant.actuation_delay_s`
     (default 0) in lockstep; a whole number of physics steps within [0, T] (> 0 in real time).
     Returns (d in s, d in physics steps)."""
     if mode == "realtime":
-        key, default = "runtime.realtime_actuation_delay_s", 8.0e-4
+        key, default = "runtime.realtime_actuation_delay_s", 4.0e-4
     else:
         key, default = "plant.actuation_delay_s", 0.0
     section, name = key.split(".")

@@ -179,11 +179,11 @@ pub struct RuntimeConfig {
     /// (and the MuJoCo driver) uses it as `plant.actuation_delay_s` ([`Config::resolve_mode`]),
     /// so the plant's latch instant t_k + d and the controller's compensation agree. A whole
     /// multiple of `plant.step_s`, 0 < d <= `controller.period_s` (a command must have time to
-    /// arrive; a command sent after t_k + d is a deadline miss). Default 0.8 ms. With the
+    /// arrive; a command sent after t_k + d is a deadline miss). Default 0.4 ms: with the
     /// time-triggered controller the release build's sample→command latency from t_k on the
-    /// shared 2-core test host is 0.14–0.16 ms at p50 and 0.20–0.21 ms at p99, so release
-    /// deployments can run d = 0.4 ms (docs/performance.md "Time-triggered controller"); the
-    /// debug build the test suite runs missed half its latches at 0.4 ms under a load of 9.
+    /// shared 2-core test host is 0.14–0.16 ms at p50 and 0.20–0.21 ms at p99
+    /// (docs/performance.md "Time-triggered controller"), the test build's (physics at
+    /// opt-level 3) 0.15 / 0.20 ms; a smaller d is a smaller actuation delay to compensate.
     /// The compensation keeps the tracking of the zero-delay run up to d = 0.8 T
     /// (tests/actuation_delay.rs).
     #[serde(default = "default_realtime_actuation_delay")]
@@ -293,7 +293,7 @@ impl Default for SafetyConfig {
 }
 
 fn default_realtime_actuation_delay() -> f64 {
-    8.0e-4
+    4.0e-4
 }
 
 fn default_host_stall_ride_through() -> f64 {
@@ -890,11 +890,11 @@ mod tests {
     fn actuation_delay_defaults_and_mode_resolution() {
         let mut c = load(&[]).unwrap();
         assert_eq!(c.plant.actuation_delay_s, 0.0);
-        assert_eq!(c.runtime.realtime_actuation_delay_s, 8.0e-4);
+        assert_eq!(c.runtime.realtime_actuation_delay_s, 4.0e-4);
         c.resolve_mode(false);
         assert_eq!(c.plant.actuation_delay_s, 0.0);
         c.resolve_mode(true);
-        assert_eq!(c.plant.actuation_delay_s, 8.0e-4);
+        assert_eq!(c.plant.actuation_delay_s, 4.0e-4);
         let c = load(&["plant.actuation_delay_s=1e-3"]).unwrap();
         assert_eq!(c.plant.actuation_delay_s, 1e-3);
     }

@@ -10,7 +10,7 @@
 //! diagnostics_rate_hz = 10.0
 //! [timing]
 //! period_s = 1e-3                 # the controller's period T
-//! realtime_actuation_delay_s = 8e-4
+//! realtime_actuation_delay_s = 4e-4
 //! watchdog_missed_commands = 20
 //! [limits]
 //! n_joints = 3
