@@ -36,6 +36,50 @@ fn stop_all(g: &mut Guard) {
     }
 }
 
+/// The three services in real time with `extra`, once the plant runs and drives: the
+/// diagnostics watcher, the applied-voltage recorder and the processes.
+fn driving_deployment(prefix: &str, extra: &[&str]) -> (Watcher, Applied, Guard) {
+    let mut w = Watcher::new(prefix);
+    let applied = Applied::new(prefix);
+    let g = deployment(prefix, extra);
+    w.wait_for(Role::Plant, BOUND, |d| {
+        d.service_state() == ServiceState::Running && d.cycles > 200
+    });
+    applied.wait_for(BOUND, 0, is_driving);
+    (w, applied, g)
+}
+
+/// The plant, latched at `p` with its first 0 V sample `zero`, stays there: 100 periods later
+/// the watchdog fault still holds and every applied sample since `zero` is 0 V.
+fn stays_latched_at_zero(
+    w: &mut Watcher,
+    applied: &Applied,
+    p: &NodeDiagnostics,
+    zero: &MotorCommand,
+) {
+    let later = w.wait_for(Role::Plant, BOUND, |d| d.cycles > p.cycles + 100);
+    assert_ne!(later.fault_bits & FAULT_WATCHDOG, 0, "{later:?}");
+    let after: Vec<_> = applied
+        .snapshot()
+        .into_iter()
+        .filter(|m| m.header.seq > zero.header.seq)
+        .collect();
+    assert!(after.len() > 50 && after.iter().all(is_zero));
+}
+
+/// After `hfpc enable`: the plant's latches clear and it drives again after `before`. Returns
+/// the plant's diagnostics with the enable and the first driven sample.
+fn enabled_drives(
+    w: &mut Watcher,
+    applied: &Applied,
+    before: &MotorCommand,
+) -> (NodeDiagnostics, MotorCommand) {
+    let p = w.wait_for(Role::Plant, BOUND, |d| d.enables >= 1);
+    assert_eq!(p.fault_bits & FAULTS_STOPPING, 0, "{p:?}");
+    let driven = applied.wait_for(BOUND, before.header.seq, is_driving);
+    (p, driven)
+}
+
 fn kill9(c: &mut Child) {
     signal(c, libc::SIGKILL);
     let _ = c.wait();
@@ -77,13 +121,7 @@ fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable
         "--set",
         "safety.max_input_age_s=5",
     ];
-    let mut w = Watcher::new(&prefix);
-    let applied = Applied::new(&prefix);
-    let mut g = deployment(&prefix, &relaxed);
-    w.wait_for(Role::Plant, BOUND, |d| {
-        d.service_state() == ServiceState::Running && d.cycles > 200
-    });
-    applied.wait_for(BOUND, 0, is_driving);
+    let (mut w, applied, mut g) = driving_deployment(&prefix, &relaxed);
     let watchdog = 20_u64;
 
     let t_kill = monotonic_ns();
@@ -158,14 +196,7 @@ fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable
         "zeroed {periods} periods after the last command (watchdog {watchdog}, {late} late)"
     );
     // Latched: stays at 0 V.
-    let later = w.wait_for(Role::Plant, BOUND, |d| d.cycles > p.cycles + 100);
-    assert_ne!(later.fault_bits & FAULT_WATCHDOG, 0);
-    let after: Vec<_> = applied
-        .snapshot()
-        .into_iter()
-        .filter(|m| m.header.seq > zero.header.seq)
-        .collect();
-    assert!(after.len() > 50 && after.iter().all(is_zero));
+    stays_latched_at_zero(&mut w, &applied, &p, &zero);
 
     // A new controller: its commands flow but the latch holds until re-enabled.
     g.0[1] = spawn(Role::Controller, &prefix, "realtime", 60.0, &relaxed);
@@ -176,9 +207,7 @@ fn controller_kill9_zeroes_the_plant_within_the_watchdog_and_restart_plus_enable
     let before_enable = applied.last().unwrap();
     assert!(is_zero(&before_enable), "still latched");
     let t_enable = safety_cli("enable", &prefix);
-    let p2 = w.wait_for(Role::Plant, BOUND, |d| d.enables >= 1);
-    assert_eq!(p2.fault_bits & FAULTS_STOPPING, 0, "{p2:?}");
-    let driven = applied.wait_for(BOUND, before_enable.header.seq, is_driving);
+    let (p2, driven) = enabled_drives(&mut w, &applied, &before_enable);
     println!(
         "re-enable: plant applies the new controller's voltages {:.2} ms after `hfpc enable`",
         (driven.header.sent_ns as f64 - t_enable as f64) * 1e-6
@@ -210,13 +239,7 @@ fn a_controller_restarted_within_the_watchdog_latches_until_enable() {
         "--set",
         "runtime.watchdog_missed_commands=30000",
     ];
-    let mut w = Watcher::new(&prefix);
-    let applied = Applied::new(&prefix);
-    let mut g = deployment(&prefix, &relaxed);
-    w.wait_for(Role::Plant, BOUND, |d| {
-        d.service_state() == ServiceState::Running && d.cycles > 200
-    });
-    applied.wait_for(BOUND, 0, is_driving);
+    let (mut w, applied, mut g) = driving_deployment(&prefix, &relaxed);
     let t_kill = monotonic_ns();
     kill9(&mut g.0[1]);
     g.0[1] = spawn(Role::Controller, &prefix, "realtime", 60.0, &relaxed);
@@ -239,19 +262,10 @@ fn a_controller_restarted_within_the_watchdog_latches_until_enable() {
         (zero.header.sent_ns as f64 - t_kill as f64) * 1e-6
     );
     // Latched: the new controller runs, the plant stays at 0 V.
-    let later = w.wait_for(Role::Plant, BOUND, |d| d.cycles > p.cycles + 100);
-    assert_ne!(later.fault_bits & FAULT_WATCHDOG, 0, "{later:?}");
-    let after: Vec<_> = applied
-        .snapshot()
-        .into_iter()
-        .filter(|m| m.header.seq > zero.header.seq)
-        .collect();
-    assert!(after.len() > 50 && after.iter().all(is_zero));
+    stays_latched_at_zero(&mut w, &applied, &p, &zero);
     let before_enable = applied.last().unwrap();
     safety_cli("enable", &prefix);
-    let p2 = w.wait_for(Role::Plant, BOUND, |d| d.enables >= 1);
-    assert_eq!(p2.fault_bits & FAULTS_STOPPING, 0, "{p2:?}");
-    applied.wait_for(BOUND, before_enable.header.seq, is_driving);
+    let (p2, _) = enabled_drives(&mut w, &applied, &before_enable);
     let p3 = w.wait_for(Role::Plant, BOUND, |d| d.cycles > p2.cycles + 200);
     assert_eq!(p3.fault_bits & FAULTS_STOPPING, 0, "{p3:?}");
     drop(w);

@@ -371,8 +371,17 @@ fn replayed_plant_drives_a_new_controller_to_the_recorded_commands() {
     assert_eq!(report["samples"], 201, "{report}");
     assert!(report["commands_seen"].as_u64() >= Some(201), "{report}");
 
+    // The controller's last diagnostics and its log, for the failure message below.
+    std::thread::sleep(Duration::from_millis(200));
+    watcher.poll();
+    let controller_diag = watcher.get(Role::Controller);
     sigterm(&guard.0[1]);
     assert!(wait_exit(&mut guard.0[1], Duration::from_secs(5)).success());
+    let mut controller_log = String::new();
+    if let Some(mut e) = guard.0[1].stderr.take() {
+        use std::io::Read;
+        let _ = e.read_to_string(&mut controller_log);
+    }
     signal(&guard.0[0], libc::SIGINT);
     assert!(wait_exit(&mut guard.0[0], Duration::from_secs(10)).success());
 
@@ -400,8 +409,8 @@ fn replayed_plant_drives_a_new_controller_to_the_recorded_commands() {
         .collect();
     assert!(
         answered == recorded,
-        "the new controller's commands differ from the recorded ones; its diagnostics: {:?}",
-        watcher.get(Role::Controller)
+        "the new controller's commands differ from the recorded ones; its diagnostics: \
+         {controller_diag:?}\nits log:\n{controller_log}"
     );
     let summary = &new.metadata[META_SUMMARY];
     assert_eq!(summary["missing"], "0");

@@ -103,10 +103,6 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 }
                 continue;
             }
-            if cx.diag.stopped() {
-                // E-stopped: π̂ is held (the controller sends no signals while stopped).
-                continue;
-            }
             if s.answers_seq <= last_answered {
                 // A restarted plant numbers its samples from 1 again: follow it, from whichever
                 // of its samples the controller answered first (real time: its grid began
@@ -165,15 +161,22 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             // Its own lateness: it should run when the signals are sent. More than T behind is
             // a host stall (hfpc_rt::stall); within the bound its late estimates are not misses.
             let stalled = !lockstep && mon.stalls.observe(late_ns).excused();
-            // Refused signals leave π̂ unchanged (as in `hfpc simulate`) and are counted.
-            if let Err(e) = core.update(&s, &mut out[..p]) {
-                mon.refused(1);
-                cx.diag.msg.fault_bits |= FAULT_REFUSED_INPUT;
-                if let Some(left_out) = logs.update.allow(woke) {
-                    tracing::warn!(seq = s.answers_seq, left_out, "{e}");
+            if cx.diag.stopped() {
+                // E-stopped: π̂ is held. The controller sends no signals while stopped, but
+                // these may have left before it saw the stop: they are answered with the held
+                // π̂, not dropped (a lockstep controller waits for the answer to its signals,
+                // and dropping them left the run waiting for good after an e-stop).
+            } else {
+                // Refused signals leave π̂ unchanged (as in `hfpc simulate`) and are counted.
+                if let Err(e) = core.update(&s, &mut out[..p]) {
+                    mon.refused(1);
+                    cx.diag.msg.fault_bits |= FAULT_REFUSED_INPUT;
+                    if let Some(left_out) = logs.update.allow(woke) {
+                        tracing::warn!(seq = s.answers_seq, left_out, "{e}");
+                    }
                 }
+                est.pi_hat[..p].copy_from_slice(&out[..p]);
             }
-            est.pi_hat[..p].copy_from_slice(&out[..p]);
             last_answered = s.answers_seq;
             last = LastSignals {
                 answered: last_answered,
