@@ -121,7 +121,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                     if let Some(left_out) = logs.restarted.allow(woke) {
                         tracing::warn!(
                             left_out,
-                            "samples restarted at 1 (a new plant): following them"
+                            "samples numbered anew (a new plant): following them"
                         );
                     }
                     last_answered = 0;
@@ -161,12 +161,10 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             // Its own lateness: it should run when the signals are sent. More than T behind is
             // a host stall (hfpc_rt::stall); within the bound its late estimates are not misses.
             let stalled = !lockstep && mon.stalls.observe(late_ns).excused();
-            if cx.diag.stopped() {
-                // E-stopped: π̂ is held. The controller sends no signals while stopped, but
-                // these may have left before it saw the stop: they are answered with the held
-                // π̂, not dropped (a lockstep controller waits for the answer to its signals,
-                // and dropping them left the run waiting for good after an e-stop).
-            } else {
+            // E-stopped: π̂ is held. The controller sends no signals while stopped, but these
+            // may have left before it saw the stop: they are answered with the held π̂, not
+            // dropped (a lockstep controller waits for the answer to its signals).
+            if !cx.diag.stopped() {
                 // Refused signals leave π̂ unchanged (as in `hfpc simulate`) and are counted.
                 if let Err(e) = core.update(&s, &mut out[..p]) {
                     mon.refused(1);

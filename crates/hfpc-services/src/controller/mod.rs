@@ -241,10 +241,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         let woke = monotonic_ns();
         // The sample is judged as of when it was taken (a stop of the host since then makes
         // this cycle's command late, not its sample stale).
-        let taken = match sched.input_taken_ns() {
-            0 => woke,
-            t => t.min(woke),
-        };
+        let taken = sched.input_taken_ns().map_or(woke, |t| t.min(woke));
         let stamp_now = sched.stamp_clock_ns(taken);
         let last = (last_seq, last_sample_ns, js.header.stamp_ns);
         if let Some(why) = implausible(&j, last, woke, stamp_now, cx.period_ns) {

@@ -63,12 +63,12 @@ pub trait Schedule {
     /// (taken − published) when it wakes on its input.
     fn wakeup_latency_ns(&self, sample: &Header, taken_ns: u64) -> u64;
 
-    /// When the input of this period was taken from shared memory (this host's clock), 0 when
-    /// the schedule does not know. A sample's age is judged at that instant: a stop of the
+    /// When the input of this period was taken from shared memory (this host's clock), None
+    /// when the schedule does not know. A sample's age is judged at that instant: a stop of the
     /// controller after it (the host stopping it mid-cycle) makes the command late, a miss
     /// the plant counts, not the sample stale.
-    fn input_taken_ns(&self) -> u64 {
-        0
+    fn input_taken_ns(&self) -> Option<u64> {
+        None
     }
 
     /// `now_ns` on the clock of the samples' stamps, when this process can read that clock
@@ -147,22 +147,25 @@ impl TimeTriggered {
     /// The last instant at which sample `seq` may still be taken on the grid of `anchor`: its
     /// command must be out by t_seq + d, and the cycle needs its recent cost, twice, plus
     /// [`MIN_RESERVE_NS`] before that. Never before the end of the busy poll (`at + spin`).
-    fn give_up_at(&self, (seq_a, stamp_a): (u64, u64), seq: u64, at: u64) -> u64 {
-        let t_k = stamp_a.saturating_add(seq.saturating_sub(seq_a).saturating_mul(self.period_ns));
+    fn give_up_at(&self, anchor: (u64, u64), seq: u64, at: u64) -> u64 {
         let reserve = self
             .cycle_ns
             .saturating_mul(2)
             .saturating_add(MIN_RESERVE_NS);
-        t_k.saturating_add(self.latch_ns)
+        self.instant(anchor, seq)
+            .saturating_add(self.latch_ns)
             .saturating_sub(reserve)
             .max(at.saturating_add(self.spin_ns))
     }
 
+    /// The scheduled instant t_seq of sample `seq` on the grid of `anchor` (seq, t).
+    fn instant(&self, (seq_a, stamp_a): (u64, u64), seq: u64) -> u64 {
+        stamp_a.saturating_add(seq.saturating_sub(seq_a).saturating_mul(self.period_ns))
+    }
+
     /// Wakeup instant for sample `seq` on the grid of `anchor`: t_seq + offset.
-    fn wake_at(&self, (seq_a, stamp_a): (u64, u64), seq: u64) -> u64 {
-        stamp_a
-            .saturating_add(seq.saturating_sub(seq_a).saturating_mul(self.period_ns))
-            .saturating_add(self.offset_ns)
+    fn wake_at(&self, anchor: (u64, u64), seq: u64) -> u64 {
+        self.instant(anchor, seq).saturating_add(self.offset_ns)
     }
 
     /// Take what is new; true when it is the due sample (or a newer one), or a sample of a
@@ -272,8 +275,8 @@ impl Schedule for TimeTriggered {
         self.late_ns
     }
 
-    fn input_taken_ns(&self) -> u64 {
-        self.taken_ns
+    fn input_taken_ns(&self) -> Option<u64> {
+        Some(self.taken_ns)
     }
 
     fn stamp_clock_ns(&self, now_ns: u64) -> Option<u64> {
@@ -307,8 +310,8 @@ impl Schedule for TimeTriggered {
     fn cycle_done(&mut self, exec_ns: u64) {
         // A cycle longer than the whole window from the wakeup to the latch could not have
         // made any latch: it was preempted (the host, a process starting beside it), not a
-        // measure of what a cycle costs. Taken in, one 4 ms preemption at a 5 ms period kept
-        // the reserve above d for a second: every sample given up on, answered a period late.
+        // measure of what a cycle costs; in the reserve it would make the controller give up
+        // on samples it could still answer in time.
         if exec_ns >= self.latch_ns.saturating_sub(self.offset_ns) {
             return;
         }
