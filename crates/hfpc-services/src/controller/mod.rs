@@ -341,11 +341,14 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         if adaptive {
             let want = last_signals_seq;
             let must_wait = sched.estimate_is_input();
-            // Real time does not wait here: the host clock of this instant serves the loop.
-            let est_clock_ns = sched.stamp_clock_ns(monotonic_ns());
+            // Real time does not wait here. The host clock is read after each take: an
+            // estimate published while this process was preempted before the take would
+            // otherwise look sent in the future.
+            let stamps_on_host_clock = sched.stamp_clock_ns(0).is_some();
             loop {
                 let mut fresh = || -> Result<bool, BusError> {
                     take_latest(&est_sub, &mut latest_est)?;
+                    let est_clock_ns = stamps_on_host_clock.then(monotonic_ns);
                     let Some(e) = latest_est.take() else {
                         return Ok(have_est && est.answers_seq >= want);
                     };

@@ -197,17 +197,18 @@ impl Schedule for TimeTriggered {
             self.woke_for_ns = 0;
             self.late_ns = 0;
             self.overrun_ns = 0;
+            // The taken instant is read after the take: a sample published while this
+            // process was preempted between a clock read and the take would otherwise look
+            // stamped after it was taken ("in the future" by the length of the preemption).
+            let took = take_latest(js_sub, latest)?;
             self.taken_ns = monotonic_ns();
-            if take_latest(js_sub, latest)? > 0 {
+            if took > 0 {
                 return Ok(Wake::Input);
             }
             sleep_until_ns(monotonic_ns().saturating_add(self.period_ns / 4));
+            let took = take_latest(js_sub, latest)?;
             self.taken_ns = monotonic_ns();
-            return Ok(if take_latest(js_sub, latest)? > 0 {
-                Wake::Input
-            } else {
-                Wake::Idle
-            });
+            return Ok(if took > 0 { Wake::Input } else { Wake::Idle });
         };
         let mut at = self.wake_at(anchor, self.due);
         let now = monotonic_ns();
@@ -388,4 +389,72 @@ impl Schedule for Lockstep {
     fn follow(&mut self, _sample: &Header) {}
 
     fn lose_grid(&mut self) {}
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hfpc_bus::{create_node, create_publisher, create_subscriber, open_latest, publish, Role};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+
+    /// The instant a sample is taken is never before the sample was stamped: a plant stamps
+    /// before it publishes, and the controller's "stamped in the future" refusal compares the
+    /// stamp with the taken instant. A peer publishing without pause (fresh stamps all the
+    /// time) makes any clock read before the take show up here.
+    #[test]
+    fn a_sample_is_never_taken_before_its_stamp() {
+        let prefix = format!("hfpc_sched_{}_", std::process::id());
+        let name = "test/joint_state";
+        let node = create_node("hfpc-test-controller", Some(&prefix)).unwrap();
+        let service = open_latest::<JointState>(&node, name).unwrap();
+        let sub = create_subscriber(&service).unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let publisher = {
+            let (stop, prefix) = (stop.clone(), prefix.clone());
+            std::thread::spawn(move || {
+                let node = create_node("hfpc-test-plant", Some(&prefix)).unwrap();
+                let service = open_latest::<JointState>(&node, name).unwrap();
+                let js_pub = create_publisher(&service, Role::Plant).unwrap();
+                let mut js = JointState::zeroed();
+                while !stop.load(Ordering::Relaxed) {
+                    js.header.seq += 1;
+                    js.header.stamp_ns = monotonic_ns();
+                    publish(&js_pub, js).unwrap();
+                }
+            })
+        };
+        // No grid (never told to follow a sample): the poll of shared memory every T/4.
+        let mut sched = TimeTriggered::new(100_000, 0, 0, 400_000);
+        let mut latest = None;
+        let (mut taken, mut early) = (0, Vec::new());
+        while taken < 5_000 {
+            if sched.wait_input(&sub, &mut latest).unwrap() != Wake::Input {
+                continue;
+            }
+            taken += 1;
+            let stamp = latest.map_or(0, |j: JointState| j.header.stamp_ns);
+            let at = sched.input_taken_ns().unwrap();
+            if at < stamp {
+                early.push(stamp - at);
+            }
+        }
+        stop.store(true, Ordering::Relaxed);
+        publisher.join().unwrap();
+        drop((sub, service, node));
+        // iceoryx2 0.10 keeps the prefix's global management segment after its last node.
+        for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+            for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+        assert!(
+            early.is_empty(),
+            "{} of {taken} samples taken before their stamp (by up to {:?} ns)",
+            early.len(),
+            early.iter().max()
+        );
+    }
 }
