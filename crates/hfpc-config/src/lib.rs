@@ -210,6 +210,17 @@ pub struct RuntimeConfig {
     /// its command can still make the latch t_k + d, and only then treats the sample as missing.
     #[serde(default = "default_controller_spin")]
     pub controller_spin_s: f64,
+    /// Real time: the estimator's offset within the period (s). It wakes on its own absolute
+    /// `CLOCK_MONOTONIC` timer at t_k + offset (t_k read off the signals' stamps, the plant's
+    /// grid) and integrates the adaptation signals queued since: no event wakeup on the
+    /// controller's path (a notification that wakes another process cost the controller's
+    /// cycle 11 µs at p50, a third of it, docs/performance.md). After the latch t_k + d, by
+    /// which the controller's signals for sample k are out (a command that missed its latch
+    /// sends none), and before the next period, so that the controller's cycle k + 1 finds the
+    /// estimate answering k. Must be in (`realtime_actuation_delay_s`, `controller.period_s`);
+    /// unset: a quarter of the way from the first to the second ([`Config::estimator_offset_s`]).
+    #[serde(default)]
+    pub estimator_offset_s: Option<f64>,
     /// Lockstep: how long a service polls shared memory for the input of its period before it
     /// blocks on the event (s; 0 = block at once). A hand-off found while spinning costs no
     /// kernel wakeup; a spin that outlasts the peer's work takes a CPU from it. Default 0: on
@@ -325,6 +336,7 @@ impl Default for RuntimeConfig {
             host_stall_ride_through_s: default_host_stall_ride_through(),
             controller_offset_s: default_controller_offset(),
             controller_spin_s: default_controller_spin(),
+            estimator_offset_s: None,
             lockstep_spin_s: default_lockstep_spin(),
             plant: SchedConfig::default(),
             controller: SchedConfig::default(),
@@ -386,6 +398,19 @@ impl Config {
         if realtime {
             self.plant.actuation_delay_s = self.runtime.realtime_actuation_delay_s;
         }
+    }
+
+    /// The estimator's offset within the period in real time (s): `runtime.estimator_offset_s`,
+    /// or, unset, d + (T − d)/4 between the latch t_k + d and the next sample t_k + T. Either
+    /// side of the window fails the same way (the estimate answering k comes after t_{k+1}),
+    /// but not as often: signals leave after their command, a few µs of code after it made the
+    /// latch, while the estimator's own wakeup is late by tens to hundreds of µs on a loaded
+    /// host; so the wakeup is put nearer the latch, leaving 3/4 of the window for its lateness.
+    pub fn estimator_offset_s(&self) -> f64 {
+        let d = self.runtime.realtime_actuation_delay_s;
+        self.runtime
+            .estimator_offset_s
+            .unwrap_or(d + 0.25 * (self.controller.period_s - d))
     }
 
     /// Resolve a path from the config against the config file's directory.
@@ -796,6 +821,19 @@ impl Config {
                 ),
             ));
         }
+        if let Some(v) = r.estimator_offset_s {
+            let t = self.controller.period_s;
+            if !(v.is_finite() && v > d && v < t) {
+                return Err(ConfigError::key(
+                    "runtime.estimator_offset_s",
+                    format!(
+                        "must be in (runtime.realtime_actuation_delay_s = {d} s, \
+                         controller.period_s = {t} s) (after the latch, by which the \
+                         controller's signals are out; before the next period), got {v} s"
+                    ),
+                ));
+            }
+        }
         let spin = r.lockstep_spin_s;
         if !(0.0..=0.01).contains(&spin) {
             return Err(ConfigError::key(
@@ -953,6 +991,26 @@ mod tests {
         ])
         .unwrap();
         assert_eq!(ok.runtime.controller_offset_s, 1e-4);
+    }
+
+    #[test]
+    fn the_estimator_wakes_after_the_latch_and_before_the_next_period() {
+        // Unset: a quarter of the way from t_k + d to t_k + T.
+        let c = load(&["runtime.realtime_actuation_delay_s=4e-4"]).unwrap();
+        let expected = 4e-4 + 0.25 * (c.controller.period_s - 4e-4);
+        assert!((c.estimator_offset_s() - expected).abs() < 1e-15);
+        let c = load(&["runtime.estimator_offset_s=9e-4"]).unwrap();
+        assert_eq!(c.estimator_offset_s(), 9e-4);
+        for v in ["4e-4", "3e-4", "1e-3", "2e-3", "nan", "-1"] {
+            let set = format!("runtime.estimator_offset_s={v}");
+            let e = load(&["runtime.realtime_actuation_delay_s=4e-4", &set])
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("runtime.estimator_offset_s") && e.contains("must be in"),
+                "{v}: {e}"
+            );
+        }
     }
 
     #[test]

@@ -97,7 +97,6 @@ struct Ports {
     sample_notifier: Notifier,
     cmd_service: PubSub<MotorCommand>,
     cmd_sub: Sub<MotorCommand>,
-    cmd_listener: Listener,
 }
 
 /// The state of one serve: bus, diagnostics, plan.
@@ -171,7 +170,6 @@ pub fn serve(
         fs_pub: create_publisher(&fs_service, Role::Plant)?,
         sample_notifier: create_notifier(&js_event)?,
         cmd_sub: create_subscriber(&cmd_service)?,
-        cmd_listener: create_listener(&cmd_event)?,
         cmd_service,
     };
     // Real time only: lockstep is simulated time (SCHED_FIFO would only starve the host).
@@ -221,7 +219,13 @@ pub fn serve(
     p.diag.set_state(ServiceState::Running, &mon, 0.0)?;
     // A bus error or a panic below drops `active`: the drives are disabled and released.
     let outcome = match mode {
-        Mode::Lockstep => lockstep(&mut p, &mut *active, &mut mon)?,
+        // Only simulated time waits for the command's event. In real time the command is
+        // latched by this loop's own timer; a listener there would only fill its socket
+        // and make every command's notification a system call for nobody.
+        Mode::Lockstep => {
+            let cmd_listener = create_listener(&cmd_event)?;
+            lockstep(&mut p, &cmd_listener, &mut *active, &mut mon)?
+        }
         Mode::Realtime => realtime(&mut p, &mut *active, &mut mon)?,
     };
     // The run is over (or SIGTERM): the drives are disabled and released.
@@ -456,6 +460,7 @@ fn computation_failed(p: &mut Plant, driver: &mut dyn Driver, k: u64, t_s: f64, 
 
 fn lockstep(
     p: &mut Plant,
+    cmd_listener: &Listener,
     driver: &mut dyn Driver,
     mon: &mut DeadlineMonitor,
 ) -> Result<Outcome, ServeError> {
@@ -491,7 +496,7 @@ fn lockstep(
                 diag,
                 ..
             } = &mut *p;
-            spin_then_wait(&ports.cmd_listener, spin_ns, POLL, || {
+            spin_then_wait(cmd_listener, spin_ns, POLL, || {
                 if let Some(c) = newest_valid(&ports.cmd_sub, limits, diag, mon)? {
                     if c.answers_seq == seq {
                         answer = Some(c);

@@ -2,9 +2,15 @@
 //!
 //! Publishes π̂(0) at start (answers_seq 0, history 1 so a late controller gets it), then for
 //! every signals message of period k publishes π̂_{k+1} (answers_seq = the sample's seq) and
-//! notifies. Signals arrive through a queue of depth 8, so a short stall loses none. A host
-//! stall (the estimator woke more than T after the signals were sent) within
-//! `runtime.host_stall_ride_through_s` is counted, its late estimates are not misses.
+//! notifies. Signals arrive through a queue of depth 8, so a short stall loses none.
+//!
+//! When it runs: in simulated time on the signals' event (the controller waits for the
+//! answer); in real time on its own absolute timer at t_k + `runtime.estimator_offset_s` on
+//! the plant's grid (read off the signals' stamps), after the latch t_k + d by which the
+//! controller's signals of period k are out, so the controller notifies nobody on its path
+//! (the estimator opens no listener). A host stall (the estimator woke more than T behind its
+//! own instant) within `runtime.host_stall_ride_through_s` is counted, its late estimates are
+//! not misses.
 
 use super::{core_err, Context, Mode, ServiceArgs, ServiceError};
 use crate::plausible::{self, LastSignals};
@@ -12,7 +18,7 @@ use crate::throttle::Throttle;
 use core::time::Duration;
 use hfpc_bus::safety::{SafetyEvents, SafetyRequest};
 use hfpc_bus::*;
-use hfpc_rt::{monotonic_ns, signals, DeadlineMonitor};
+use hfpc_rt::{monotonic_ns, signals, sleep_until_ns, DeadlineMonitor};
 
 const POLL: Duration = Duration::from_millis(50);
 
@@ -43,13 +49,20 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     )?;
     let sig_event = open_event(&cx.node, &cx.names.adaptation_signals())?;
     let sig_sub = create_subscriber_with_buffer(&sig_service, SIGNALS_QUEUE_DEPTH)?;
-    let sig_listener = create_listener(&sig_event)?;
+    let lockstep = cx.args.mode == Mode::Lockstep;
+    let mut waker = if lockstep {
+        Waker::Event(Box::new(create_listener(&sig_event)?))
+    } else {
+        Waker::Timer(OwnTimer::new(
+            cx.period_ns,
+            hfpc_rt::s_to_ns(cx.cfg.estimator_offset_s()),
+        ))
+    };
     let est_service = open_latest::<ParameterEstimate>(&cx.node, &cx.names.parameter_estimate())?;
     let est_event = open_event(&cx.node, &cx.names.parameter_estimate())?;
     let est_pub = create_publisher(&est_service, Role::Estimator)?;
     let est_notifier = create_notifier(&est_event)?;
     let safety = SafetyEvents::open(&cx.node, &cx.names)?;
-    let lockstep = cx.args.mode == Mode::Lockstep;
 
     let mut mon = DeadlineMonitor::with_ride_through(
         cx.period_ns,
@@ -82,7 +95,14 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let mut sim_s = 0.0;
     let mut out = [0.0; MAX_BASE_PARAMS];
     while !signals::termination_requested() {
-        wait_event(&sig_listener, POLL)?;
+        // Real time: the lateness of this wakeup behind the instant the timer set.
+        let timer_late_ns = match &mut waker {
+            Waker::Event(listener) => {
+                wait_event(listener, POLL)?;
+                None
+            }
+            Waker::Timer(timer) => Some(timer.wait()),
+        };
         match safety.poll()? {
             Some(SafetyRequest::Estop) => {
                 cx.diag.latch(FAULT_ESTOP, "e-stop: adaptation held");
@@ -156,10 +176,11 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                     .stale_inputs
                     .saturating_add(s.answers_seq - last_answered - 1);
             }
-            let late_ns = woke.saturating_sub(s.header.sent_ns);
+            // Its own lateness: behind its timer's instant (real time), behind the signals'
+            // send (on the event). More than T behind is a host stall (hfpc_rt::stall); within
+            // the bound its late estimates are not misses.
+            let late_ns = timer_late_ns.unwrap_or_else(|| woke.saturating_sub(s.header.sent_ns));
             mon.wakeup(late_ns);
-            // Its own lateness: it should run when the signals are sent. More than T behind is
-            // a host stall (hfpc_rt::stall); within the bound its late estimates are not misses.
             let stalled = !lockstep && mon.stalls.observe(late_ns).excused();
             // E-stopped: π̂ is held. The controller sends no signals while stopped, but these
             // may have left before it saw the stop: they are answered with the held π̂, not
@@ -181,6 +202,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 received_ns: woke,
                 stamp_ns: s.header.stamp_ns,
             };
+            if let Waker::Timer(timer) = &mut waker {
+                timer.follow(s.header.stamp_ns);
+            }
             sim_s = s.header.sim_time_s;
             seq += 1;
             let now = monotonic_ns();
@@ -236,5 +260,83 @@ impl Default for RefusalLogs {
             implausible: Throttle::refusals(),
             update: Throttle::refusals(),
         }
+    }
+}
+
+/// What wakes the estimator: the signals' event (simulated time) or its own timer (real time).
+enum Waker {
+    /// Boxed at start (an iceoryx2 listener is 1.4 kB, the timer 32 B).
+    Event(Box<Listener>),
+    Timer(OwnTimer),
+}
+
+/// The estimator's own absolute timer at t_k + offset on the plant's grid, t_k read off the
+/// stamp of the last signals integrated (the plant's scheduled sampling instant). Without a
+/// grid (no signals yet) it polls every T/4.
+#[derive(Debug)]
+struct OwnTimer {
+    period_ns: u64,
+    offset_ns: u64,
+    /// The stamp t_k of the last signals followed.
+    grid_ns: Option<u64>,
+}
+
+impl OwnTimer {
+    fn new(period_ns: u64, offset_ns: u64) -> Self {
+        OwnTimer {
+            period_ns: period_ns.max(1),
+            offset_ns,
+            grid_ns: None,
+        }
+    }
+
+    /// Follow the grid of signals stamped `stamp_ns`.
+    fn follow(&mut self, stamp_ns: u64) {
+        self.grid_ns = Some(stamp_ns);
+    }
+
+    /// The first instant t_j + offset on the grid after `now_ns` (`now_ns` + T/4 without one).
+    fn next_after(&self, now_ns: u64) -> u64 {
+        let Some(t_k) = self.grid_ns else {
+            return now_ns.saturating_add(self.period_ns / 4);
+        };
+        let first = t_k.saturating_add(self.offset_ns);
+        if now_ns < first {
+            return first;
+        }
+        let periods = (now_ns - first) / self.period_ns + 1;
+        first.saturating_add(periods.saturating_mul(self.period_ns))
+    }
+
+    /// Sleep until the next instant; returns how late the wakeup was behind it.
+    fn wait(&mut self) -> u64 {
+        let at = self.next_after(monotonic_ns());
+        sleep_until_ns(at);
+        monotonic_ns().saturating_sub(at)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::OwnTimer;
+
+    const T: u64 = 1_000_000;
+
+    #[test]
+    fn the_timer_wakes_at_the_offset_of_the_next_period_on_the_plants_grid() {
+        let mut timer = OwnTimer::new(T, 700_000);
+        // No grid yet: a poll every T/4.
+        assert_eq!(timer.next_after(5_000_000), 5_250_000);
+        timer.follow(10_000_000);
+        // Signals of t_k taken before t_k + offset: woken at t_k + offset.
+        assert_eq!(timer.next_after(10_300_000), 10_700_000);
+        // Processed at t_k + offset: the next one is t_{k+1} + offset.
+        assert_eq!(timer.next_after(10_700_000), 11_700_000);
+        assert_eq!(timer.next_after(10_700_001), 11_700_000);
+        // No signals for a while (the controller missed latches, a stall): still on the grid.
+        assert_eq!(timer.next_after(13_950_000), 14_700_000);
+        // A new plant on a shifted grid.
+        timer.follow(20_250_000);
+        assert_eq!(timer.next_after(20_960_000), 21_950_000);
     }
 }
