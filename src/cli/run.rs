@@ -27,6 +27,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
 use std::time::Duration;
 
+/// How long the estimator may take, after the plant and the controller are done, to report
+/// `finished` (ns): a few periods of its own timer.
+const ESTIMATOR_GRACE_NS: u64 = 100_000_000;
+
 /// Arguments of `hfpc run`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
@@ -624,6 +628,8 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
         Mode::Lockstep => 120.0 + 60.0 * duration_s,
     };
     let mut last_print = 0_u64;
+    // When the plant and the controller had both reported `finished` (or a fault).
+    let mut ended_at: Option<u64> = None;
     use std::io::IsTerminal as _;
     let tty = std::io::stderr().is_terminal();
     let print_every_ns = if tty { 250_000_000 } else { 2_000_000_000 };
@@ -641,7 +647,16 @@ fn supervise(daemons: &mut [Daemon], a: &RunArgs, duration_s: f64) -> Result<(),
                     )
             })
         };
-        if done(Role::Plant) && done(Role::Controller) {
+        // The estimator answers the last signals at its own offset within the period (real
+        // time) or on their event: it gets a short grace to report `finished` too before all
+        // are stopped (no signals follow a last command that missed its latch, so it may not).
+        let estimator_done = done(Role::Estimator)
+            || !daemons.iter().any(|d| d.role == Role::Estimator)
+            || ended_at.is_some_and(|t| monotonic_ns().saturating_sub(t) > ESTIMATOR_GRACE_NS);
+        if done(Role::Plant) && done(Role::Controller) && ended_at.is_none() {
+            ended_at = Some(monotonic_ns());
+        }
+        if ended_at.is_some() && estimator_done {
             if !a.quiet && tty {
                 eprintln!();
             }
