@@ -54,6 +54,10 @@ pub struct Data {
     pub vf: Vec<Motion>,
     /// Regressor scratch: ten force columns.
     pub reg_cols: [Force; 10],
+    /// Regressor scratch: the mass and first-moment force columns, component-wise (6 × 4n).
+    pub(crate) reg_full: Vec<f64>,
+    /// Regressor scratch: the rotational-inertia moment columns, component-wise (3 × 6n).
+    pub(crate) reg_moment: Vec<f64>,
     /// Joint torques from [`super::rnea`] (n).
     pub tau: DVector<f64>,
     /// Joint accelerations from [`super::aba`] (n).
@@ -98,6 +102,8 @@ impl Data {
             df: vec![Force::ZERO; n],
             vf: vec![Motion::ZERO; n],
             reg_cols: [Force::ZERO; 10],
+            reg_full: vec![0.0; 24 * n],
+            reg_moment: vec![0.0; 18 * n],
             tau: DVector::zeros(n),
             ddq: DVector::zeros(n),
             m: DMatrix::zeros(n, n),

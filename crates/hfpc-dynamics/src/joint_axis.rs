@@ -13,7 +13,7 @@ use hfpc_model::{Force, Inertia, JointKind, Model, Motion, Se3};
 
 /// The other two indices of `k` in cyclic order (u, v): e_u × e_v = e_k.
 #[inline]
-fn others(k: usize) -> (usize, usize) {
+pub(crate) fn others(k: usize) -> (usize, usize) {
     match k {
         0 => (1, 2),
         1 => (2, 0),
@@ -55,6 +55,40 @@ pub(crate) fn subspace_dot(model: &Model, k: usize, f: &Force) -> f64 {
         (JointKind::Revolute, None) => j.axis.dot(&f.ang),
         (JointKind::Prismatic, None) => j.axis.dot(&f.lin),
     }
+}
+
+/// `S_kᵀ (X* f)` (`subspace_dot` of `Se3::act_force`) where only that value is needed — the
+/// last step of carrying a force to the root body: for a revolute joint about s e_c,
+/// s (R f_ang + p × R f_lin)_c needs rows a, b of R f_lin and row c of R f_ang ((a, b, c)
+/// cyclic); for a prismatic one s (R f_lin)_c. Each row is rounded as nalgebra's 3×3 product
+/// rounds it, (r_0 x_0 + r_1 x_1) + r_2 x_2, and the cross product's component as
+/// `Vector3::cross`, so the value is bit for bit that of the full transform.
+#[inline]
+pub(crate) fn subspace_dot_act_force(model: &Model, k: usize, x: &Se3, f: &Force) -> f64 {
+    let j = &model.joints[k];
+    match (j.kind, j.aligned_axis) {
+        (JointKind::Revolute, Some((0, s))) => s * revolute_pick::<0, 1, 2>(x, f),
+        (JointKind::Revolute, Some((1, s))) => s * revolute_pick::<1, 2, 0>(x, f),
+        (JointKind::Revolute, Some((2, s))) => s * revolute_pick::<2, 0, 1>(x, f),
+        (JointKind::Prismatic, Some((c, s))) => s * rot_row(x, c, &f.lin),
+        _ => subspace_dot(model, k, &x.act_force(f)),
+    }
+}
+
+/// Row `i` of `R v`, rounded as nalgebra's 3×3 product.
+#[inline(always)]
+fn rot_row(x: &Se3, i: usize, v: &Vector3<f64>) -> f64 {
+    let r = &x.rot;
+    r[(i, 0)] * v[0] + r[(i, 1)] * v[1] + r[(i, 2)] * v[2]
+}
+
+/// `(R f_ang + p × R f_lin)_C` for the cyclic triple (C, A, B), the indices known at compile
+/// time.
+#[inline(always)]
+fn revolute_pick<const C: usize, const A: usize, const B: usize>(x: &Se3, f: &Force) -> f64 {
+    let (ma, mb) = (rot_row(x, A, &f.lin), rot_row(x, B, &f.lin));
+    let nc = rot_row(x, C, &f.ang);
+    nc + (x.trans[A] * mb - x.trans[B] * ma)
 }
 
 /// `I S_i` for joint `i` and an inertia about the body origin: `(a × h, I_O a)` for a rotation
@@ -252,6 +286,15 @@ mod tests {
                     };
                     let u: f64 = rng.gen_range(-3.0..3.0);
                     assert!(same(subspace_dot(&model, 0, &f), s.dot(&f)));
+                    let x = Se3::new(
+                        axis_angle(&r3(&mut rng).normalize(), rng.gen_range(-3.0..3.0)),
+                        r3(&mut rng),
+                    );
+                    assert_eq!(
+                        subspace_dot_act_force(&model, 0, &x, &f).to_bits(),
+                        subspace_dot(&model, 0, &x.act_force(&f)).to_bits(),
+                        "{kind} {axis}"
+                    );
                     let y = Inertia {
                         mass: 2.5,
                         h: r3(&mut rng),
