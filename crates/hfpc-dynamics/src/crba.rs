@@ -13,13 +13,14 @@ use nalgebra::{DMatrix, DVector};
 
 use super::data::Data;
 use super::joint_axis::{inertia_times_subspace, subspace_dot, subspace_dot_act_force};
-use super::kinematics::update_placements;
+use super::kinematics::update_joint_placements;
 use hfpc_model::Model;
 
-/// D(q), full symmetric, stored in `data.m`.
+/// D(q), full symmetric, stored in `data.m`. Updates the joint placements `data.li_m_i`
+/// only (`data.o_m_i` is not needed and not updated, as in Pinocchio's LOCAL `crba`).
 pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>) -> &'a DMatrix<f64> {
     super::data::check_len(model, q, "q");
-    update_placements(model, data, q);
+    update_joint_placements(model, data, q);
     let n = model.nv();
     data.ycrb[..n].copy_from_slice(&model.inertias[..n]);
     for i in (0..n).rev() {

@@ -74,6 +74,9 @@ pub struct Data {
     /// ([`super::kinematics::update_placements`]); valid only while `placements_valid`.
     placements_q: Vec<u64>,
     placements_valid: bool,
+    /// Whether `o_m_i` also holds the placements of `placements_q` (CRBA and the regressor
+    /// need only `li_m_i`, as Pinocchio's LOCAL `crba`, and leave `o_m_i` stale).
+    world_valid: bool,
 }
 
 impl Data {
@@ -112,6 +115,7 @@ impl Data {
             zeros: DVector::zeros(n),
             placements_q: vec![0; n],
             placements_valid: false,
+            world_valid: false,
         }
     }
 
@@ -121,7 +125,7 @@ impl Data {
         self.placements_valid = false;
     }
 
-    /// True when `li_m_i`/`o_m_i` hold the placements of exactly (bit for bit) this `q`.
+    /// True when `li_m_i` holds the placements of exactly (bit for bit) this `q`.
     #[inline]
     pub(crate) fn placements_are_for(&self, q: &DVector<f64>) -> bool {
         self.placements_valid
@@ -130,13 +134,26 @@ impl Data {
                 .all(|(a, b)| a.to_bits() == *b)
     }
 
-    /// Record that `li_m_i`/`o_m_i` now hold the placements of `q`.
+    /// Record that `li_m_i` (and `o_m_i` when `world`) now hold the placements of `q`.
     #[inline]
-    pub(crate) fn set_placements_for(&mut self, q: &DVector<f64>) {
+    pub(crate) fn set_placements_for(&mut self, q: &DVector<f64>, world: bool) {
         for (k, a) in self.placements_q.iter_mut().zip(q.iter()) {
             *k = a.to_bits();
         }
         self.placements_valid = true;
+        self.world_valid = world;
+    }
+
+    /// True when `o_m_i` holds the world placements of the q that `li_m_i` is for.
+    #[inline]
+    pub(crate) fn world_placements_valid(&self) -> bool {
+        self.world_valid
+    }
+
+    /// Record that `o_m_i` now holds the world placements of the cached q.
+    #[inline]
+    pub(crate) fn set_world_placements_valid(&mut self) {
+        self.world_valid = true;
     }
 }
 

@@ -201,7 +201,7 @@ pub(crate) fn add_subspace(model: &Model, i: usize, u: f64, m: &mut Motion) {
 /// `spatial::axis_angle` (Rodrigues, I + [a]× sin + [a]×²(1 − cos)) rounds them to —
 /// 1 − (1 − cos) on the two diagonal entries off the axis, ±sin off the diagonal — and the
 /// composition mixes two columns of the placement instead of a 3×3 product.
-#[inline]
+#[inline(always)]
 pub(crate) fn joint_placement(model: &Model, i: usize, qi: f64) -> Se3 {
     let j = &model.joints[i];
     match (j.kind, j.aligned_axis) {

@@ -21,6 +21,9 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &DVector<f64>) {
 #[inline]
 pub(crate) fn update_placements(model: &Model, data: &mut Data, q: &DVector<f64>) {
     if data.placements_are_for(q) {
+        if !data.world_placements_valid() {
+            compose_world_placements(model, data);
+        }
         return;
     }
     for i in 0..model.nv() {
@@ -31,7 +34,35 @@ pub(crate) fn update_placements(model: &Model, data: &mut Data, q: &DVector<f64>
             None => li,
         };
     }
-    data.set_placements_for(q);
+    data.set_placements_for(q, true);
+}
+
+/// `o_m_i` from `li_m_i` when `li_m_i` is for the q asked (left by
+/// [`update_joint_placements`]).
+#[cold]
+#[inline(never)]
+fn compose_world_placements(model: &Model, data: &mut Data) {
+    for i in 0..model.nv() {
+        data.o_m_i[i] = match model.joints[i].parent {
+            Some(p) => data.o_m_i[p].compose(&data.li_m_i[i]),
+            None => data.li_m_i[i],
+        };
+    }
+    data.set_world_placements_valid();
+}
+
+/// `li_m_i` only (the recursions in body frames — CRBA, the regressor — need no world
+/// placement, as Pinocchio's LOCAL `crba`): `o_m_i` is left stale and recomposed from
+/// `li_m_i` by the next [`update_placements`] at the same q, to the same values.
+#[inline]
+pub(crate) fn update_joint_placements(model: &Model, data: &mut Data, q: &DVector<f64>) {
+    if data.placements_are_for(q) {
+        return;
+    }
+    for i in 0..model.nv() {
+        data.li_m_i[i] = joint_placement(model, i, q[i]);
+    }
+    data.set_placements_for(q, false);
 }
 
 /// Forward kinematics plus body velocities `v` (body frame) and their world versions `v_w`,
@@ -119,6 +150,18 @@ mod tests {
                 joint_torque_regressor(&model, &mut data, q, &qd, &qdd),
                 joint_torque_regressor(&model, &mut fresh, q, &qd, &qdd)
             );
+        }
+        // CRBA and the regressor update the joint placements only; the next forward
+        // kinematics at the same q composes the world placements to the fresh values.
+        for q in [&qa, &qb, &qb, &qa] {
+            crba(&model, &mut data, q);
+            forward_kinematics(&model, &mut data, q);
+            let mut fresh = Data::new(&model);
+            forward_kinematics(&model, &mut fresh, q);
+            assert_eq!(data.o_m_i, fresh.o_m_i);
+            joint_torque_regressor(&model, &mut data, q, &qd, &qdd);
+            forward_kinematics(&model, &mut data, q);
+            assert_eq!(data.o_m_i, fresh.o_m_i);
         }
         // Writing a placement by hand and invalidating forces a recomputation.
         forward_kinematics(&model, &mut data, &qa);

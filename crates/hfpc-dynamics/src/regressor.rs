@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 use super::data::Data;
-use super::rnea::forward_pass;
+use super::rnea::forward_pass_joint_placements;
 use hfpc_model::spatial::skew;
 use hfpc_model::{Force, JointKind, Model, Motion, Se3};
 
@@ -255,7 +255,8 @@ fn propagate_column(
     }
 }
 
-/// Y(q, q̇, q̈) (n × 10n), stored in `data.regressor`.
+/// Y(q, q̇, q̈) (n × 10n), stored in `data.regressor`. Updates the joint placements
+/// `data.li_m_i` and not the world placements `data.o_m_i` (not needed).
 pub fn joint_torque_regressor<'a>(
     model: &Model,
     data: &'a mut Data,
@@ -266,7 +267,7 @@ pub fn joint_torque_regressor<'a>(
     super::data::check_len(model, q, "q");
     super::data::check_len(model, qd, "qd");
     super::data::check_len(model, qdd, "qdd");
-    forward_pass(model, data, q, qd, qdd, true);
+    forward_pass_joint_placements(model, data, q, qd, qdd, true);
     let mut y = std::mem::take(&mut data.regressor);
     y.fill(0.0);
     if is_serial_chain(model) {
@@ -469,7 +470,7 @@ pub(crate) fn joint_torque_regressor_columns(
         columns.len(),
         "one output column per selected column"
     );
-    forward_pass(model, data, q, qd, qdd, true);
+    forward_pass_joint_placements(model, data, q, qd, qdd, true);
     out.fill(0.0);
     let mut cols = data.reg_cols;
     let mut body_done = usize::MAX;
@@ -612,7 +613,7 @@ mod selected_columns_tests {
                 let mut r = || DVector::from_fn(n, |_, _| rng.gen_range(-3.0..3.0));
                 let (q, qd, qdd) = (r(), r(), r());
                 let ya = joint_torque_regressor(&model, &mut a, &q, &qd, &qdd).clone();
-                forward_pass(&model, &mut b, &q, &qd, &qdd, true);
+                forward_pass_joint_placements(&model, &mut b, &q, &qd, &qdd, true);
                 let mut yb = DMatrix::zeros(n, 10 * n);
                 regressor_tree(&model, &mut b, &mut yb);
                 for (x, y) in ya.iter().zip(yb.iter()) {

@@ -5,7 +5,7 @@ use nalgebra::DVector;
 
 use super::data::{check_len, Data};
 use super::joint_axis::{add_subspace, motion_cross_subspace, subspace_dot};
-use super::kinematics::update_placements;
+use super::kinematics::{update_joint_placements, update_placements};
 use hfpc_model::{Model, Motion};
 
 /// Forward pass of body velocities/accelerations (body frame). `with_gravity`: the base
@@ -19,12 +19,39 @@ pub(crate) fn forward_pass(
     qdd: &DVector<f64>,
     with_gravity: bool,
 ) {
+    update_placements(model, data, q);
+    forward_pass_local(model, data, qd, qdd, with_gravity);
+}
+
+/// [`forward_pass`] with the joint placements only (`data.o_m_i` not updated): for the
+/// recursions in body frames (the regressor).
+#[inline]
+pub(crate) fn forward_pass_joint_placements(
+    model: &Model,
+    data: &mut Data,
+    q: &DVector<f64>,
+    qd: &DVector<f64>,
+    qdd: &DVector<f64>,
+    with_gravity: bool,
+) {
+    update_joint_placements(model, data, q);
+    forward_pass_local(model, data, qd, qdd, with_gravity);
+}
+
+/// The velocity and acceleration recursion of [`forward_pass`] from `data.li_m_i`.
+#[inline]
+fn forward_pass_local(
+    model: &Model,
+    data: &mut Data,
+    qd: &DVector<f64>,
+    qdd: &DVector<f64>,
+    with_gravity: bool,
+) {
     let a0 = if with_gravity {
         Motion::new(-model.gravity, nalgebra::Vector3::zeros())
     } else {
         Motion::ZERO
     };
-    update_placements(model, data, q);
     for i in 0..model.nv() {
         let li = data.li_m_i[i];
         let (vp, ap) = match model.joints[i].parent {
