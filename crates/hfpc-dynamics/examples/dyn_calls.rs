@@ -1,7 +1,8 @@
 //! Fixed sequence of dynamics calls for instruction counting (`valgrind --tool=callgrind`):
 //! `dyn_calls ALG ROBOT CALLS` runs CALLS calls of ALG (`crba`, `regressor`, `fk`) on ROBOT
-//! (`paper4dof-3dof`, `paper4dof`, `arm6dof`, `arm7dof`, `ur5`, `panda`), call k on the k mod 16
-//! state of a fixed random sequence, as `benches/dynamics.rs` does.
+//! (`paper4dof-3dof`, `paper4dof`, `arm6dof`, `arm7dof`, `ur5`, `panda`), call k on state
+//! k mod 16 of a fixed random sequence (q, q̇, q̈ uniform in ±2), so that, as in
+//! `benches/dynamics.rs`, the placement cache never serves a call.
 
 use std::hint::black_box;
 

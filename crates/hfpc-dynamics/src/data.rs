@@ -11,7 +11,8 @@ use hfpc_model::{Force, Inertia, JointKind, Model, Motion, Se3};
 pub struct Data {
     /// Placement of body `i` in its parent body (`joints[i].placement · exp(S q_i)`).
     pub li_m_i: Vec<Se3>,
-    /// Placement of body `i` in the world.
+    /// Placement of body `i` in the world (from forward kinematics and the algorithms that run
+    /// it; [`super::crba`] and [`super::joint_torque_regressor`] need and update `li_m_i` only).
     pub o_m_i: Vec<Se3>,
     /// Body spatial velocities, body frame.
     pub v: Vec<Motion>,
