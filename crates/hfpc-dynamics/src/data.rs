@@ -11,7 +11,8 @@ use hfpc_model::{Force, Inertia, JointKind, Model, Motion, Se3};
 pub struct Data {
     /// Placement of body `i` in its parent body (`joints[i].placement · exp(S q_i)`).
     pub li_m_i: Vec<Se3>,
-    /// Placement of body `i` in the world.
+    /// Placement of body `i` in the world (from forward kinematics and the algorithms that run
+    /// it; [`super::crba`] and [`super::joint_torque_regressor`] need and update `li_m_i` only).
     pub o_m_i: Vec<Se3>,
     /// Body spatial velocities, body frame.
     pub v: Vec<Motion>,
@@ -54,6 +55,10 @@ pub struct Data {
     pub vf: Vec<Motion>,
     /// Regressor scratch: ten force columns.
     pub reg_cols: [Force; 10],
+    /// Regressor scratch: the mass and first-moment force columns, component-wise (6 × 4n).
+    pub(crate) reg_full: Vec<f64>,
+    /// Regressor scratch: the rotational-inertia moment columns, component-wise (3 × 6n).
+    pub(crate) reg_moment: Vec<f64>,
     /// Joint torques from [`super::rnea`] (n).
     pub tau: DVector<f64>,
     /// Joint accelerations from [`super::aba`] (n).
@@ -70,6 +75,9 @@ pub struct Data {
     /// ([`super::kinematics::update_placements`]); valid only while `placements_valid`.
     placements_q: Vec<u64>,
     placements_valid: bool,
+    /// Whether `o_m_i` also holds the placements of `placements_q` (CRBA and the regressor
+    /// need only `li_m_i`, as Pinocchio's LOCAL `crba`, and leave `o_m_i` stale).
+    world_valid: bool,
 }
 
 impl Data {
@@ -98,6 +106,8 @@ impl Data {
             df: vec![Force::ZERO; n],
             vf: vec![Motion::ZERO; n],
             reg_cols: [Force::ZERO; 10],
+            reg_full: vec![0.0; 24 * n],
+            reg_moment: vec![0.0; 18 * n],
             tau: DVector::zeros(n),
             ddq: DVector::zeros(n),
             m: DMatrix::zeros(n, n),
@@ -106,6 +116,7 @@ impl Data {
             zeros: DVector::zeros(n),
             placements_q: vec![0; n],
             placements_valid: false,
+            world_valid: false,
         }
     }
 
@@ -115,7 +126,7 @@ impl Data {
         self.placements_valid = false;
     }
 
-    /// True when `li_m_i`/`o_m_i` hold the placements of exactly (bit for bit) this `q`.
+    /// True when `li_m_i` holds the placements of exactly (bit for bit) this `q`.
     #[inline]
     pub(crate) fn placements_are_for(&self, q: &DVector<f64>) -> bool {
         self.placements_valid
@@ -124,13 +135,26 @@ impl Data {
                 .all(|(a, b)| a.to_bits() == *b)
     }
 
-    /// Record that `li_m_i`/`o_m_i` now hold the placements of `q`.
+    /// Record that `li_m_i` (and `o_m_i` when `world`) now hold the placements of `q`.
     #[inline]
-    pub(crate) fn set_placements_for(&mut self, q: &DVector<f64>) {
+    pub(crate) fn set_placements_for(&mut self, q: &DVector<f64>, world: bool) {
         for (k, a) in self.placements_q.iter_mut().zip(q.iter()) {
             *k = a.to_bits();
         }
         self.placements_valid = true;
+        self.world_valid = world;
+    }
+
+    /// True when `o_m_i` holds the world placements of the q that `li_m_i` is for.
+    #[inline]
+    pub(crate) fn world_placements_valid(&self) -> bool {
+        self.world_valid
+    }
+
+    /// Record that `o_m_i` now holds the world placements of the cached q.
+    #[inline]
+    pub(crate) fn set_world_placements_valid(&mut self) {
+        self.world_valid = true;
     }
 }
 
