@@ -6,6 +6,18 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
+/// Where [`ArmDynamics::mass_nonlinear_tool`] writes the tool point: the outputs of
+/// [`ArmDynamics::tool_point`].
+#[derive(Debug)]
+pub struct ToolPointOut<'a> {
+    /// Tool point p(q) (world).
+    pub p: &'a mut Vector3<f64>,
+    /// Linear Jacobian J_v(q) (3×n, world axes).
+    pub jv: &'a mut DMatrix<f64>,
+    /// J̇_v(q, q̇) q̇ (world axes).
+    pub jv_dot_qd: &'a mut Vector3<f64>,
+}
+
 /// What the plant, controllers and estimator need to know of an arm.
 ///
 /// Shapes: `q`, `qd`, `qdd` have length `n`; `d` is n×n; `jv`, `jv_dot` are 3×n;
@@ -33,6 +45,26 @@ pub trait ArmDynamics {
         jv: &mut DMatrix<f64>,
         jv_dot_qd: &mut Vector3<f64>,
     );
+
+    /// D(q) and h(q, q̇) and, if `tool` is given, the tool point at the same state: the values
+    /// of [`Self::mass_matrix`], [`Self::nonlinear_effects`] and [`Self::tool_point`], in one
+    /// call so that an implementation can share the work of one state between them (the
+    /// joint placements, the body velocities of the Newton–Euler forward pass). The plant
+    /// evaluates all three at every RK4 stage.
+    fn mass_nonlinear_tool(
+        &mut self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        d: &mut DMatrix<f64>,
+        h: &mut DVector<f64>,
+        tool: Option<ToolPointOut<'_>>,
+    ) {
+        self.mass_matrix(q, d);
+        self.nonlinear_effects(q, qd, h);
+        if let Some(t) = tool {
+            self.tool_point(q, qd, t.p, t.jv, t.jv_dot_qd);
+        }
+    }
 
     /// Time derivative of the tool point's linear Jacobian, J̇_v(q, q̇) (3×n).
     fn tool_jacobian_derivative(

@@ -4,13 +4,16 @@ use std::path::Path;
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
-use super::arm::ArmDynamics;
+use super::arm::{ArmDynamics, ToolPointOut};
 use super::base_params::{BaseParameters, NamedBaseParameters};
 use super::crba;
 use super::data::Data;
 use super::derivatives::{frame_acceleration_directional_derivative, rnea_directional_derivative};
 use super::jacobian::frame_jacobian_time_variation_from_data;
-use super::kinematics::{forward_kinematics_velocity, frame_body_velocity_world, frame_placement};
+use super::kinematics::{
+    forward_kinematics_velocity, frame_body_velocity_world, frame_placement,
+    world_motions_from_body_velocities,
+};
 use super::regressor::joint_torque_regressor_columns;
 use hfpc_model::{load_urdf, FrameId, Inertia, JointLock, Model, ModelError, NamedBaseParamsSpec};
 
@@ -187,6 +190,43 @@ impl Arm {
         self.est_valid = true;
     }
 
+    /// p, J_v and J̇_v q̇ of the tool from the world placements, the world joint axes `s_w`,
+    /// their rates `sdot_w` and the world velocity `v_w` of the tool's chain: the linear rows
+    /// of frame_jacobian_from_data and of J̇ q̇ from frame_jacobian_time_variation_from_data,
+    /// written directly: the same operations per column, and J̇ q̇ summed over the columns in
+    /// ascending order as a matrix–vector product does (the columns off the tool's chain are
+    /// zero).
+    fn tool_point_from_world_axes(
+        &self,
+        qd: &DVector<f64>,
+        p: &mut Vector3<f64>,
+        jv: &mut DMatrix<f64>,
+        jv_dot_qd: &mut Vector3<f64>,
+    ) {
+        let tool_p = frame_placement(&self.model, &self.data, self.tool).trans;
+        let pd =
+            frame_body_velocity_world(&self.model, &self.data, self.tool).point_velocity(&tool_p);
+        *p = tool_p;
+        assert_eq!(jv.nrows(), 3, "J_v has 3 rows");
+        // Column-major 3×n: column k at 3k.
+        let jv = jv.as_mut_slice();
+        jv.fill(0.0);
+        let mut acc: Option<Vector3<f64>> = None;
+        for &k in &self.tool_chain {
+            let s = self.data.s_w[k];
+            let sd = self.data.sdot_w[k];
+            let lin = s.point_velocity(&tool_p);
+            jv[3 * k..3 * k + 3].copy_from_slice(lin.as_slice());
+            let jd = sd.lin + sd.ang.cross(&tool_p) + s.ang.cross(&pd);
+            let term = jd * qd[k];
+            acc = Some(match acc {
+                Some(a) => term + a,
+                None => term,
+            });
+        }
+        *jv_dot_qd = acc.unwrap_or_else(Vector3::zeros);
+    }
+
     /// Names of the regressor's columns.
     pub fn base_param_names(&self) -> Vec<String> {
         match &self.named {
@@ -225,32 +265,31 @@ impl ArmDynamics for Arm {
         jv: &mut DMatrix<f64>,
         jv_dot_qd: &mut Vector3<f64>,
     ) {
-        // The linear rows of frame_jacobian_from_data and of J̇ q̇ from
-        // frame_jacobian_time_variation_from_data, written directly: the same operations per
-        // column, and J̇ q̇ summed over the columns in ascending order as a matrix–vector
-        // product does (the columns off the tool's chain are zero).
         forward_kinematics_velocity(&self.model, &mut self.data, q, qd);
-        let tool_p = frame_placement(&self.model, &self.data, self.tool).trans;
-        let pd =
-            frame_body_velocity_world(&self.model, &self.data, self.tool).point_velocity(&tool_p);
-        *p = tool_p;
-        jv.fill(0.0);
-        let mut acc: Option<Vector3<f64>> = None;
-        for &k in &self.tool_chain {
-            let s = self.data.s_w[k];
-            let sd = self.data.sdot_w[k];
-            let lin = s.point_velocity(&tool_p);
-            for r in 0..3 {
-                jv[(r, k)] = lin[r];
-            }
-            let jd = sd.lin + sd.ang.cross(&tool_p) + s.ang.cross(&pd);
-            let term = jd * qd[k];
-            acc = Some(match acc {
-                Some(a) => term + a,
-                None => term,
-            });
+        self.tool_point_from_world_axes(qd, p, jv, jv_dot_qd);
+    }
+
+    fn mass_nonlinear_tool(
+        &mut self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        d: &mut DMatrix<f64>,
+        h: &mut DVector<f64>,
+        tool: Option<ToolPointOut<'_>>,
+    ) {
+        // Plain slice copies (the shapes are n×n and n).
+        d.as_mut_slice()
+            .copy_from_slice(crba(&self.model, &mut self.data, q).as_slice());
+        h.as_mut_slice().copy_from_slice(
+            super::nonlinear_effects(&self.model, &mut self.data, q, qd).as_slice(),
+        );
+        if let Some(t) = tool {
+            // The Newton–Euler forward pass of h left the body velocities of (q, q̇) in
+            // `data.v` and the placements of q in `data.o_m_i`: only the world axes of the
+            // tool's chain remain to be computed (not the velocity recursion again).
+            world_motions_from_body_velocities(&self.model, &mut self.data, &self.tool_chain);
+            self.tool_point_from_world_axes(qd, t.p, t.jv, t.jv_dot_qd);
         }
-        *jv_dot_qd = acc.unwrap_or_else(Vector3::zeros);
     }
 
     fn tool_jacobian_derivative(
@@ -387,6 +426,65 @@ mod tests {
             assert_eq!(jv, j.rows(0, 3).into_owned(), "{urdf}");
             assert_eq!(jdq, expect, "{urdf}");
             assert_eq!(p, frame_placement(model, data, tool).trans);
+        }
+    }
+
+    /// `mass_nonlinear_tool` (the tool point from RNEA's body velocities) gives bit for bit
+    /// what `mass_matrix`, `nonlinear_effects` and `tool_point` give one by one, also when
+    /// the placements are cached from an earlier call at the same q.
+    #[test]
+    fn mass_nonlinear_tool_equals_the_separate_calls() {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots");
+        for (urdf, locks) in [
+            ("paper4dof.urdf", vec!["joint4=0".parse().unwrap()]),
+            ("arm7dof.urdf", vec![]),
+            ("panda.urdf", vec![]),
+        ] {
+            let load = || {
+                Arm::from_files(
+                    Path::new(&format!("{root}/{urdf}")),
+                    &locks,
+                    Some("tool_tip"),
+                    None,
+                )
+                .unwrap()
+            };
+            let (mut fused, mut separate) = (load(), load());
+            let n = fused.dof();
+            for k in 0..20 {
+                let t = k as f64;
+                let q = DVector::from_fn(n, |j, _| (0.7 * t + 1.3 * j as f64).sin() * 2.0);
+                let qd = DVector::from_fn(n, |j, _| (0.4 * t - 0.9 * j as f64).cos() * 3.0);
+                let (mut d, mut h) = (DMatrix::zeros(n, n), DVector::zeros(n));
+                let (mut p, mut jv, mut jdq) =
+                    (Vector3::zeros(), DMatrix::zeros(3, n), Vector3::zeros());
+                fused.mass_nonlinear_tool(
+                    &q,
+                    &qd,
+                    &mut d,
+                    &mut h,
+                    Some(ToolPointOut {
+                        p: &mut p,
+                        jv: &mut jv,
+                        jv_dot_qd: &mut jdq,
+                    }),
+                );
+                let (mut d0, mut h0) = (DMatrix::zeros(n, n), DVector::zeros(n));
+                let (mut p0, mut jv0, mut jdq0) =
+                    (Vector3::zeros(), DMatrix::zeros(3, n), Vector3::zeros());
+                separate.mass_matrix(&q, &mut d0);
+                separate.nonlinear_effects(&q, &qd, &mut h0);
+                separate.tool_point(&q, &qd, &mut p0, &mut jv0, &mut jdq0);
+                assert_eq!(d, d0, "{urdf} state {k}");
+                assert_eq!(h, h0, "{urdf} state {k}");
+                assert_eq!(p, p0, "{urdf} state {k}");
+                assert_eq!(jv, jv0, "{urdf} state {k}");
+                assert_eq!(jdq, jdq0, "{urdf} state {k}");
+                // Without the tool: D and h alone.
+                let (mut d1, mut h1) = (DMatrix::zeros(n, n), DVector::zeros(n));
+                fused.mass_nonlinear_tool(&q, &qd, &mut d1, &mut h1, None);
+                assert_eq!((d1, h1), (d0, h0), "{urdf} state {k}");
+            }
         }
     }
 }

@@ -61,6 +61,25 @@ pub fn forward_kinematics_velocity(
     }
 }
 
+/// The world quantities of [`forward_kinematics_velocity`] (`v_w`, `s_w`, `sdot_w`) for
+/// `bodies` only, from body velocities already in `data.v` and placements already in
+/// `data.o_m_i` — e.g. those RNEA's forward pass left at the same (q, q̇): its
+/// `v_i = X_i v_parent + S_i q̇_i` is the velocity recursion of the kinematics (S_i q̇_i added
+/// to the nonzero axis components only, which changes at most the sign of an exact zero).
+/// The same operations per body as [`forward_kinematics_velocity`], so the same values.
+#[inline]
+pub(crate) fn world_motions_from_body_velocities(model: &Model, data: &mut Data, bodies: &[usize]) {
+    for &i in bodies {
+        let s = motion_subspace(model, i);
+        let omi = data.o_m_i[i];
+        let vw = omi.act_motion(&data.v[i]);
+        let sw = omi.act_motion(&s);
+        data.v_w[i] = vw;
+        data.s_w[i] = sw;
+        data.sdot_w[i] = vw.cross_motion(&sw);
+    }
+}
+
 /// World placement of a frame, from the last [`forward_kinematics`].
 #[inline]
 pub fn frame_placement(model: &Model, data: &Data, frame: FrameId) -> Se3 {

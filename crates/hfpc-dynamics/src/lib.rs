@@ -21,7 +21,7 @@ mod regressor;
 mod rnea;
 
 pub use aba::aba;
-pub use arm::ArmDynamics;
+pub use arm::{ArmDynamics, ToolPointOut};
 pub use arm_model::Arm;
 pub use base_params::{BaseParameters, NamedBaseParameters, ReductionOptions};
 pub use coriolis::compute_coriolis_matrix;

@@ -29,7 +29,7 @@ pub use initial_state::{initial_state, solve_ik, IkSolution, InitialState, Initi
 pub use params::{ContactConfig, ContactModel, ScenarioConfig, ScenarioKind, SensorConfig};
 pub use sensors::{SensorModel, SensorReading};
 
-use hfpc_dynamics::ArmDynamics;
+use hfpc_dynamics::{ArmDynamics, ToolPointOut};
 use integrator::{OdeSystem, Rk4};
 use linalg::{cholesky_in_place, cholesky_solve_in_place};
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -204,11 +204,23 @@ impl PlantSystem {
     /// to be evaluated for the contact-free model too (for φ in the sensors).
     fn mechanics(&mut self, x: &DVector<f64>, need_tool: bool) -> Result<ContactEval, PlantError> {
         let n = self.n;
-        self.q.copy_from(&x.rows(0, n));
-        self.qd.copy_from(&x.rows(n, n));
-        self.cur.copy_from(&x.rows(2 * n, n));
-        self.model.mass_matrix(&self.q, &mut self.d);
-        self.model.nonlinear_effects(&self.q, &self.qd, &mut self.h);
+        let xs = x.as_slice();
+        self.q.as_mut_slice().copy_from_slice(&xs[..n]);
+        self.qd.as_mut_slice().copy_from_slice(&xs[n..2 * n]);
+        self.cur.as_mut_slice().copy_from_slice(&xs[2 * n..3 * n]);
+        let law = self.contact.law;
+        let with_tool = need_tool || !matches!(law, ContactLaw::None);
+        self.model.mass_nonlinear_tool(
+            &self.q,
+            &self.qd,
+            &mut self.d,
+            &mut self.h,
+            with_tool.then_some(ToolPointOut {
+                p: &mut self.p,
+                jv: &mut self.jv,
+                jv_dot_qd: &mut self.jdq,
+            }),
+        );
         if !self.gravity {
             self.model.gravity(&self.q, &mut self.g);
             self.h -= &self.g;
@@ -223,12 +235,9 @@ impl PlantSystem {
         }
         cholesky_solve_in_place(&self.d, &mut self.qdd);
 
-        let law = self.contact.law;
-        if matches!(law, ContactLaw::None) && !need_tool {
+        if !with_tool {
             return Ok(ContactEval::default());
         }
-        self.model
-            .tool_point(&self.q, &self.qd, &mut self.p, &mut self.jv, &mut self.jdq);
         let nrm = self.contact.plane.normal;
         for j in 0..n {
             self.jn[j] =
