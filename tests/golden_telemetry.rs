@@ -14,7 +14,7 @@ use std::process::Command;
 
 /// SHA-256 of `telemetry.csv` of `hfpc run --config config/paper.toml --mode lockstep`.
 const PAPER_LOCKSTEP_TELEMETRY_SHA256: &str =
-    "a8284ce1fe50d320671aab7e4db09358d15f57ed0f060d407b49d8ddaad84e8f";
+    "2498103f4908b0cb9f4d8d47d331b33bf54786e59cbfe3caaa9b40728ccd756f";
 
 #[test]
 fn paper_lockstep_telemetry_is_pinned() {

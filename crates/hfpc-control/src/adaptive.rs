@@ -357,7 +357,7 @@ impl AdaptiveController {
         let qdd_est = c.jc_inv * (Vector3::new(xdd_est.x, xdd_est.y, 0.0) - c.jc_dot_qd);
 
         // 3. Derivatives along the estimated flow (1, q̇, q̈_est) at frozen π̂, analytically.
-        let jc_dot = self.model.jc_dot(&q, &qd);
+        let jc_dot = c.jc_dot;
         let (hc_dot, nc_dot) = self
             .model
             .rates_along_flow(&q, &qd, &qdd_est, &c, &jc_dot, params);

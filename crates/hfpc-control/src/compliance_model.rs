@@ -6,13 +6,15 @@
 //! Ĥ_c = J_c⁻ᵀ D̂ J_c⁻¹ and n̂_c = J_c⁻ᵀ(ĥ − D̂ J_c⁻¹ J̇_c q̇) (= Ĉ_c ẋ_c + Ĝ_c).
 //!
 //! The estimated joint-space terms are the model's torques with the estimates π̂ only,
-//! τ̂(q, u, w) = Y_b(q, u, w)π̂, so any model implementing [`ArmDynamics`] works (spec §7.1,
-//! §7.5): column j of D̂ = τ̂(q, 0, e_j) without gravity, ĥ = τ̂(q, q̇, 0). Both come from the
-//! tangent calls ([`ArmDynamics::base_torque_derivative`]) that the law needs anyway for D̂̇
-//! along q̇ and for ∂n̂_c/∂ẋ_p, so evaluating the model costs no extra model call.
+//! τ̂(q, u, w) = Y_b(q, u, w)π̂ = D̂(q)w + Ĉ(q, u)u + ĝ(q), so any model implementing
+//! [`ArmDynamics`] works (spec §7.1, §7.5). One call of
+//! [`ArmDynamics::base_mass_coriolis_gravity`] gives D̂, the Christoffel Ĉ and ĝ, and with them
+//! ĥ = Ĉq̇ + ĝ, the rate D̂̇ = Ĉ + Ĉᵀ along q̇ and the velocity partial ∂ĥ/∂q̇ = 2Ĉ that the
+//! law needs (stages 3 and 6 of the step); with ∂(J̇_c q̇)/∂q̇ = 2J̇_c (the tool point's Hessian
+//! is symmetric) no derivative of the model is needed at the measured state.
 
 use super::{ControlError, CONTROLLED_JOINTS};
-use hfpc_dynamics::ArmDynamics;
+use hfpc_dynamics::{ArmDynamics, ToolKinematicsOut};
 use hfpc_task::ComplianceFrame;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x2, Vector3};
 
@@ -35,9 +37,11 @@ pub struct ComplianceState {
     pub jc_inv: Matrix3<f64>,
     /// J̇_c q̇ = R_c J̇_v q̇ (acceleration of the tool point at q̈ = 0, compliance axes).
     pub jc_dot_qd: Vector3<f64>,
-    /// D̂(q) = Y_b(q, 0, ·)π̂ without gravity (symmetrized).
+    /// J̇_c = R_c J̇_v(q, q̇) (spec §7.4).
+    pub jc_dot: Matrix3<f64>,
+    /// D̂(q) = Y_b(q, 0, ·)π̂ without gravity (symmetric).
     pub d_hat: Matrix3<f64>,
-    /// D̂̇ = Σ_k ∂D̂/∂q_k q̇_k, the rate of D̂ along the joint velocity (symmetrized).
+    /// D̂̇ = Σ_k ∂D̂/∂q_k q̇_k = Ĉ + Ĉᵀ, the rate of D̂ along the joint velocity.
     pub d_hat_dot: Matrix3<f64>,
     /// ĥ(q, q̇) = Ĉq̇ + ĝ = Y_b(q, q̇, 0)π̂.
     pub h_hat: Vector3<f64>,
@@ -59,6 +63,7 @@ impl Default for ComplianceState {
             jc: Matrix3::zeros(),
             jc_inv: Matrix3::zeros(),
             jc_dot_qd: Vector3::zeros(),
+            jc_dot: Matrix3::zeros(),
             d_hat: Matrix3::zeros(),
             d_hat_dot: Matrix3::zeros(),
             h_hat: Vector3::zeros(),
@@ -90,6 +95,10 @@ pub struct ComplianceModel {
     w: DVector<f64>,
     tau: DVector<f64>,
     dtau: DVector<f64>,
+    // The Lagrangian terms D̂, Ĉ, ĝ.
+    d: DMatrix<f64>,
+    c: DMatrix<f64>,
+    g: DVector<f64>,
 }
 
 impl std::fmt::Debug for ComplianceModel {
@@ -140,6 +149,9 @@ impl ComplianceModel {
             w: DVector::zeros(n),
             tau: DVector::zeros(n),
             dtau: DVector::zeros(n),
+            d: DMatrix::zeros(n, n),
+            c: DMatrix::zeros(n, n),
+            g: DVector::zeros(n),
         })
     }
 
@@ -196,6 +208,15 @@ impl ComplianceModel {
             &mut self.jv,
             &mut self.jv_dot_qd,
         );
+        self.kinematics_from_tool_point(out)
+    }
+
+    /// [`Self::kinematics`] from the tool point already in `self.p`, `self.jv`,
+    /// `self.jv_dot_qd`.
+    fn kinematics_from_tool_point(
+        &mut self,
+        out: &mut ComplianceState,
+    ) -> Result<(), ControlError> {
         let rc = &self.frame.rotation;
         let mut jv = Matrix3::zeros();
         for r in 0..3 {
@@ -222,8 +243,8 @@ impl ComplianceModel {
         Ok(())
     }
 
-    /// Evaluate Ĥ_c, n̂_c, the kinematics, D̂̇ along q̇ and ∂n̂_c/∂ẋ_p at (q, q̇) with the
-    /// estimates π̂ (spec §7.1).
+    /// Evaluate Ĥ_c, n̂_c, the kinematics (J̇_c included), D̂̇ along q̇ and ∂n̂_c/∂ẋ_p at
+    /// (q, q̇) with the estimates π̂ (spec §7.1).
     pub fn evaluate(
         &mut self,
         q: &Vector3<f64>,
@@ -233,54 +254,39 @@ impl ComplianceModel {
     ) -> Result<(), ControlError> {
         debug_assert_eq!(params.len(), self.num_params);
         self.load(q, qd);
-        self.kinematics(out)?;
-
-        // D̂ e_j = τ̂(q, 0, e_j) without gravity (no velocity, so no Coriolis term), and its
-        // derivative along (δq, δu) = (q̇, 0): D̂̇ e_j.
-        for k in 0..3 {
-            self.dq[k] = qd[k];
-            self.du[k] = 0.0;
-        }
-        let mut d_hat = Matrix3::zeros();
-        let mut d_dot = Matrix3::zeros();
-        for j in 0..3 {
-            self.w.fill(0.0);
-            self.w[j] = 1.0;
-            self.model.base_torque_derivative(
-                params,
-                false,
-                &self.q,
-                &self.zeros,
-                &self.w,
-                &self.dq,
-                &self.du,
-                &mut self.tau,
-                &mut self.dtau,
-            );
-            for r in 0..3 {
-                d_hat[(r, j)] = self.tau[r];
-                d_dot[(r, j)] = self.dtau[r];
-            }
-        }
-        // Remove the rounding asymmetry of the column-wise construction (D is symmetric).
+        // D̂, the Christoffel Ĉ(q, q̇) and ĝ of the estimates (paper eq. 1 with B q̇ = Ĉ q̇), and
+        // the tool's kinematics at the same state.
+        self.model.base_mass_coriolis_gravity(
+            params,
+            &self.q,
+            &self.qd,
+            &mut self.d,
+            &mut self.c,
+            &mut self.g,
+            Some(ToolKinematicsOut {
+                p: &mut self.p,
+                jv: &mut self.jv,
+                jv_dot_qd: &mut self.jv_dot_qd,
+                jv_dot: &mut self.jv_dot,
+            }),
+        );
+        self.kinematics_from_tool_point(out)?;
+        out.jc_dot = self.frame.rotation * Matrix3::from_fn(|r, k| self.jv_dot[(r, k)]);
+        let d_hat = Matrix3::from_fn(|r, k| self.d[(r, k)]);
+        let c_hat = Matrix3::from_fn(|r, k| self.c[(r, k)]);
+        // An implementation may fill D̂ column by column: keep it exactly symmetric.
         out.d_hat = (d_hat + d_hat.transpose()) * 0.5;
-        out.d_hat_dot = (d_dot + d_dot.transpose()) * 0.5;
+        out.d_hat_dot = c_hat + c_hat.transpose();
+        out.h_hat = c_hat * qd + Vector3::new(self.g[0], self.g[1], self.g[2]);
 
-        // ĥ = τ̂(q, q̇, 0) and the partials of ĥ and J̇_c q̇ in q̇ along J_c⁻¹e_k (k = 0, 1):
-        // ∂n̂_c/∂ẋ_p e_k = J_c⁻ᵀ(∂ĥ − D̂ J_c⁻¹ ∂(J̇_c q̇)) (D̂ and J_c do not depend on q̇). The
-        // value ĥ does not depend on the direction: both calls return the same.
+        // ∂n̂_c/∂ẋ_p e_k = J_c⁻ᵀ(∂ĥ/∂q̇ − D̂ J_c⁻¹ ∂(J̇_c q̇)/∂q̇) J_c⁻¹e_k at fixed q (D̂ and J_c do
+        // not depend on q̇), with ∂ĥ/∂q̇ = 2Ĉ and ∂(J̇_c q̇)/∂q̇ = 2J̇_c: ĥ's velocity terms and
+        // the tool point's acceleration J̇_c q̇ = q̇ᵀ(∂²x_c/∂q²)q̇ are quadratic forms in q̇.
         let a = out.jc_inv;
-        for k in 0..2 {
-            for r in 0..3 {
-                self.du[r] = a[(r, k)];
-            }
-            let (h, dh, djdq) = self.bias_derivatives(params, false);
-            out.h_hat = h;
-            let col = a.transpose() * (dh - out.d_hat * (a * djdq));
-            out.dnc_dxd_p.set_column(k, &col);
-        }
-
         let jc_inv_t = a.transpose();
+        let partial = jc_inv_t * ((c_hat - out.d_hat * (a * out.jc_dot)) * a) * 2.0;
+        out.dnc_dxd_p = partial.fixed_view::<3, 2>(0, 0).into_owned();
+
         let hc = jc_inv_t * out.d_hat * a;
         out.hc = (hc + hc.transpose()) * 0.5;
         out.nc = jc_inv_t * (out.h_hat - out.d_hat * (a * out.jc_dot_qd));
@@ -380,7 +386,9 @@ impl ComplianceModel {
     ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         self.w.fill(0.0);
         let dq = if along_q { &self.dq } else { &self.zeros };
-        self.model.base_torque_derivative(
+        let mut acc = Vector3::zeros();
+        let mut dacc = Vector3::zeros();
+        self.model.base_torque_tool_acceleration_derivative(
             params,
             true,
             &self.q,
@@ -390,19 +398,22 @@ impl ComplianceModel {
             &self.du,
             &mut self.tau,
             &mut self.dtau,
+            &mut acc,
+            &mut dacc,
         );
         let h = Vector3::new(self.tau[0], self.tau[1], self.tau[2]);
         let dh = Vector3::new(self.dtau[0], self.dtau[1], self.dtau[2]);
-        let mut acc = Vector3::zeros();
-        let mut dacc = Vector3::zeros();
-        self.model
-            .tool_acceleration_derivative(&self.q, &self.qd, dq, &self.du, &mut acc, &mut dacc);
         (h, dh, self.frame.rotation * dacc)
     }
 
     /// J̇_c = R_c J̇_v(q, q̇) (spec §7.4).
     pub fn jc_dot(&mut self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Matrix3<f64> {
         self.load(q, qd);
+        self.jc_dot_loaded()
+    }
+
+    /// J̇_c at the loaded (q, q̇).
+    fn jc_dot_loaded(&mut self) -> Matrix3<f64> {
         self.model
             .tool_jacobian_derivative(&self.q, &self.qd, &mut self.jv_dot);
         let mut jv_dot = Matrix3::zeros();
@@ -483,9 +494,11 @@ mod tests {
         ComplianceModel::new(Box::new(arm), frame).unwrap()
     }
 
-    /// D̂ and ĥ of `evaluate` (from the tangent calls) against the regressor identity
+    /// D̂ and ĥ of `evaluate` (from D̂, Ĉ, ĝ) against the regressor identity
     /// τ̂ = Y_b(q, q̇, q̈)π̂: ĝ = Y_b(q, 0, 0)π̂, D̂ e_j = Y_b(q, 0, e_j)π̂ − ĝ, ĥ = Y_b(q, q̇, 0)π̂,
-    /// to 1e-9 relative; ∂n̂_c/∂ẋ_p equal to `nc_velocity_partial` along J_c⁻¹e_k bit for bit.
+    /// to 1e-9 relative; D̂̇ = Ĉ + Ĉᵀ against the tangent recursion of D̂ e_j along q̇, and
+    /// ∂n̂_c/∂ẋ_p (from 2Ĉ and 2J̇_c) against `nc_velocity_partial` (the tangent recursions of ĥ
+    /// and of the tool acceleration) along J_c⁻¹e_k, to 1e-10 relative.
     #[test]
     fn model_terms_satisfy_the_regressor_identity() {
         let mut m = model();
@@ -524,10 +537,38 @@ mod tests {
                     "ĥ {} vs {h_ref}",
                     c.h_hat
                 );
+                assert_eq!(c.jc_dot, m.jc_dot(&q, &qd));
+                for j in 0..3 {
+                    m.load(&q, &qd);
+                    m.w.fill(0.0);
+                    m.w[j] = 1.0;
+                    m.du.fill(0.0);
+                    m.model.base_torque_derivative(
+                        params,
+                        false,
+                        &m.q,
+                        &m.zeros,
+                        &m.w,
+                        &m.qd,
+                        &m.du,
+                        &mut m.tau,
+                        &mut m.dtau,
+                    );
+                    let want = Vector3::new(m.dtau[0], m.dtau[1], m.dtau[2]);
+                    let got: Vector3<f64> = c.d_hat_dot.column(j).into_owned();
+                    assert!(
+                        (got - want).norm() <= 1e-10 * c.d_hat_dot.norm(),
+                        "D̂̇ e_{j} {got} vs {want}"
+                    );
+                }
                 for k in 0..2 {
                     let dir: Vector3<f64> = c.jc_inv.column(k).into_owned();
-                    let partial = m.nc_velocity_partial(&q, &qd, &dir, &c, params);
-                    assert_eq!(partial, c.dnc_dxd_p.column(k).into_owned());
+                    let want = m.nc_velocity_partial(&q, &qd, &dir, &c, params);
+                    let got: Vector3<f64> = c.dnc_dxd_p.column(k).into_owned();
+                    assert!(
+                        (got - want).norm() <= 1e-10 * want.norm(),
+                        "∂n̂_c/∂ẋ_p e_{k} {got} vs {want}"
+                    );
                 }
             }
         }

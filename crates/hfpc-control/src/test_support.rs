@@ -160,6 +160,34 @@ impl ArmDynamics for ClosedFormArm {
                 / (2.0 * h)),
         );
     }
+    // D̂ and ĝ in closed form; Ĉ(q, u)e_m = ¼(h(u + e_m) − h(u − e_m)) for the quadratic
+    // velocity terms h(u) = Ĉ(q, u)u (exact up to rounding).
+    fn base_mass_coriolis_gravity(
+        &mut self,
+        params: &[f64],
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        d: &mut DMatrix<f64>,
+        c: &mut DMatrix<f64>,
+        g: &mut DVector<f64>,
+        tool: Option<hfpc_dynamics::ToolKinematicsOut<'_>>,
+    ) {
+        if let Some(t) = tool {
+            self.tool_point(q, u, t.p, t.jv, t.jv_dot_qd);
+            self.tool_jacobian_derivative(q, u, t.jv_dot);
+        }
+        let pi: [f64; 5] = params.try_into().expect("five base parameters");
+        let (q, u) = (Self::v3(q), Self::v3(u));
+        d.copy_from(&self.c.mass_matrix(&pi, &q));
+        g.copy_from(&self.c.gravity(&pi, &q));
+        for m in 0..3 {
+            let e = Vector3::ith(m, 1.0);
+            let col = (self.c.coriolis_qd(&pi, &q, &(u + e))
+                - self.c.coriolis_qd(&pi, &q, &(u - e)))
+                * 0.25;
+            c.set_column(m, &col);
+        }
+    }
     fn tool_acceleration_derivative(
         &mut self,
         q: &DVector<f64>,

@@ -18,6 +18,20 @@ pub struct ToolPointOut<'a> {
     pub jv_dot_qd: &'a mut Vector3<f64>,
 }
 
+/// Where [`ArmDynamics::base_mass_coriolis_gravity`] writes the tool's kinematics: the outputs
+/// of [`ArmDynamics::tool_point`] and of [`ArmDynamics::tool_jacobian_derivative`].
+#[derive(Debug)]
+pub struct ToolKinematicsOut<'a> {
+    /// Tool point p(q) (world).
+    pub p: &'a mut Vector3<f64>,
+    /// Linear Jacobian J_v(q) (3×n, world axes).
+    pub jv: &'a mut DMatrix<f64>,
+    /// J̇_v(q, q̇) q̇ (world axes).
+    pub jv_dot_qd: &'a mut Vector3<f64>,
+    /// J̇_v(q, q̇) (3×n, world axes).
+    pub jv_dot: &'a mut DMatrix<f64>,
+}
+
 /// What the plant, controllers and estimator need to know of an arm.
 ///
 /// Shapes: `q`, `qd`, `qdd` have length `n`; `d` is n×n; `jv`, `jv_dot` are 3×n;
@@ -105,6 +119,48 @@ pub trait ArmDynamics {
         du: &DVector<f64>,
         tau: &mut DVector<f64>,
         dtau: &mut DVector<f64>,
+    );
+
+    /// [`Self::base_torque_derivative`] and [`Self::tool_acceleration_derivative`] at the same
+    /// (q, u, δq, δu) (the torques with w, the tool's acceleration at w = 0), in one call so
+    /// that an implementation can share their common velocity recursion. Returns what the two
+    /// calls write into (`tau`, `dtau`) and (`acc`, `dacc`).
+    #[allow(clippy::too_many_arguments)]
+    fn base_torque_tool_acceleration_derivative(
+        &mut self,
+        params: &[f64],
+        gravity: bool,
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        w: &DVector<f64>,
+        dq: &DVector<f64>,
+        du: &DVector<f64>,
+        tau: &mut DVector<f64>,
+        dtau: &mut DVector<f64>,
+        acc: &mut Vector3<f64>,
+        dacc: &mut Vector3<f64>,
+    ) {
+        self.base_torque_derivative(params, gravity, q, u, w, dq, du, tau, dtau);
+        self.tool_acceleration_derivative(q, u, dq, du, acc, dacc);
+    }
+
+    /// The terms of the Lagrangian form of the model with base parameters `params`,
+    /// Y_b(q, u, w) `params` = D̂(q)w + Ĉ(q, u)u + ĝ(q): D̂ into `d` (n×n, symmetric), the
+    /// Christoffel Coriolis matrix Ĉ(q, u) into `c` (n×n) and ĝ into `g`. Being the
+    /// Christoffel factorisation, Ĉ also gives the rate of D̂ along u, D̂̇ = Ĉ + Ĉᵀ, and the
+    /// partials of the velocity terms, ∂(Ĉ(q, u)u)/∂u = 2Ĉ(q, u). If `tool` is given, the
+    /// tool's kinematics at (q, u) too, in the same call: one state's forward kinematics serves
+    /// both (the controller needs all of them at the measured state).
+    #[allow(clippy::too_many_arguments)]
+    fn base_mass_coriolis_gravity(
+        &mut self,
+        params: &[f64],
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        d: &mut DMatrix<f64>,
+        c: &mut DMatrix<f64>,
+        g: &mut DVector<f64>,
+        tool: Option<ToolKinematicsOut<'_>>,
     );
 
     /// The tool point's acceleration at zero joint acceleration, J̇_v(q, u) u (world axes), into

@@ -4,11 +4,15 @@ use std::path::Path;
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
-use super::arm::{ArmDynamics, ToolPointOut};
+use super::arm::{ArmDynamics, ToolKinematicsOut, ToolPointOut};
 use super::base_params::{BaseParameters, NamedBaseParameters};
+use super::coriolis::mass_coriolis_gravity;
 use super::crba;
 use super::data::Data;
-use super::derivatives::{frame_acceleration_directional_derivative, rnea_directional_derivative};
+use super::derivatives::{
+    frame_acceleration_directional_derivative, rnea_directional_derivative,
+    rnea_frame_acceleration_directional_derivative,
+};
 use super::jacobian::frame_jacobian_time_variation_from_data;
 use super::kinematics::{
     forward_kinematics_velocity, frame_body_velocity_world, frame_placement,
@@ -195,13 +199,14 @@ impl Arm {
     /// of frame_jacobian_from_data and of J̇ q̇ from frame_jacobian_time_variation_from_data,
     /// written directly: the same operations per column, and J̇ q̇ summed over the columns in
     /// ascending order as a matrix–vector product does (the columns off the tool's chain are
-    /// zero).
+    /// zero). The columns `jd` of J̇_v are computed on the way: into `jv_dot` if given.
     fn tool_point_from_world_axes(
         &self,
         qd: &DVector<f64>,
         p: &mut Vector3<f64>,
         jv: &mut DMatrix<f64>,
         jv_dot_qd: &mut Vector3<f64>,
+        mut jv_dot: Option<&mut DMatrix<f64>>,
     ) {
         let tool_p = frame_placement(&self.model, &self.data, self.tool).trans;
         let pd =
@@ -211,6 +216,10 @@ impl Arm {
         // Column-major 3×n: column k at 3k.
         let jv = jv.as_mut_slice();
         jv.fill(0.0);
+        if let Some(jd) = jv_dot.as_deref_mut() {
+            assert_eq!(jd.shape(), (3, self.model.nv()), "J̇_v is 3×n");
+            jd.fill(0.0);
+        }
         let mut acc: Option<Vector3<f64>> = None;
         for &k in &self.tool_chain {
             let s = self.data.s_w[k];
@@ -218,6 +227,9 @@ impl Arm {
             let lin = s.point_velocity(&tool_p);
             jv[3 * k..3 * k + 3].copy_from_slice(lin.as_slice());
             let jd = sd.lin + sd.ang.cross(&tool_p) + s.ang.cross(&pd);
+            if let Some(m) = jv_dot.as_deref_mut() {
+                m.as_mut_slice()[3 * k..3 * k + 3].copy_from_slice(jd.as_slice());
+            }
             let term = jd * qd[k];
             acc = Some(match acc {
                 Some(a) => term + a,
@@ -266,7 +278,7 @@ impl ArmDynamics for Arm {
         jv_dot_qd: &mut Vector3<f64>,
     ) {
         forward_kinematics_velocity(&self.model, &mut self.data, q, qd);
-        self.tool_point_from_world_axes(qd, p, jv, jv_dot_qd);
+        self.tool_point_from_world_axes(qd, p, jv, jv_dot_qd, None);
     }
 
     fn mass_nonlinear_tool(
@@ -288,7 +300,7 @@ impl ArmDynamics for Arm {
             // `data.v` and the placements of q in `data.o_m_i`: only the world axes of the
             // tool's chain remain to be computed (not the velocity recursion again).
             world_motions_from_body_velocities(&self.model, &mut self.data, &self.tool_chain);
-            self.tool_point_from_world_axes(qd, t.p, t.jv, t.jv_dot_qd);
+            self.tool_point_from_world_axes(qd, t.p, t.jv, t.jv_dot_qd, None);
         }
     }
 
@@ -363,6 +375,62 @@ impl ArmDynamics for Arm {
         );
     }
 
+    fn base_torque_tool_acceleration_derivative(
+        &mut self,
+        params: &[f64],
+        gravity: bool,
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        w: &DVector<f64>,
+        dq: &DVector<f64>,
+        du: &DVector<f64>,
+        tau: &mut DVector<f64>,
+        dtau: &mut DVector<f64>,
+        acc: &mut Vector3<f64>,
+        dacc: &mut Vector3<f64>,
+    ) {
+        self.update_estimated_inertias(params);
+        let (a, da) = rnea_frame_acceleration_directional_derivative(
+            &self.model,
+            &mut self.data,
+            &self.est_inertias,
+            gravity,
+            q,
+            u,
+            w,
+            dq,
+            du,
+            self.tool,
+            tau,
+            dtau,
+        );
+        *acc = a;
+        *dacc = da;
+    }
+
+    fn base_mass_coriolis_gravity(
+        &mut self,
+        params: &[f64],
+        q: &DVector<f64>,
+        u: &DVector<f64>,
+        d: &mut DMatrix<f64>,
+        c: &mut DMatrix<f64>,
+        g: &mut DVector<f64>,
+        tool: Option<ToolKinematicsOut<'_>>,
+    ) {
+        self.update_estimated_inertias(params);
+        mass_coriolis_gravity(&self.model, &mut self.data, &self.est_inertias, q, u);
+        d.as_mut_slice().copy_from_slice(self.data.m.as_slice());
+        c.as_mut_slice()
+            .copy_from_slice(self.data.coriolis.as_slice());
+        g.as_mut_slice().copy_from_slice(self.data.tau.as_slice());
+        if let Some(t) = tool {
+            // The pass left the placements, world axes, their rates and the world velocities of
+            // (q, u) in `data`: the tool's kinematics need nothing more.
+            self.tool_point_from_world_axes(u, t.p, t.jv, t.jv_dot_qd, Some(t.jv_dot));
+        }
+    }
+
     fn tool_acceleration_derivative(
         &mut self,
         q: &DVector<f64>,
@@ -426,6 +494,92 @@ mod tests {
             assert_eq!(jv, j.rows(0, 3).into_owned(), "{urdf}");
             assert_eq!(jdq, expect, "{urdf}");
             assert_eq!(p, frame_placement(model, data, tool).trans);
+        }
+    }
+
+    /// The tool's kinematics from `base_mass_coriolis_gravity` are bit for bit those of
+    /// `tool_point` and `tool_jacobian_derivative`, and its D̂, Ĉ, ĝ with the true base
+    /// parameters equal the model's D, C and g (the estimated inertias φ = T⁻¹π reproduce the
+    /// true model's dynamics, not its inertias).
+    #[test]
+    fn lagrangian_terms_with_the_tool_equal_the_separate_calls() {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots");
+        for (urdf, locks) in [
+            ("paper4dof.urdf", vec!["joint4=0".parse().unwrap()]),
+            ("arm7dof.urdf", vec![]),
+            ("panda.urdf", vec![]),
+        ] {
+            let load = || {
+                Arm::from_files(
+                    Path::new(&format!("{root}/{urdf}")),
+                    &locks,
+                    Some("tool_tip"),
+                    None,
+                )
+                .unwrap()
+            };
+            let (mut fused, mut separate) = (load(), load());
+            let n = fused.dof();
+            let pi = fused.base_params().to_vec();
+            for k in 0..20 {
+                let t = k as f64;
+                let q = DVector::from_fn(n, |j, _| (0.7 * t + 1.3 * j as f64).sin() * 2.0);
+                let qd = DVector::from_fn(n, |j, _| (0.4 * t - 0.9 * j as f64).cos() * 3.0);
+                let (mut d, mut c, mut g) = (
+                    DMatrix::zeros(n, n),
+                    DMatrix::zeros(n, n),
+                    DVector::zeros(n),
+                );
+                let (mut p, mut jv, mut jdq, mut jd) = (
+                    Vector3::zeros(),
+                    DMatrix::zeros(3, n),
+                    Vector3::zeros(),
+                    DMatrix::zeros(3, n),
+                );
+                fused.base_mass_coriolis_gravity(
+                    &pi,
+                    &q,
+                    &qd,
+                    &mut d,
+                    &mut c,
+                    &mut g,
+                    Some(ToolKinematicsOut {
+                        p: &mut p,
+                        jv: &mut jv,
+                        jv_dot_qd: &mut jdq,
+                        jv_dot: &mut jd,
+                    }),
+                );
+                let (mut p0, mut jv0, mut jdq0, mut jd0) = (
+                    Vector3::zeros(),
+                    DMatrix::zeros(3, n),
+                    Vector3::zeros(),
+                    DMatrix::zeros(3, n),
+                );
+                separate.tool_point(&q, &qd, &mut p0, &mut jv0, &mut jdq0);
+                separate.tool_jacobian_derivative(&q, &qd, &mut jd0);
+                assert_eq!(
+                    (p, &jv, jdq, &jd),
+                    (p0, &jv0, jdq0, &jd0),
+                    "{urdf} state {k}"
+                );
+                let (mut d0, mut h0, mut g0) =
+                    (DMatrix::zeros(n, n), DVector::zeros(n), DVector::zeros(n));
+                separate.mass_matrix(&q, &mut d0);
+                separate.nonlinear_effects(&q, &qd, &mut h0);
+                separate.gravity(&q, &mut g0);
+                let h = &c * &qd + &g;
+                let tol = |x: &DMatrix<f64>| 1e-9 * x.amax().max(1.0);
+                assert!((&d - &d0).amax() <= tol(&d0), "{urdf} D̂ state {k}");
+                assert!(
+                    (&g - &g0).amax() <= 1e-9 * g0.amax().max(1.0),
+                    "{urdf} ĝ state {k}"
+                );
+                assert!(
+                    (&h - &h0).amax() <= 1e-9 * h0.amax().max(1.0),
+                    "{urdf} ĥ state {k}"
+                );
+            }
         }
     }
 

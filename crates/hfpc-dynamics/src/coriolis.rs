@@ -7,11 +7,11 @@
 //! where `(f ×̄) x = x ×* f` (Echeandia & Wensing 2021). `Ḋ − 2C = Σ (J̇ᵀIJ − JᵀIJ̇) −
 //! Σ Jᵀ(I v)×̄ J` is skew because `(f ×̄)` is.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Vector3};
 
 use super::data::Data;
 use super::kinematics::forward_kinematics_velocity;
-use hfpc_model::Model;
+use hfpc_model::{Inertia, Model, Motion};
 
 /// C(q, q̇), stored in `data.coriolis`.
 pub fn compute_coriolis_matrix<'a>(
@@ -21,32 +21,212 @@ pub fn compute_coriolis_matrix<'a>(
     qd: &DVector<f64>,
 ) -> &'a DMatrix<f64> {
     forward_kinematics_velocity(model, data, q, qd);
-    let n = model.nv();
     data.coriolis.fill(0.0);
-    for i in 0..n {
-        let iw = data.o_m_i[i].act_inertia(&model.inertias[i]);
-        data.i_w[i] = iw;
-        let vw = data.v_w[i];
-        let ivw = iw.mul_motion(&vw);
-        // Columns k of J_i (ancestors of body i, including i).
-        let mut k_opt = Some(i);
-        while let Some(k) = k_opt {
-            let x = data.s_w[k];
-            let xd = data.sdot_w[k];
-            let b = vw.cross_force(&iw.mul_motion(&x)) - iw.mul_motion(&vw.cross_motion(&x))
-                + x.cross_force(&ivw);
-            let col = iw.mul_motion(&xd)
-                + hfpc_model::Force {
-                    lin: b.lin * 0.5,
-                    ang: b.ang * 0.5,
-                };
-            let mut j_opt = Some(i);
-            while let Some(j) = j_opt {
-                data.coriolis[(j, k)] += data.s_w[j].dot(&col);
-                j_opt = model.joints[j].parent;
-            }
-            k_opt = model.joints[k].parent;
-        }
+    for i in 0..model.nv() {
+        data.i_w[i] = data.o_m_i[i].act_inertia(&model.inertias[i]);
+        add_body_coriolis(model, data, i);
     }
     &data.coriolis
+}
+
+/// The terms of the Lagrangian form τ = D(q)q̈ + C(q, q̇)q̇ + g(q) (paper eq. 1 with
+/// B(q, q̇)q̇ = C(q, q̇)q̇) for the body inertias `inertias` (any set of standard parameters,
+/// e.g. the controller's estimates: all three are linear in them), in one pass over the world
+/// quantities of one forward kinematics: D into `data.m` (full symmetric), C (Christoffel, as
+/// [`compute_coriolis_matrix`]) into `data.coriolis`, g into `data.tau`.
+///
+/// With world joint axes s_k, world body inertias I_i and the composite world inertias
+/// I^c_i = Σ_{k ∈ subtree(i)} I_k (all about the world origin, so they add without a
+/// transform): D_ji = s_jᵀ I^c_i s_i for j an ancestor of i (or i), and, since at rest every
+/// body's spatial acceleration in the world frame is the same a_g = (−g⃗, 0),
+/// g_i = s_iᵀ I^c_i a_g. Being Christoffel-consistent, C also gives Ḋ = C + Cᵀ and
+/// ∂(C(q, q̇)q̇)/∂q̇ = 2C: the derivatives of D along q̇ and of the velocity terms in q̇ come
+/// with it.
+pub fn mass_coriolis_gravity(
+    model: &Model,
+    data: &mut Data,
+    inertias: &[Inertia],
+    q: &DVector<f64>,
+    qd: &DVector<f64>,
+) {
+    let n = model.nv();
+    assert_eq!(inertias.len(), n, "one inertia per joint");
+    forward_kinematics_velocity(model, data, q, qd);
+    data.coriolis.fill(0.0);
+    for (i, inertia) in inertias.iter().enumerate() {
+        let iw = data.o_m_i[i].act_inertia(inertia);
+        data.i_w[i] = iw;
+        data.ycrb[i] = iw;
+        add_body_coriolis(model, data, i);
+    }
+    let a_g = Motion::new(-model.gravity, Vector3::zeros());
+    for i in (0..n).rev() {
+        let ic = data.ycrb[i];
+        let f = ic.mul_motion(&data.s_w[i]);
+        data.m[(i, i)] = data.s_w[i].dot(&f);
+        data.tau[i] = data.s_w[i].dot(&ic.mul_motion(&a_g));
+        let mut k = i;
+        while let Some(p) = model.joints[k].parent {
+            let dpi = data.s_w[p].dot(&f);
+            data.m[(p, i)] = dpi;
+            data.m[(i, p)] = dpi;
+            k = p;
+        }
+        if let Some(p) = model.joints[i].parent {
+            data.ycrb[p] += ic;
+        }
+    }
+}
+
+/// Body i's term J_iᵀ(I_i J̇_i + B_i J_i) of C, added into `data.coriolis`, from its world
+/// inertia `data.i_w[i]` and the world axes of [`forward_kinematics_velocity`].
+#[inline]
+fn add_body_coriolis(model: &Model, data: &mut Data, i: usize) {
+    let iw = data.i_w[i];
+    let vw = data.v_w[i];
+    let ivw = iw.mul_motion(&vw);
+    // Columns k of J_i (ancestors of body i, including i).
+    let mut k_opt = Some(i);
+    while let Some(k) = k_opt {
+        let x = data.s_w[k];
+        let xd = data.sdot_w[k];
+        let b = vw.cross_force(&iw.mul_motion(&x)) - iw.mul_motion(&vw.cross_motion(&x))
+            + x.cross_force(&ivw);
+        let col = iw.mul_motion(&xd)
+            + hfpc_model::Force {
+                lin: b.lin * 0.5,
+                ang: b.ang * 0.5,
+            };
+        let mut j_opt = Some(i);
+        while let Some(j) = j_opt {
+            data.coriolis[(j, k)] += data.s_w[j].dot(&col);
+            j_opt = model.joints[j].parent;
+        }
+        k_opt = model.joints[k].parent;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::crba::tests::bench_robots;
+    use super::super::{compute_generalized_gravity, crba, rnea_directional_derivative};
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn max_abs<'a>(x: impl IntoIterator<Item = &'a f64>) -> f64 {
+        x.into_iter().fold(0.0, |m: f64, v| m.max(v.abs()))
+    }
+
+    /// The fused pass gives CRBA's D and RNEA's g to rounding and the Coriolis matrix bit for
+    /// bit, on the bench robots (serial chains and the UR5/Panda descriptions) at random states.
+    #[test]
+    fn fused_terms_equal_crba_coriolis_and_gravity() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        for model in bench_robots() {
+            let n = model.nv();
+            let mut data = Data::new(&model);
+            let mut reference = Data::new(&model);
+            for _ in 0..20 {
+                let q = DVector::from_fn(n, |_, _| rng.gen_range(-3.0..3.0));
+                let qd = DVector::from_fn(n, |_, _| rng.gen_range(-2.0..2.0));
+                mass_coriolis_gravity(&model, &mut data, &model.inertias, &q, &qd);
+                let d = crba(&model, &mut reference, &q).clone();
+                let scale = max_abs(d.iter());
+                let err = max_abs((&data.m - &d).iter());
+                assert!(err <= 1e-13 * scale, "{}: D off by {err:e}", model.name);
+                assert_eq!(data.m, data.m.transpose(), "{}: D symmetric", model.name);
+                let c = compute_coriolis_matrix(&model, &mut reference, &q, &qd).clone();
+                assert_eq!(data.coriolis, c, "{}: C", model.name);
+                let g = compute_generalized_gravity(&model, &mut reference, &q).clone();
+                let err = max_abs((&data.tau - &g).iter());
+                assert!(
+                    err <= 1e-12 * max_abs(g.iter()).max(1.0),
+                    "{}: g off by {err:e}",
+                    model.name
+                );
+            }
+        }
+    }
+
+    /// The Christoffel identities the controller relies on — Ḋ(q)·q̇ = C + Cᵀ and
+    /// ∂(C(q, q̇)q̇)/∂q̇ = 2C — against the tangent recursion of RNEA, for the true inertias and
+    /// for random standard parameters that are not physically consistent (the controller's
+    /// estimates need not be).
+    #[test]
+    fn christoffel_identities_match_the_tangent_recursion() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(9);
+        for model in bench_robots() {
+            let n = model.nv();
+            let mut data = Data::new(&model);
+            let mut tangent = Data::new(&model);
+            let zeros = DVector::zeros(n);
+            let mut tau = DVector::zeros(n);
+            let mut dtau = DVector::zeros(n);
+            for trial in 0..10 {
+                let inertias: Vec<Inertia> = if trial % 2 == 0 {
+                    model.inertias.clone()
+                } else {
+                    (0..n)
+                        .map(|_| {
+                            let mut p = [0.0; 10];
+                            for v in &mut p {
+                                *v = rng.gen_range(-1.0..1.0);
+                            }
+                            Inertia::from_params(&p)
+                        })
+                        .collect()
+                };
+                let q = DVector::from_fn(n, |_, _| rng.gen_range(-3.0..3.0));
+                let qd = DVector::from_fn(n, |_, _| rng.gen_range(-2.0..2.0));
+                mass_coriolis_gravity(&model, &mut data, &inertias, &q, &qd);
+                let c = data.coriolis.clone();
+                let d_dot = &c + c.transpose();
+                let scale = max_abs(d_dot.iter()).max(1e-3);
+                for j in 0..n {
+                    let mut w = DVector::zeros(n);
+                    w[j] = 1.0;
+                    // Column j of Ḋ: the derivative of D e_j along (δq, δu) = (q̇, 0).
+                    rnea_directional_derivative(
+                        &model,
+                        &mut tangent,
+                        &inertias,
+                        false,
+                        &q,
+                        &zeros,
+                        &w,
+                        &qd,
+                        &zeros,
+                        &mut tau,
+                        &mut dtau,
+                    );
+                    let err = max_abs((&dtau - d_dot.column(j)).iter());
+                    assert!(
+                        err <= 1e-11 * scale,
+                        "{}: Ḋ col {j} off by {err:e}",
+                        model.name
+                    );
+                    // ∂h/∂q̇ e_j at w = 0, without gravity: 2 C e_j.
+                    rnea_directional_derivative(
+                        &model,
+                        &mut tangent,
+                        &inertias,
+                        false,
+                        &q,
+                        &qd,
+                        &zeros,
+                        &zeros,
+                        &w,
+                        &mut tau,
+                        &mut dtau,
+                    );
+                    let err = max_abs((&dtau - c.column(j) * 2.0).iter());
+                    assert!(
+                        err <= 1e-11 * scale,
+                        "{}: ∂h/∂q̇ col {j} off by {err:e}",
+                        model.name
+                    );
+                }
+            }
+        }
+    }
 }

@@ -28,8 +28,9 @@ pub struct Data {
     pub v_w: Vec<Motion>,
     /// Body inertias in the world (about the world origin).
     pub i_w: Vec<Inertia>,
-    /// Composite-rigid-body inertias ([`super::crba`]): body and subtree, about the body origin
-    /// in body axes.
+    /// Composite-rigid-body inertias, body and subtree: about the body origin in body axes
+    /// ([`super::crba`]), or about the world origin in world axes
+    /// ([`super::mass_coriolis_gravity`]).
     pub ycrb: Vec<Inertia>,
     /// ABA: articulated inertias (body frame).
     pub ia: Vec<Matrix6<f64>>,
@@ -53,6 +54,11 @@ pub struct Data {
     pub df: Vec<Force>,
     /// Body twists for the joint motion δq.
     pub vf: Vec<Motion>,
+    /// Body accelerations at w = 0 without gravity and their tangents, beside RNEA's in `a`,
+    /// `da` ([`super::rnea_frame_acceleration_directional_derivative`]).
+    pub a0: Vec<Motion>,
+    /// Tangent of `a0`.
+    pub da0: Vec<Motion>,
     /// Regressor scratch: ten force columns.
     pub reg_cols: [Force; 10],
     /// Regressor scratch: the mass and first-moment force columns, component-wise (6 × 4n).
@@ -105,6 +111,8 @@ impl Data {
             da: vec![Motion::ZERO; n],
             df: vec![Force::ZERO; n],
             vf: vec![Motion::ZERO; n],
+            a0: vec![Motion::ZERO; n],
+            da0: vec![Motion::ZERO; n],
             reg_cols: [Force::ZERO; 10],
             reg_full: vec![0.0; 24 * n],
             reg_moment: vec![0.0; 18 * n],

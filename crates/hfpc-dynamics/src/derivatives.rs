@@ -169,6 +169,20 @@ pub fn frame_acceleration_directional_derivative(
         data.da[i] = da;
         data.vf[i] = vf;
     }
+    frame_acceleration_from_body_tangents(model, data, &data.a, &data.da, frame)
+}
+
+/// The frame's classical acceleration and its derivative from the body velocities `data.v`,
+/// their tangents `data.dv`, the body motions along δq `data.vf` and the body accelerations
+/// (at w = 0, without gravity) `a` with their tangents `da`.
+#[inline]
+fn frame_acceleration_from_body_tangents(
+    model: &Model,
+    data: &Data,
+    a: &[Motion],
+    da: &[Motion],
+    frame: FrameId,
+) -> (Vector3<f64>, Vector3<f64>) {
     let f = &model.frames[frame];
     let Some(b) = f.body else {
         return (Vector3::zeros(), Vector3::zeros());
@@ -176,8 +190,8 @@ pub fn frame_acceleration_directional_derivative(
     let xf = &f.placement;
     let v = xf.act_inv_motion(&data.v[b]);
     let dv = xf.act_inv_motion(&data.dv[b]);
-    let a = xf.act_inv_motion(&data.a[b]);
-    let da = xf.act_inv_motion(&data.da[b]);
+    let a = xf.act_inv_motion(&a[b]);
+    let da = xf.act_inv_motion(&da[b]);
     let wf = xf.act_inv_motion(&data.vf[b]).ang;
     // Classical acceleration in frame axes and its derivative; the frame turns with ω_f along
     // δq, so δ(R c) = R (ω_f × c + δc).
@@ -185,6 +199,111 @@ pub fn frame_acceleration_directional_derivative(
     let dc = da.lin + dv.ang.cross(&v.lin) + v.ang.cross(&dv.lin);
     let rot = data.o_m_i[b].rot * xf.rot;
     (rot * c, rot * (wf.cross(&c) + dc))
+}
+
+/// [`rnea_directional_derivative`] and [`frame_acceleration_directional_derivative`] at the
+/// same (q, u, δq, δu) in one pass, bit for bit the values of the two calls: the velocity
+/// recursion v, its tangent δv and the velocity-product terms v × S u_i, δv × S u_i,
+/// v × S δu_i are the same in both, only the accelerations differ (RNEA's carry −gravity and
+/// S w_i; the frame's are at w = 0 without gravity, kept in `data.a0`, `data.da0`). Returns the
+/// frame's (acceleration, derivative); the torques and their derivative go to `tau`, `dtau`.
+#[allow(clippy::too_many_arguments)]
+pub fn rnea_frame_acceleration_directional_derivative(
+    model: &Model,
+    data: &mut Data,
+    inertias: &[Inertia],
+    gravity: bool,
+    q: &DVector<f64>,
+    u: &DVector<f64>,
+    w: &DVector<f64>,
+    dq: &DVector<f64>,
+    du: &DVector<f64>,
+    frame: FrameId,
+    tau: &mut DVector<f64>,
+    dtau: &mut DVector<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    for (v, what) in [(q, "q"), (u, "u"), (w, "w"), (dq, "dq"), (du, "du")] {
+        check_len(model, v, what);
+    }
+    let n = model.nv();
+    assert!(
+        inertias.len() == n && tau.len() == n && dtau.len() == n,
+        "one inertia, torque and rate per joint"
+    );
+    update_placements(model, data, q);
+    let a0 = if gravity {
+        Motion::new(-model.gravity, Vector3::zeros())
+    } else {
+        Motion::ZERO
+    };
+    for i in 0..n {
+        let x = data.li_m_i[i];
+        let (xv, xa, xdv, xda, xa0, xda0, xvf) = match model.joints[i].parent {
+            Some(p) => (
+                x.act_inv_motion(&data.v[p]),
+                x.act_inv_motion(&data.a[p]),
+                x.act_inv_motion(&data.dv[p]),
+                x.act_inv_motion(&data.da[p]),
+                x.act_inv_motion(&data.a0[p]),
+                x.act_inv_motion(&data.da0[p]),
+                x.act_inv_motion(&data.vf[p]),
+            ),
+            None => (
+                Motion::ZERO,
+                x.act_inv_motion(&a0),
+                Motion::ZERO,
+                Motion::ZERO,
+                Motion::ZERO,
+                Motion::ZERO,
+                Motion::ZERO,
+            ),
+        };
+        // The operations of the two separate recursions, in their order, sharing the terms
+        // that are equal in both.
+        let mut v = xv;
+        add_subspace(model, i, u[i], &mut v);
+        let mut dv = xdv - subspace_cross_motion(model, i, dq[i], &xv);
+        add_subspace(model, i, du[i], &mut dv);
+        let v_vj = motion_cross_subspace(model, &v, i, u[i]);
+        let dv_vj = motion_cross_subspace(model, &dv, i, u[i]);
+        let v_sdu = motion_cross_subspace(model, &v, i, du[i]);
+        let mut a = xa;
+        add_subspace(model, i, w[i], &mut a);
+        let a = a + v_vj;
+        let da = xda - subspace_cross_motion(model, i, dq[i], &xa) + dv_vj + v_sdu;
+        let a_0 = xa0 + v_vj;
+        let da_0 = xda0 - subspace_cross_motion(model, i, dq[i], &xa0) + dv_vj + v_sdu;
+        let mut vf = xvf;
+        add_subspace(model, i, dq[i], &mut vf);
+        data.v[i] = v;
+        data.dv[i] = dv;
+        data.a[i] = a;
+        data.da[i] = da;
+        data.a0[i] = a_0;
+        data.da0[i] = da_0;
+        data.vf[i] = vf;
+    }
+    for (i, ine) in inertias.iter().enumerate() {
+        let (v, dv, a, da) = (data.v[i], data.dv[i], data.a[i], data.da[i]);
+        let iv = ine.mul_motion(&v);
+        data.f[i] = ine.mul_motion(&a) + v.cross_force(&iv);
+        data.df[i] =
+            ine.mul_motion(&da) + dv.cross_force(&iv) + v.cross_force(&ine.mul_motion(&dv));
+    }
+    for i in (0..n).rev() {
+        let f = data.f[i];
+        let df = data.df[i];
+        tau[i] = subspace_dot(model, i, &f);
+        dtau[i] = subspace_dot(model, i, &df);
+        if let Some(p) = model.joints[i].parent {
+            let x = data.li_m_i[i];
+            let fp = x.act_force(&f);
+            let dfp = x.act_force(&(df + subspace_cross_force(model, i, dq[i], &f)));
+            data.f[p] += fp;
+            data.df[p] += dfp;
+        }
+    }
+    frame_acceleration_from_body_tangents(model, data, &data.a0, &data.da0, frame)
 }
 
 #[cfg(test)]
@@ -209,6 +328,73 @@ mod tests {
 
     fn random(n: usize, rng: &mut impl Rng, a: f64) -> DVector<f64> {
         DVector::from_fn(n, |_, _| rng.gen_range(-a..a))
+    }
+
+    /// The fused pass gives bit for bit the torques, the frame acceleration and their
+    /// derivatives of the two separate recursions, with and without gravity and w, also for
+    /// inertias that are not physically consistent.
+    #[test]
+    fn fused_pass_equals_the_separate_recursions() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        for model in models() {
+            let n = model.nv();
+            let (mut fused, mut separate) = (Data::new(&model), Data::new(&model));
+            let frame = model.frame_id("tool_tip").unwrap();
+            for case in 0..20 {
+                let inertias: Vec<Inertia> = if case % 3 == 0 {
+                    (0..n)
+                        .map(|_| {
+                            let mut p = [0.0; 10];
+                            for v in &mut p {
+                                *v = rng.gen_range(-1.0..1.0);
+                            }
+                            Inertia::from_params(&p)
+                        })
+                        .collect()
+                } else {
+                    model.inertias.clone()
+                };
+                let q = random(n, &mut rng, 2.0);
+                let u = random(n, &mut rng, 2.0);
+                let w = if case % 2 == 0 {
+                    DVector::zeros(n)
+                } else {
+                    random(n, &mut rng, 2.0)
+                };
+                let (dq, du) = (random(n, &mut rng, 1.0), random(n, &mut rng, 3.0));
+                let gravity = case % 4 < 2;
+                let (mut tau, mut dtau) = (DVector::zeros(n), DVector::zeros(n));
+                let acc = rnea_frame_acceleration_directional_derivative(
+                    &model, &mut fused, &inertias, gravity, &q, &u, &w, &dq, &du, frame, &mut tau,
+                    &mut dtau,
+                );
+                let (mut tau0, mut dtau0) = (DVector::zeros(n), DVector::zeros(n));
+                rnea_directional_derivative(
+                    &model,
+                    &mut separate,
+                    &inertias,
+                    gravity,
+                    &q,
+                    &u,
+                    &w,
+                    &dq,
+                    &du,
+                    &mut tau0,
+                    &mut dtau0,
+                );
+                let acc0 = frame_acceleration_directional_derivative(
+                    &model,
+                    &mut separate,
+                    &q,
+                    &u,
+                    &dq,
+                    &du,
+                    frame,
+                );
+                assert_eq!((&tau, &dtau), (&tau0, &dtau0), "{} case {case}", model.name);
+                assert_eq!(acc, acc0, "{} case {case}", model.name);
+            }
+        }
     }
 
     /// The tangents equal central differences of RNEA and of the classical acceleration

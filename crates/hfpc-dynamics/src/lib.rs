@@ -21,13 +21,16 @@ mod regressor;
 mod rnea;
 
 pub use aba::aba;
-pub use arm::{ArmDynamics, ToolPointOut};
+pub use arm::{ArmDynamics, ToolKinematicsOut, ToolPointOut};
 pub use arm_model::Arm;
 pub use base_params::{BaseParameters, NamedBaseParameters, ReductionOptions};
-pub use coriolis::compute_coriolis_matrix;
+pub use coriolis::{compute_coriolis_matrix, mass_coriolis_gravity};
 pub use crba::crba;
 pub use data::{motion_subspace, Data};
-pub use derivatives::{frame_acceleration_directional_derivative, rnea_directional_derivative};
+pub use derivatives::{
+    frame_acceleration_directional_derivative, rnea_directional_derivative,
+    rnea_frame_acceleration_directional_derivative,
+};
 pub use energy::{kinetic_energy, potential_energy};
 pub use jacobian::{
     compute_frame_jacobian, frame_classical_acceleration, frame_jacobian_from_data,
