@@ -14,7 +14,7 @@ use std::process::Command;
 
 /// SHA-256 of `telemetry.csv` of `hfpc run --config config/paper.toml --mode lockstep`.
 const PAPER_LOCKSTEP_TELEMETRY_SHA256: &str =
-    "2498103f4908b0cb9f4d8d47d331b33bf54786e59cbfe3caaa9b40728ccd756f";
+    "a0d699fdbe8588e01a3a04da255dae8b1fe06d36c781379ceac7bc276ede287f";
 
 #[test]
 fn paper_lockstep_telemetry_is_pinned() {

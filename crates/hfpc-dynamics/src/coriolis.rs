@@ -6,12 +6,22 @@
 //! C = Σ_i J_iᵀ (I_i J̇_i + B_i J_i), B_i = ½[(v_i ×*) I_i − I_i (v_i ×) + (I_i v_i) ×̄]
 //! where `(f ×̄) x = x ×* f` (Echeandia & Wensing 2021). `Ḋ − 2C = Σ (J̇ᵀIJ − JᵀIJ̇) −
 //! Σ Jᵀ(I v)×̄ J` is skew because `(f ×̄)` is.
+//!
+//! Column k of J_i is the world axis s_k for every k on body i's chain (ancestors and i), and
+//! `(v_i ×*) I_i − I_i (v_i ×) = İ_i` is the rate of body i's world inertia
+//! ([`Inertia::rate`]), so each entry sums over the bodies that carry both joints:
+//! C_jk = s_jᵀ (I^c_m ṡ_k + ½(İ^c_m s_k + s_k ×* H^c_m)), where m is the deeper of j and k
+//! (zero unless one is on the other's chain), and the composites over the subtree of m —
+//! inertia I^c_m = Σ I_i, its rate İ^c_m = Σ İ_i and momentum H^c_m = Σ I_i v_i — add without
+//! a transform in world coordinates. One leaf-to-root pass builds them; each (m, k) pair then
+//! costs two inertia products and a cross product (Pinocchio's `computeCoriolisMatrix`
+//! accumulates the same composites).
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
 use super::data::Data;
 use super::kinematics::forward_kinematics_velocity;
-use hfpc_model::{Inertia, Model, Motion};
+use hfpc_model::{Force, Inertia, Model, Motion};
 
 /// C(q, q̇), stored in `data.coriolis`.
 pub fn compute_coriolis_matrix<'a>(
@@ -21,11 +31,8 @@ pub fn compute_coriolis_matrix<'a>(
     qd: &DVector<f64>,
 ) -> &'a DMatrix<f64> {
     forward_kinematics_velocity(model, data, q, qd);
-    data.coriolis.fill(0.0);
-    for i in 0..model.nv() {
-        data.i_w[i] = data.o_m_i[i].act_inertia(&model.inertias[i]);
-        add_body_coriolis(model, data, i);
-    }
+    composite_world_terms(model, data, &model.inertias);
+    assemble_coriolis(model, data);
     &data.coriolis
 }
 
@@ -35,13 +42,11 @@ pub fn compute_coriolis_matrix<'a>(
 /// quantities of one forward kinematics: D into `data.m` (full symmetric), C (Christoffel, as
 /// [`compute_coriolis_matrix`]) into `data.coriolis`, g into `data.tau`.
 ///
-/// With world joint axes s_k, world body inertias I_i and the composite world inertias
-/// I^c_i = Σ_{k ∈ subtree(i)} I_k (all about the world origin, so they add without a
-/// transform): D_ji = s_jᵀ I^c_i s_i for j an ancestor of i (or i), and, since at rest every
-/// body's spatial acceleration in the world frame is the same a_g = (−g⃗, 0),
-/// g_i = s_iᵀ I^c_i a_g. Being Christoffel-consistent, C also gives Ḋ = C + Cᵀ and
-/// ∂(C(q, q̇)q̇)/∂q̇ = 2C: the derivatives of D along q̇ and of the velocity terms in q̇ come
-/// with it.
+/// With the composite world inertias I^c_i of the module's C: D_ji = s_jᵀ I^c_i s_i for j an
+/// ancestor of i (or i), and, since at rest every body's spatial acceleration in the world
+/// frame is the same a_g = (−g⃗, 0), g_i = s_iᵀ I^c_i a_g. Being Christoffel-consistent, C also
+/// gives Ḋ = C + Cᵀ and ∂(C(q, q̇)q̇)/∂q̇ = 2C: the derivatives of D along q̇ and of the
+/// velocity terms in q̇ come with it.
 pub fn mass_coriolis_gravity(
     model: &Model,
     data: &mut Data,
@@ -52,19 +57,15 @@ pub fn mass_coriolis_gravity(
     let n = model.nv();
     assert_eq!(inertias.len(), n, "one inertia per joint");
     forward_kinematics_velocity(model, data, q, qd);
-    data.coriolis.fill(0.0);
-    for (i, inertia) in inertias.iter().enumerate() {
-        let iw = data.o_m_i[i].act_inertia(inertia);
-        data.i_w[i] = iw;
-        data.ycrb[i] = iw;
-        add_body_coriolis(model, data, i);
-    }
+    composite_world_terms(model, data, inertias);
+    assemble_coriolis(model, data);
     let a_g = Motion::new(-model.gravity, Vector3::zeros());
-    for i in (0..n).rev() {
+    for i in 0..n {
         let ic = data.ycrb[i];
-        let f = ic.mul_motion(&data.s_w[i]);
-        data.m[(i, i)] = data.s_w[i].dot(&f);
-        data.tau[i] = data.s_w[i].dot(&ic.mul_motion(&a_g));
+        let s = data.s_w[i];
+        let f = ic.mul_motion(&s);
+        data.m[(i, i)] = s.dot(&f);
+        data.tau[i] = s.dot(&ic.mul_motion(&a_g));
         let mut k = i;
         while let Some(p) = model.joints[k].parent {
             let dpi = data.s_w[p].dot(&f);
@@ -72,37 +73,59 @@ pub fn mass_coriolis_gravity(
             data.m[(i, p)] = dpi;
             k = p;
         }
+    }
+}
+
+/// Leaf to root, the composites of each body's subtree in world coordinates (about the world
+/// origin): inertia into `data.ycrb`, its rate into `data.ycrb_rate`, momentum into
+/// `data.hcrb`, from the world placements and velocities of [`forward_kinematics_velocity`].
+#[inline]
+fn composite_world_terms(model: &Model, data: &mut Data, inertias: &[Inertia]) {
+    for (i, inertia) in inertias.iter().enumerate() {
+        let iw = data.o_m_i[i].act_inertia_compact(inertia);
+        let vw = data.v_w[i];
+        data.ycrb[i] = iw;
+        data.ycrb_rate[i] = iw.rate(&vw);
+        data.hcrb[i] = iw.mul_motion(&vw);
+    }
+    for i in (0..model.nv()).rev() {
         if let Some(p) = model.joints[i].parent {
+            let (ic, ic_rate, hc) = (data.ycrb[i], data.ycrb_rate[i], data.hcrb[i]);
             data.ycrb[p] += ic;
+            data.ycrb_rate[p] += ic_rate;
+            data.hcrb[p] += hc;
         }
     }
 }
 
-/// Body i's term J_iᵀ(I_i J̇_i + B_i J_i) of C, added into `data.coriolis`, from its world
-/// inertia `data.i_w[i]` and the world axes of [`forward_kinematics_velocity`].
+/// C from the composites of [`composite_world_terms`] into `data.coriolis`: for every body m
+/// and every joint k on its chain, F_mk = I^c_m ṡ_k + ½(İ^c_m s_k + s_k ×* H^c_m); then
+/// C_jm = s_jᵀ F_mm for j on m's chain and C_mk = s_mᵀ F_mk for k strictly above m.
 #[inline]
-fn add_body_coriolis(model: &Model, data: &mut Data, i: usize) {
-    let iw = data.i_w[i];
-    let vw = data.v_w[i];
-    let ivw = iw.mul_motion(&vw);
-    // Columns k of J_i (ancestors of body i, including i).
-    let mut k_opt = Some(i);
-    while let Some(k) = k_opt {
-        let x = data.s_w[k];
-        let xd = data.sdot_w[k];
-        let b = vw.cross_force(&iw.mul_motion(&x)) - iw.mul_motion(&vw.cross_motion(&x))
-            + x.cross_force(&ivw);
-        let col = iw.mul_motion(&xd)
-            + hfpc_model::Force {
-                lin: b.lin * 0.5,
-                ang: b.ang * 0.5,
-            };
-        let mut j_opt = Some(i);
-        while let Some(j) = j_opt {
-            data.coriolis[(j, k)] += data.s_w[j].dot(&col);
-            j_opt = model.joints[j].parent;
+fn assemble_coriolis(model: &Model, data: &mut Data) {
+    data.coriolis.fill(0.0);
+    for m in 0..model.nv() {
+        let (ic, ic_rate, hc) = (data.ycrb[m], data.ycrb_rate[m], data.hcrb[m]);
+        let mut k_opt = Some(m);
+        while let Some(k) = k_opt {
+            let s = data.s_w[k];
+            let half = ic_rate.mul_motion(&s) + s.cross_force(&hc);
+            let f = ic.mul_motion(&data.sdot_w[k])
+                + Force {
+                    lin: half.lin * 0.5,
+                    ang: half.ang * 0.5,
+                };
+            if k == m {
+                let mut j_opt = Some(m);
+                while let Some(j) = j_opt {
+                    data.coriolis[(j, m)] = data.s_w[j].dot(&f);
+                    j_opt = model.joints[j].parent;
+                }
+            } else {
+                data.coriolis[(m, k)] = data.s_w[m].dot(&f);
+            }
+            k_opt = model.joints[k].parent;
         }
-        k_opt = model.joints[k].parent;
     }
 }
 
@@ -117,8 +140,45 @@ mod tests {
         x.into_iter().fold(0.0, |m: f64, v| m.max(v.abs()))
     }
 
-    /// The fused pass gives CRBA's D and RNEA's g to rounding and the Coriolis matrix bit for
-    /// bit, on the bench robots (serial chains and the UR5/Panda descriptions) at random states.
+    /// C = Σ_i J_iᵀ(I_i J̇_i + B_i J_i) summed body by body, as written in the module doc (the
+    /// reference for the composite form).
+    fn coriolis_body_by_body(
+        model: &Model,
+        data: &mut Data,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+    ) -> DMatrix<f64> {
+        forward_kinematics_velocity(model, data, q, qd);
+        let n = model.nv();
+        let mut c = DMatrix::zeros(n, n);
+        for i in 0..n {
+            let iw = data.o_m_i[i].act_inertia(&model.inertias[i]);
+            let vw = data.v_w[i];
+            let ivw = iw.mul_motion(&vw);
+            let mut k_opt = Some(i);
+            while let Some(k) = k_opt {
+                let x = data.s_w[k];
+                let b = vw.cross_force(&iw.mul_motion(&x)) - iw.mul_motion(&vw.cross_motion(&x))
+                    + x.cross_force(&ivw);
+                let col = iw.mul_motion(&data.sdot_w[k])
+                    + Force {
+                        lin: b.lin * 0.5,
+                        ang: b.ang * 0.5,
+                    };
+                let mut j_opt = Some(i);
+                while let Some(j) = j_opt {
+                    c[(j, k)] += data.s_w[j].dot(&col);
+                    j_opt = model.joints[j].parent;
+                }
+                k_opt = model.joints[k].parent;
+            }
+        }
+        c
+    }
+
+    /// The fused pass gives CRBA's D and RNEA's g to rounding and `compute_coriolis_matrix`'s C
+    /// bit for bit, and that C equals the body-by-body sum to rounding, on the bench robots
+    /// (serial chains and the UR5/Panda descriptions) at random states.
     #[test]
     fn fused_terms_equal_crba_coriolis_and_gravity() {
         let mut rng = rand::rngs::StdRng::seed_from_u64(5);
@@ -137,6 +197,13 @@ mod tests {
                 assert_eq!(data.m, data.m.transpose(), "{}: D symmetric", model.name);
                 let c = compute_coriolis_matrix(&model, &mut reference, &q, &qd).clone();
                 assert_eq!(data.coriolis, c, "{}: C", model.name);
+                let c_ref = coriolis_body_by_body(&model, &mut reference, &q, &qd);
+                let err = max_abs((&c - &c_ref).iter());
+                assert!(
+                    err <= 1e-12 * max_abs(c_ref.iter()).max(1.0),
+                    "{}: composite C off the body-by-body sum by {err:e}",
+                    model.name
+                );
                 let g = compute_generalized_gravity(&model, &mut reference, &q).clone();
                 let err = max_abs((&data.tau - &g).iter());
                 assert!(

@@ -26,8 +26,11 @@ pub struct Data {
     pub sdot_w: Vec<Motion>,
     /// Body spatial velocities in the world (at the world origin).
     pub v_w: Vec<Motion>,
-    /// Body inertias in the world (about the world origin).
-    pub i_w: Vec<Inertia>,
+    /// Rates İ of the composite world inertias in `ycrb` ([`super::mass_coriolis_gravity`],
+    /// [`super::compute_coriolis_matrix`]).
+    pub ycrb_rate: Vec<Inertia>,
+    /// Composite world momenta Σ I_i v_i of each subtree (same algorithms).
+    pub hcrb: Vec<Force>,
     /// Composite-rigid-body inertias, body and subtree: about the body origin in body axes
     /// ([`super::crba`]), or about the world origin in world axes
     /// ([`super::mass_coriolis_gravity`]).
@@ -99,7 +102,8 @@ impl Data {
             s_w: vec![Motion::ZERO; n],
             sdot_w: vec![Motion::ZERO; n],
             v_w: vec![Motion::ZERO; n],
-            i_w: vec![Inertia::ZERO; n],
+            ycrb_rate: vec![Inertia::ZERO; n],
+            hcrb: vec![Force::ZERO; n],
             ycrb: vec![Inertia::ZERO; n],
             ia: vec![Matrix6::zeros(); n],
             pa: vec![Vector6::zeros(); n],

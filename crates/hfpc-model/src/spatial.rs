@@ -441,6 +441,30 @@ impl Inertia {
         }
     }
 
+    /// Rate of change `İ = v ×* I − I (v ×)` of this inertia (about a fixed origin, in fixed
+    /// axes) when its body moves with the twist `v = (a, ω)` (linear part at that origin):
+    /// the mass is constant, so `İ` is again of this form, with mass 0,
+    /// `ḣ = m a + ω × h` and `İ_O = [ω]× I_O − I_O [ω]× − ([a]×[h]× + [h]×[a]×)`, where
+    /// `[a]×[h]× + [h]×[a]× = h aᵀ + a hᵀ − 2(a·h)E`. Rates of several bodies add like their
+    /// inertias (composite inertia rates).
+    #[inline]
+    pub fn rate(&self, v: &Motion) -> Inertia {
+        let (a, w) = (&v.lin, &v.ang);
+        let h = &self.h;
+        // [ω]× I_O − I_O [ω]× = W + Wᵀ with W = [ω]× I_O (I_O symmetric, [ω]× skew).
+        let wi = skew(w) * self.i_o;
+        let ah = a.dot(h);
+        let mut i_o = wi + wi.transpose() - (h * a.transpose() + a * h.transpose());
+        for d in 0..3 {
+            i_o[(d, d)] += 2.0 * ah;
+        }
+        Inertia {
+            mass: 0.0,
+            h: a * self.mass + w.cross(h),
+            i_o,
+        }
+    }
+
     /// The 6×6 spatial inertia matrix `[[m E, −[h]×], [[h]×, I_O]]`.
     pub fn to_matrix(&self) -> Matrix6<f64> {
         let mut m = Matrix6::zeros();
@@ -478,6 +502,30 @@ impl std::ops::AddAssign for Inertia {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `Inertia::rate` applied to a motion equals `v ×* (I x) − I (v × x)`.
+    #[test]
+    fn inertia_rate_is_the_commutator_with_the_twist() {
+        let i = Inertia::from_com(
+            2.5,
+            Vector3::new(0.3, -0.2, 0.7),
+            Matrix3::new(0.4, 0.01, -0.02, 0.01, 0.5, 0.03, -0.02, 0.03, 0.6),
+        );
+        let v = Motion::new(Vector3::new(0.9, -1.1, 0.4), Vector3::new(-0.3, 0.8, 1.7));
+        let rate = i.rate(&v);
+        for k in 0..6 {
+            let mut e = Vector6::zeros();
+            e[k] = 1.0;
+            let x = Motion::from_vector(&e);
+            let want = v.cross_force(&i.mul_motion(&x)) - i.mul_motion(&v.cross_motion(&x));
+            let got = rate.mul_motion(&x);
+            assert!(
+                (got.to_vector() - want.to_vector()).norm() < 1e-14,
+                "column {k}"
+            );
+        }
+        assert_eq!(rate.i_o, rate.i_o.transpose());
+    }
 
     #[test]
     fn act_inertia_matches_parallel_axis() {
