@@ -9,8 +9,10 @@
 //!    RK4 plant step of the same robot.
 //! 2. Scaling with the number of joints (3 = paper4dof with joint4 locked, 6 = UR5-like
 //!    config/robots/arm6dof.urdf, 7 = Panda-like config/robots/arm7dof.urdf): one plant step
-//!    (RK4, no contact) and the dynamics a control step needs — mass matrix (CRBA), base
-//!    regressor, tool point (Jacobian + J̇q̇), J̇ — each the median of individually timed calls, at alternating
+//!    (RK4, no contact) and the model calls a control step makes — the Lagrangian terms
+//!    D̂, Ĉ, ĝ with the tool's kinematics (p, J_v, J̇_v q̇, J̇_v), the tangent pass (ĥ and the
+//!    tool acceleration with their derivatives along the flow) and the base regressor — each
+//!    the median of individually timed calls, at alternating
 //!    configurations so that no call reuses cached joint placements.
 
 mod common;
@@ -18,7 +20,7 @@ mod common;
 use common::{time_each, time_per_call, Percentiles};
 use hfpc_config::{Config, ContactModel, ControllerKind};
 use hfpc_control::{AdaptationSignals, Estimator, Measurement, CONTROLLED_JOINTS};
-use hfpc_dynamics::{rnea, Arm, ArmDynamics};
+use hfpc_dynamics::{rnea, Arm, ArmDynamics, ToolKinematicsOut};
 use hfpc_nodes::nodes::{load_arm, ControllerNode, EstimatorNode, PlantNode};
 use hfpc_sim::SensorReading;
 use hfpc_task::ReferenceSample;
@@ -143,10 +145,9 @@ fn p50_us(f: impl FnMut(usize)) -> f64 {
 struct DynamicsCost {
     n: usize,
     p: usize,
-    mass: f64,
+    lagrangian: f64,
+    tangent: f64,
     regressor: f64,
-    tool_point: f64,
-    jdot: f64,
     plant: f64,
 }
 
@@ -169,12 +170,17 @@ fn dynamics_cost(name: &str, cfg: &Config) -> DynamicsCost {
     // (the dynamics caches them per q), as in the plant where q changes at every RK4 stage.
     let qs = [q0.clone(), q0.add_scalar(1e-3)];
     let mut a = arm.clone();
+    let params = arm.base_params().to_vec();
     let mut d = DMatrix::zeros(n, n);
+    let mut c = DMatrix::zeros(n, n);
+    let mut g = DVector::zeros(n);
     let mut y = DMatrix::zeros(n, p);
     let mut jv = DMatrix::zeros(3, n);
     let mut jdot = DMatrix::zeros(3, n);
     let mut pt = Vector3::zeros();
     let mut jdq = Vector3::zeros();
+    let (w, mut tau, mut dtau) = (DVector::zeros(n), DVector::zeros(n), DVector::zeros(n));
+    let (mut acc, mut dacc) = (Vector3::zeros(), Vector3::zeros());
     let flip = std::cell::Cell::new(0usize);
     let next_q = || {
         flip.set(flip.get() ^ 1);
@@ -183,21 +189,42 @@ fn dynamics_cost(name: &str, cfg: &Config) -> DynamicsCost {
     DynamicsCost {
         n,
         p,
-        mass: p50_us(|_| {
-            a.mass_matrix(black_box(next_q()), &mut d);
-            black_box(&d);
+        lagrangian: p50_us(|_| {
+            a.base_mass_coriolis_gravity(
+                &params,
+                black_box(next_q()),
+                &qd,
+                &mut d,
+                &mut c,
+                &mut g,
+                Some(ToolKinematicsOut {
+                    p: &mut pt,
+                    jv: &mut jv,
+                    jv_dot_qd: &mut jdq,
+                    jv_dot: &mut jdot,
+                }),
+            );
+            black_box((&d, &c, &jdot));
+        }),
+        tangent: p50_us(|_| {
+            a.base_torque_tool_acceleration_derivative(
+                &params,
+                true,
+                black_box(next_q()),
+                &qd,
+                &w,
+                &qd,
+                &qdd,
+                &mut tau,
+                &mut dtau,
+                &mut acc,
+                &mut dacc,
+            );
+            black_box((&dtau, &dacc));
         }),
         regressor: p50_us(|_| {
             a.base_regressor(black_box(next_q()), &qd, &qdd, &mut y);
             black_box(&y);
-        }),
-        tool_point: p50_us(|_| {
-            a.tool_point(black_box(next_q()), &qd, &mut pt, &mut jv, &mut jdq);
-            black_box(&jv);
-        }),
-        jdot: p50_us(|_| {
-            a.tool_jacobian_derivative(black_box(next_q()), &qd, &mut jdot);
-            black_box(&jdot);
         }),
         plant: plant_step_us(arm, cfg),
     }
@@ -309,30 +336,28 @@ fn main() {
     println!();
     println!("scaling with the number of joints (median of 20 000 individually timed calls, µs; ratio to the 3-joint row)");
     println!(
-        "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>14} {:>15} {:>16}",
-        "robot", "n", "p", "mass matrix", "regressor", "tool point", "J̇", "sum*", "plant step"
+        "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>15} {:>16}",
+        "robot", "n", "p", "D̂ Ĉ ĝ + tool", "tangent pass", "regressor", "sum*", "plant step"
     );
-    let sum = |c: &DynamicsCost| c.mass + c.regressor + c.tool_point + c.jdot;
+    let sum = |c: &DynamicsCost| c.lagrangian + c.tangent + c.regressor;
     let base = &costs[0];
     for (name, c) in ["paper4dof", "arm6dof", "arm7dof"].iter().zip(&costs) {
         let cell = |v: f64, b: f64| format!("{v:.3} ({:.1}x)", v / b);
         println!(
-            "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>14} {:>15} {:>16}",
+            "{:<10} {:>3} {:>3} {:>14} {:>14} {:>14} {:>15} {:>16}",
             name,
             c.n,
             c.p,
-            cell(c.mass, base.mass),
+            cell(c.lagrangian, base.lagrangian),
+            cell(c.tangent, base.tangent),
             cell(c.regressor, base.regressor),
-            cell(c.tool_point, base.tool_point),
-            cell(c.jdot, base.jdot),
             cell(sum(c), sum(base)),
             cell(c.plant, base.plant),
         );
     }
     println!(
-        "* mass matrix + base regressor + tool point (p, J_v, J̇_v q̇) + J̇_v: one evaluation of each \
-         model term a control step uses (the paper's 3-joint law makes 1 regressor, 1 tool-point, \
-         1 J̇, 6 tangent-RNEA and 3 tangent tool-acceleration calls per step, \
-         crates/hfpc-control/src/compliance_model.rs)"
+        "* the three model calls of one control step of the paper's 3-joint law: D̂, Ĉ, ĝ with the \
+         tool's kinematics at the measured state, one tangent pass along the flow, one base \
+         regressor (crates/hfpc-control/src/compliance_model.rs)"
     );
 }
