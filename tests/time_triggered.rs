@@ -124,17 +124,25 @@ fn the_realtime_controller_answers_on_its_own_timer_without_the_sample_event() {
     );
     let on_grid: Vec<&MotorCommand> = answers.iter().filter(|c| c.answers_seq >= 2).collect();
     assert!(!on_grid.is_empty());
-    for c in &on_grid {
-        // The command answering sample k carries its t_k; the controller woke for it at
-        // t_k + offset at the earliest, by its own timer (an event-driven controller would
-        // answer within tens of µs of the publication at t_k).
-        let after_ns = c.header.sent_ns - c.header.stamp_ns;
-        assert!(
-            after_ns >= OFFSET_NS,
-            "sample {} answered {after_ns} ns after t_k, before the controller's wakeup at t_k + {OFFSET_NS} ns",
-            c.answers_seq
-        );
-    }
+    // The command answering sample k carries its t_k; the controller woke for it at
+    // t_k + offset at the earliest, by its own timer (an event-driven controller would answer
+    // every sample within tens of µs of its publication at t_k). The one way to answer earlier
+    // is a wakeup for sample k − 1 preempted by more than T − offset: it then takes the newer
+    // sample k as soon as it runs. On a loaded host that happens (seen at ≈ 0.25 ms after t_k
+    // with two test suites compiling on the 2 cores), so a few are allowed, never most.
+    let early: Vec<(u64, u64)> = on_grid
+        .iter()
+        .map(|c| (c.answers_seq, c.header.sent_ns - c.header.stamp_ns))
+        .filter(|&(_, after_ns)| after_ns < OFFSET_NS)
+        .collect();
+    assert!(
+        early.len() * 50 <= on_grid.len(),
+        "{} of {} samples answered before the controller's wakeup at t_k + {OFFSET_NS} ns \
+         (seq, ns after t_k): {:?}; diagnostics {d:?}",
+        early.len(),
+        on_grid.len(),
+        &early[..early.len().min(10)]
+    );
     // And the wakeup is the one of its sample's period, not a later deadline: some commands
     // leave before the next sample.
     assert!(
