@@ -308,6 +308,22 @@ pub fn publish<T: Debug + ZeroCopySend + Copy + 'static>(
         .map_err(|e| BusError::iox("send", "publisher", e))
 }
 
+/// Publish `value` by reference: one copy, into the loaned shared-memory sample (a large
+/// message passed by value is copied once more on the way).
+pub fn publish_ref<T: Debug + ZeroCopySend + Copy + 'static>(
+    publisher: &Pub<T>,
+    value: &T,
+) -> Result<(), BusError> {
+    let sample = publisher
+        .loan_uninit()
+        .map_err(|e| BusError::iox("loan", "publisher", e))?;
+    sample
+        .write_payload(*value)
+        .send()
+        .map(|_| ())
+        .map_err(|e| BusError::iox("send", "publisher", e))
+}
+
 /// Drain a listener's pending events; returns how many there were.
 pub fn drain(listener: &Listener) -> Result<u64, BusError> {
     listener

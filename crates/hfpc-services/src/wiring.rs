@@ -10,7 +10,7 @@ use hfpc_control as control;
 use hfpc_driver::{
     CycleTime, Driver, DriverError, FaultKind, JointArray, MockDriver, MockMotor, MockSettings,
 };
-use hfpc_dynamics::{Arm, ArmDynamics};
+use hfpc_dynamics::{forward_kinematics, frame_placement, Arm, ArmDynamics};
 use hfpc_model::JointKind;
 use hfpc_nodes::nodes::{
     frame_from_config, initial_estimate, load_arm, ControllerNode, EstimatorNode, PlantNode,
@@ -20,7 +20,6 @@ use hfpc_nodes::telemetry::{
 };
 use hfpc_sim::{DriveState, SensorReading};
 use hfpc_task::{ComplianceFrame, Plane, Reference};
-use nalgebra::{DMatrix, DVector, Vector3};
 
 fn err(e: impl std::fmt::Display) -> CoreError {
     CoreError(e.to_string())
@@ -279,7 +278,6 @@ pub struct ControllerAdapter {
     kind: ControllerKind,
     initial: Vec<f64>,
     reading: SensorReading,
-    signals: control::AdaptationSignals,
     // Telemetry: the row of the cycle, streamed when a file was asked for.
     layout: TelemetryLayout,
     row: crate::telemetry_stream::Row,
@@ -290,11 +288,6 @@ pub struct ControllerAdapter {
     supply_v: Vec<f64>,
     applied_v: Vec<f64>,
     desired_force_n: f64,
-    q: DVector<f64>,
-    qd: DVector<f64>,
-    p: Vector3<f64>,
-    jv: DMatrix<f64>,
-    jdq: Vector3<f64>,
     tracking_error_m: f64,
     // The core's own split (ControllerCore::profile): law step, telemetry.
     law_ns: hfpc_rt::LatencyHistogram,
@@ -303,7 +296,7 @@ pub struct ControllerAdapter {
 
 impl ControllerCore for ControllerAdapter {
     fn n_joints(&self) -> usize {
-        self.q.len()
+        self.applied_v.len()
     }
     fn n_params(&self) -> usize {
         self.initial.len()
@@ -323,7 +316,7 @@ impl ControllerCore for ControllerAdapter {
         sig: &mut bus::AdaptationSignals,
     ) -> Result<bool, CoreError> {
         bus_to_reading(js, fs, &mut self.reading);
-        let n = self.q.len();
+        let n = self.applied_v.len();
         let t_law = hfpc_rt::monotonic_ns();
         let step = self.node.step(&self.reading, pi_hat);
         let t_telemetry = hfpc_rt::monotonic_ns();
@@ -331,9 +324,11 @@ impl ControllerCore for ControllerAdapter {
         cmd.n_joints = n as u32;
         cmd.enable = 1;
         cmd.voltage_v[..n].copy_from_slice(&step.voltages_v[..n]);
+        // Converted straight into the bus message the service sends (one copy of the ~2.6 kB
+        // body per cycle).
         let has_signals = match step.signals {
             Some(s) => {
-                self.signals = *s;
+                signals_to_bus(s, sig);
                 true
             }
             None => false,
@@ -364,11 +359,14 @@ impl ControllerCore for ControllerAdapter {
         if self.reading.normal_force_n.is_nan() || self.reading.normal_force_n <= 0.0 {
             faults |= FAULT_CONTACT_LOST;
         }
-        self.q.copy_from(&self.reading.q);
-        self.qd.copy_from(&self.reading.qd);
-        self.arm
-            .tool_point(&self.q, &self.qd, &mut self.p, &mut self.jv, &mut self.jdq);
-        let tool_in_plane_m = self.frame.in_plane(&self.p);
+        // The row needs the tool's position only: the placements of the measured q, without
+        // the velocities and the Jacobian of `ArmDynamics::tool_point` (the same placements,
+        // so the same position).
+        let tool = self.arm.tool_frame();
+        let (model, data) = self.arm.parts_mut();
+        forward_kinematics(model, data, &self.reading.q);
+        let p = frame_placement(model, data, tool).trans;
+        let tool_in_plane_m = self.frame.in_plane(&p);
         self.tracking_error_m = (tool_in_plane_m - reference.position_m).norm();
         let row = TelemetrySample {
             t_s: self.reading.t_s,
@@ -377,13 +375,13 @@ impl ControllerCore for ControllerAdapter {
             current_a: self.reading.current_a.as_slice(),
             voltage_demanded_v: &cmd.voltage_v[..n],
             voltage_applied_v: &self.applied_v,
-            tool_position_m: self.p,
+            tool_position_m: p,
             reference_position_m: self.frame.to_world(&reference.position_m),
             tool_in_plane_m,
             reference_in_plane_m: reference.position_m,
             normal_force_n: self.reading.normal_force_n,
             desired_force_n: self.desired_force_n,
-            phi_m: self.plane.signed_distance(&self.p),
+            phi_m: self.plane.signed_distance(&p),
             params: pi_hat,
             faults,
         };
@@ -392,9 +390,6 @@ impl ControllerCore for ControllerAdapter {
             if self.layout.fill_row(&row, self.row.values_mut()).is_ok() {
                 stream.push(&self.row);
             }
-        }
-        if has_signals {
-            signals_to_bus(&self.signals, sig);
         }
         self.telemetry_ns
             .record(hfpc_rt::monotonic_ns().saturating_sub(t_telemetry));
@@ -456,7 +451,6 @@ pub fn controller_core(cfg: &Config) -> Result<Box<dyn ControllerCore>, CoreErro
         node,
         initial,
         reading: SensorReading::zeros(n),
-        signals: control::AdaptationSignals::default(),
         layout,
         row,
         stream: None,
@@ -466,11 +460,6 @@ pub fn controller_core(cfg: &Config) -> Result<Box<dyn ControllerCore>, CoreErro
         supply_v: cfg.motors.iter().map(|m| m.supply_voltage_v).collect(),
         applied_v: vec![0.0; n],
         desired_force_n: cfg.task.desired_force_n,
-        q: DVector::zeros(n),
-        qd: DVector::zeros(n),
-        p: Vector3::zeros(),
-        jv: DMatrix::zeros(3, n),
-        jdq: Vector3::zeros(),
         tracking_error_m: f64::NAN,
         law_ns: hfpc_rt::LatencyHistogram::new(),
         telemetry_ns: hfpc_rt::LatencyHistogram::new(),

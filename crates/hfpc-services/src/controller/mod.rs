@@ -511,7 +511,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         if adaptive && has_signals && !in_stall && latched_as_assumed {
             sig.header = cmd.header;
             sig.answers_seq = js.header.seq;
-            publish(&sig_pub, sig)?;
+            publish_ref(&sig_pub, &sig)?;
             notify(&sig_notifier)?;
             last_signals_seq = js.header.seq;
         }
