@@ -95,6 +95,22 @@ pub fn rnea_directional_derivative(
         data.a[i] = a;
         data.da[i] = da;
     }
+    force_pass(model, data, inertias, dq, tau, dtau);
+}
+
+/// The force half of the tangent RNEA from the body values and tangents in `data.v`,
+/// `data.dv`, `data.a`, `data.da`: f_i, δf_i per body, then leaf to root τ_i, δτ_i and the
+/// forces carried to the parents (module doc).
+#[inline]
+fn force_pass(
+    model: &Model,
+    data: &mut Data,
+    inertias: &[Inertia],
+    dq: &DVector<f64>,
+    tau: &mut DVector<f64>,
+    dtau: &mut DVector<f64>,
+) {
+    let n = model.nv();
     for (i, ine) in inertias.iter().enumerate() {
         let (v, dv, a, da) = (data.v[i], data.dv[i], data.a[i], data.da[i]);
         let iv = ine.mul_motion(&v);
@@ -283,26 +299,7 @@ pub fn rnea_frame_acceleration_directional_derivative(
         data.da0[i] = da_0;
         data.vf[i] = vf;
     }
-    for (i, ine) in inertias.iter().enumerate() {
-        let (v, dv, a, da) = (data.v[i], data.dv[i], data.a[i], data.da[i]);
-        let iv = ine.mul_motion(&v);
-        data.f[i] = ine.mul_motion(&a) + v.cross_force(&iv);
-        data.df[i] =
-            ine.mul_motion(&da) + dv.cross_force(&iv) + v.cross_force(&ine.mul_motion(&dv));
-    }
-    for i in (0..n).rev() {
-        let f = data.f[i];
-        let df = data.df[i];
-        tau[i] = subspace_dot(model, i, &f);
-        dtau[i] = subspace_dot(model, i, &df);
-        if let Some(p) = model.joints[i].parent {
-            let x = data.li_m_i[i];
-            let fp = x.act_force(&f);
-            let dfp = x.act_force(&(df + subspace_cross_force(model, i, dq[i], &f)));
-            data.f[p] += fp;
-            data.df[p] += dfp;
-        }
-    }
+    force_pass(model, data, inertias, dq, tau, dtau);
     frame_acceleration_from_body_tangents(model, data, &data.a0, &data.da0, frame)
 }
 
