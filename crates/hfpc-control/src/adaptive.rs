@@ -6,16 +6,16 @@
 //! are scratch space, preallocated in the constructor; nothing is allocated per step).
 //!
 //! One step (spec §7.1–7.5), with every model term from π̂:
-//! 1. compliance-frame model at the measured (q, q̇): Ĥ_c, n̂_c, J_c, J̇_c q̇ (eq. 14), with D̂
-//!    and ĥ from the tangent calls that also give D̂̇ along q̇ and ∂n̂_c/∂ẋ_p
-//!    ([`ComplianceModel::evaluate`]);
+//! 1. compliance-frame model at the measured (q, q̇): Ĥ_c, n̂_c, J_c, J̇_c q̇ (eq. 14), with D̂,
+//!    the Christoffel Ĉ and ĝ from one call that also gives D̂̇ = Ĉ + Ĉᵀ along q̇ and, with
+//!    J̇_c, ∂n̂_c/∂ẋ_p ([`ComplianceModel::evaluate`]);
 //!    F_ce = J_c⁻ᵀ N K_T i = (F1, F2) from the measured currents;
 //! 2. position backstepping (eqs. 20–23, 31–32): e1, e2, ξ1, ξ2, a_r, α2 = Ĥ11 a_r + n̂1,
 //!    ξ3 = Ĥ11⁻¹(F1 − α2), ẍ_p,est = a_r + ξ3, q̈_est = J_c⁻¹([ẍ_p,est; 0] − J̇_c q̇);
 //! 3. derivatives along the estimated flow (t, q, q̇, q̈_est) at frozen π̂, analytically:
-//!    Ḣ_c and ṅ_c from J̇_c and the tangent recursions of the model along (q̇, q̈_est)
-//!    ([`ComplianceModel::rates_along_flow`]: D̂̇, ĥ̇ and d/dt(J̇_c q̇), as Pinocchio's
-//!    derivative algorithms compute them); ȧ_r analytically (it is affine in the reference and the
+//!    Ḣ_c and ṅ_c from J̇_c, D̂̇ and one tangent pass of the model along (q̇, q̈_est)
+//!    ([`ComplianceModel::rates_along_flow`]: ĥ̇ and d/dt(J̇_c q̇), as Pinocchio's derivative
+//!    algorithms compute them); ȧ_r analytically (it is affine in the reference and the
 //!    errors: ȧ_r = x⃛_pd − K1ė2 − K2(ė2 + K1e2) − e2 with ė2 = ẍ_p,est − ẍ_pd), so the
 //!    reference is needed only at t, through its jerk. Then
 //!    α̇2 = Ḣ11 a_r + Ĥ11 ȧ_r + ṅ1 and w1 = α̇2 + Ḣ11ξ3 + Ĥ11(−K3ξ3 − ξ2);
