@@ -459,23 +459,41 @@ mod tests {
     use super::super::jacobian::frame_jacobian_from_data;
     use super::*;
 
+    /// The robots of the tool-point tests (URDF in config/robots/, joint locks).
+    fn tool_robots() -> [(&'static str, Vec<JointLock>); 3] {
+        [
+            ("paper4dof.urdf", vec!["joint4=0".parse().unwrap()]),
+            ("arm7dof.urdf", vec![]),
+            ("panda.urdf", vec![]),
+        ]
+    }
+
+    fn load(urdf: &str, locks: &[JointLock]) -> Arm {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots");
+        Arm::from_files(
+            Path::new(&format!("{root}/{urdf}")),
+            locks,
+            Some("tool_tip"),
+            None,
+        )
+        .unwrap()
+    }
+
+    /// State k of the fixed sequence the equality tests walk (q within ±2, q̇ within ±3).
+    fn state(n: usize, k: usize) -> (DVector<f64>, DVector<f64>) {
+        let t = k as f64;
+        (
+            DVector::from_fn(n, |j, _| (0.7 * t + 1.3 * j as f64).sin() * 2.0),
+            DVector::from_fn(n, |j, _| (0.4 * t - 0.9 * j as f64).cos() * 3.0),
+        )
+    }
+
     /// `tool_point` gives bit for bit the linear rows of the frame Jacobian and the product
     /// J̇_v q̇ of the full matrices.
     #[test]
     fn tool_point_equals_the_full_jacobians() {
-        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots");
-        for (urdf, locks) in [
-            ("paper4dof.urdf", vec!["joint4=0".parse().unwrap()]),
-            ("arm7dof.urdf", vec![]),
-            ("panda.urdf", vec![]),
-        ] {
-            let mut arm = Arm::from_files(
-                Path::new(&format!("{root}/{urdf}")),
-                &locks,
-                Some("tool_tip"),
-                None,
-            )
-            .unwrap();
+        for (urdf, locks) in tool_robots() {
+            let mut arm = load(urdf, &locks);
             let n = arm.dof();
             let q = DVector::from_fn(n, |j, _| 0.3 + 0.25 * j as f64);
             let qd = DVector::from_fn(n, |j, _| 0.7 - 0.3 * j as f64);
@@ -503,28 +521,12 @@ mod tests {
     /// true model's dynamics, not its inertias).
     #[test]
     fn lagrangian_terms_with_the_tool_equal_the_separate_calls() {
-        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots");
-        for (urdf, locks) in [
-            ("paper4dof.urdf", vec!["joint4=0".parse().unwrap()]),
-            ("arm7dof.urdf", vec![]),
-            ("panda.urdf", vec![]),
-        ] {
-            let load = || {
-                Arm::from_files(
-                    Path::new(&format!("{root}/{urdf}")),
-                    &locks,
-                    Some("tool_tip"),
-                    None,
-                )
-                .unwrap()
-            };
-            let (mut fused, mut separate) = (load(), load());
+        for (urdf, locks) in tool_robots() {
+            let (mut fused, mut separate) = (load(urdf, &locks), load(urdf, &locks));
             let n = fused.dof();
             let pi = fused.base_params().to_vec();
             for k in 0..20 {
-                let t = k as f64;
-                let q = DVector::from_fn(n, |j, _| (0.7 * t + 1.3 * j as f64).sin() * 2.0);
-                let qd = DVector::from_fn(n, |j, _| (0.4 * t - 0.9 * j as f64).cos() * 3.0);
+                let (q, qd) = state(n, k);
                 let (mut d, mut c, mut g) = (
                     DMatrix::zeros(n, n),
                     DMatrix::zeros(n, n),
@@ -588,27 +590,11 @@ mod tests {
     /// the placements are cached from an earlier call at the same q.
     #[test]
     fn mass_nonlinear_tool_equals_the_separate_calls() {
-        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/robots");
-        for (urdf, locks) in [
-            ("paper4dof.urdf", vec!["joint4=0".parse().unwrap()]),
-            ("arm7dof.urdf", vec![]),
-            ("panda.urdf", vec![]),
-        ] {
-            let load = || {
-                Arm::from_files(
-                    Path::new(&format!("{root}/{urdf}")),
-                    &locks,
-                    Some("tool_tip"),
-                    None,
-                )
-                .unwrap()
-            };
-            let (mut fused, mut separate) = (load(), load());
+        for (urdf, locks) in tool_robots() {
+            let (mut fused, mut separate) = (load(urdf, &locks), load(urdf, &locks));
             let n = fused.dof();
             for k in 0..20 {
-                let t = k as f64;
-                let q = DVector::from_fn(n, |j, _| (0.7 * t + 1.3 * j as f64).sin() * 2.0);
-                let qd = DVector::from_fn(n, |j, _| (0.4 * t - 0.9 * j as f64).cos() * 3.0);
+                let (q, qd) = state(n, k);
                 let (mut d, mut h) = (DMatrix::zeros(n, n), DVector::zeros(n));
                 let (mut p, mut jv, mut jdq) =
                     (Vector3::zeros(), DMatrix::zeros(3, n), Vector3::zeros());

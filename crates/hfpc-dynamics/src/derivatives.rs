@@ -48,20 +48,8 @@ pub fn rnea_directional_derivative(
     tau: &mut DVector<f64>,
     dtau: &mut DVector<f64>,
 ) {
-    for (v, what) in [(q, "q"), (u, "u"), (w, "w"), (dq, "dq"), (du, "du")] {
-        check_len(model, v, what);
-    }
     let n = model.nv();
-    assert!(
-        inertias.len() == n && tau.len() == n && dtau.len() == n,
-        "one inertia, torque and rate per joint"
-    );
-    update_placements(model, data, q);
-    let a0 = if gravity {
-        Motion::new(-model.gravity, Vector3::zeros())
-    } else {
-        Motion::ZERO
-    };
+    let a0 = tangent_rnea_setup(model, data, inertias, gravity, [q, u, w, dq, du], tau, dtau);
     for i in 0..n {
         let x = data.li_m_i[i];
         let (xv, xa, xdv, xda) = match model.joints[i].parent {
@@ -96,6 +84,34 @@ pub fn rnea_directional_derivative(
         data.da[i] = da;
     }
     force_pass(model, data, inertias, dq, tau, dtau);
+}
+
+/// The checks and set-up both tangent RNEA passes start with: the lengths of (q, u, w, δq, δu)
+/// and of the outputs, the placements of q, and the root's acceleration (−gravity or zero).
+#[inline]
+fn tangent_rnea_setup(
+    model: &Model,
+    data: &mut Data,
+    inertias: &[Inertia],
+    gravity: bool,
+    vectors: [&DVector<f64>; 5],
+    tau: &DVector<f64>,
+    dtau: &DVector<f64>,
+) -> Motion {
+    for (v, what) in vectors.into_iter().zip(["q", "u", "w", "dq", "du"]) {
+        check_len(model, v, what);
+    }
+    let n = model.nv();
+    assert!(
+        inertias.len() == n && tau.len() == n && dtau.len() == n,
+        "one inertia, torque and rate per joint"
+    );
+    update_placements(model, data, vectors[0]);
+    if gravity {
+        Motion::new(-model.gravity, Vector3::zeros())
+    } else {
+        Motion::ZERO
+    }
 }
 
 /// The force half of the tangent RNEA from the body values and tangents in `data.v`,
@@ -238,20 +254,8 @@ pub fn rnea_frame_acceleration_directional_derivative(
     tau: &mut DVector<f64>,
     dtau: &mut DVector<f64>,
 ) -> (Vector3<f64>, Vector3<f64>) {
-    for (v, what) in [(q, "q"), (u, "u"), (w, "w"), (dq, "dq"), (du, "du")] {
-        check_len(model, v, what);
-    }
     let n = model.nv();
-    assert!(
-        inertias.len() == n && tau.len() == n && dtau.len() == n,
-        "one inertia, torque and rate per joint"
-    );
-    update_placements(model, data, q);
-    let a0 = if gravity {
-        Motion::new(-model.gravity, Vector3::zeros())
-    } else {
-        Motion::ZERO
-    };
+    let a0 = tangent_rnea_setup(model, data, inertias, gravity, [q, u, w, dq, du], tau, dtau);
     for i in 0..n {
         let x = data.li_m_i[i];
         let (xv, xa, xdv, xda, xa0, xda0, xvf) = match model.joints[i].parent {
