@@ -5,8 +5,11 @@
 //!    step (`Estimator::try_update`, spec §7.5) on the inputs of a recorded closed-loop run of
 //!    the paper experiment (adaptive, rigid contact, 6.2 s = 6201 periods, replayed cyclically):
 //!    p50/p99 over 10⁵ individually timed calls, against the goal p99 ≤ 20 µs (2 % of the
-//!    1 ms period) and against anchors measured in the same run: one RNEA call and one 100 µs
-//!    RK4 plant step of the same robot.
+//!    1 ms period) and against anchors measured in the same run: one RNEA call, one 100 µs
+//!    RK4 plant step of the same robot, and a bare probe of the step's median (as many RNEA
+//!    calls) timed alternately with it, whose p99 is the tail the host adds to fixed work of
+//!    that length. The step's own spread over the run (per input the fastest of 10 calls)
+//!    separates the cost of the inputs from the host's.
 //! 2. Scaling with the number of joints (3 = paper4dof with joint4 locked, 6 = UR5-like
 //!    config/robots/arm6dof.urdf, 7 = Panda-like config/robots/arm7dof.urdf): one plant step
 //!    (RK4, no contact) and the model calls a control step makes — the Lagrangian terms
@@ -17,7 +20,7 @@
 
 mod common;
 
-use common::{time_each, time_per_call, Percentiles};
+use common::{time_each, time_each_interleaved, time_per_call, Percentiles};
 use hfpc_config::{Config, ContactModel, ControllerKind};
 use hfpc_control::{AdaptationSignals, Estimator, Measurement, CONTROLLED_JOINTS};
 use hfpc_dynamics::{rnea, Arm, ArmDynamics, ToolKinematicsOut};
@@ -30,6 +33,9 @@ use std::path::Path;
 
 const CALLS: usize = 100_000;
 const GOAL_P99_US: f64 = 20.0;
+/// The law's own budget: a step within 4 µs at p99 leaves the 1 ms period to the bus, the
+/// telemetry and the scheduler's wake-up latency (tens of µs on this host, docs/runtime.md).
+const LAW_GOAL_P99_US: f64 = 4.0;
 
 /// One period of the recorded run: what the controller saw and what it sent the estimator.
 struct Period {
@@ -240,15 +246,67 @@ fn main() {
         hfpc_config::build::adaptive_controller(&cfg, Box::new(arm.clone())).expect("controller");
     assert_eq!(controller.num_params(), pi.len());
 
-    // 1. Controller step over the recorded inputs.
-    let ctl = time_each(CALLS, |k| {
+    // Anchor in the same run: one RNEA call of paper4dof at two alternating configurations
+    // (no call reuses cached joint placements, as in the law where q changes every period).
+    let (model, mut data) = {
+        let a = load_arm(&cfg).expect("robot");
+        let m = a.model().clone();
+        let d = hfpc_dynamics::Data::new(&m);
+        (m, d)
+    };
+    let q = DVector::from_column_slice(&run[700].measurement.q[..CONTROLLED_JOINTS]);
+    let qs = [q.clone(), q.add_scalar(1e-3)];
+    let qd = DVector::from_column_slice(&run[700].measurement.qd[..CONTROLLED_JOINTS]);
+    let qdd = DVector::from_vec(vec![1.0, 2.0, 3.0]);
+    let mut k_rnea = 0usize;
+    let mut rnea_alternating = |data: &mut hfpc_dynamics::Data| {
+        k_rnea ^= 1;
+        black_box(rnea(&model, data, black_box(&qs[k_rnea]), &qd, &qdd));
+    };
+    let rnea_us = time_per_call(|| rnea_alternating(&mut data));
+
+    // 1. Controller step over the recorded inputs, interleaved call by call with a bare probe
+    //    of the same median: `reps` RNEA calls, fixed work without branches on the data. Its
+    //    tail is what this host adds to any computation of that length, so the step's p99 is
+    //    read against it, not against an absolute figure.
+    let mut step = |k: usize| {
         let r = &run[k % run.len()];
         black_box(
             controller
                 .step(black_box(&r.measurement), &r.reference, &r.params)
                 .expect("step"),
         );
-    });
+    };
+    // The probe's length is sized from the two medians and corrected (up to twice) if the
+    // host's speed moved between sizing and timing.
+    let mut reps = ((time_each(5000, &mut step).p50 / rnea_us).round() as usize).max(1);
+    let mut attempt = 0;
+    let (ctl, probe) = loop {
+        attempt += 1;
+        let (ctl, probe) = time_each_interleaved(CALLS, &mut step, |_| {
+            for _ in 0..reps {
+                rnea_alternating(&mut data);
+            }
+        });
+        let fit = ((reps as f64 * ctl.p50 / probe.p50).round() as usize).max(1);
+        if fit == reps || (ctl.p50 / probe.p50 - 1.0).abs() < 0.05 || attempt == 3 {
+            break (ctl, probe);
+        }
+        reps = fit;
+    };
+    // The step's own spread over the run: at each recorded input the fastest of 10 calls, so
+    // that what remains is the cost of that input (its branches, its data), not the host's.
+    let floor = {
+        let mut best = vec![f64::INFINITY; run.len()];
+        for _ in 0..10 {
+            for (k, b) in best.iter_mut().enumerate() {
+                let t = std::time::Instant::now();
+                step(k);
+                *b = b.min(t.elapsed().as_secs_f64() * 1e6);
+            }
+        }
+        Percentiles::of(best)
+    };
     // Estimator step: replay the recorded signals, restarting at π̂(0) at each wrap (the
     // reset is outside the timed call only in the sense that it is rare: 1 in 6201).
     let mut estimator =
@@ -264,19 +322,6 @@ fn main() {
         );
     });
 
-    // Anchors in the same run: one RNEA call and one plant step of paper4dof.
-    let (model, mut data) = {
-        let a = load_arm(&cfg).expect("robot");
-        let m = a.model().clone();
-        let d = hfpc_dynamics::Data::new(&m);
-        (m, d)
-    };
-    let q = DVector::from_column_slice(&run[700].measurement.q[..CONTROLLED_JOINTS]);
-    let qd = DVector::from_column_slice(&run[700].measurement.qd[..CONTROLLED_JOINTS]);
-    let qdd = DVector::from_vec(vec![1.0, 2.0, 3.0]);
-    let rnea_us = time_per_call(|| {
-        black_box(rnea(&model, &mut data, black_box(&q), &qd, &qdd));
-    });
     let paper_cost = dynamics_cost(
         "paper4dof",
         &robot_config(
@@ -299,8 +344,10 @@ fn main() {
         "{:<28} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>12}",
         "step", "p50 µs", "p99 µs", "max µs", "mean µs", "p50/RNEA", "p50/plant", "p99/goal"
     );
+    let probe_name = format!("probe: {reps} × RNEA*");
     for (name, s) in [
         ("AdaptiveController::step", ctl),
+        (probe_name.as_str(), probe),
         ("Estimator::try_update", est),
     ] {
         println!(
@@ -316,9 +363,33 @@ fn main() {
         );
     }
     println!(
+        "* a bare probe of the step's median, timed alternately with the step (same host, same \
+         moments): its p99 is the tail this host adds to {:.1} µs of fixed work",
+        probe.p50
+    );
+    println!(
+        "step's own spread (per recorded input the fastest of 10 calls, {} inputs): p50 {:.3} µs, \
+         p99 {:.3} µs, max {:.3} µs",
+        run.len(),
+        floor.p50,
+        floor.p99,
+        floor.max
+    );
+    println!(
+        "step p99 ÷ probe p99 = {:.2} (medians {:.2}): above 1 the step has a tail of its own",
+        ctl.p99 / probe.p99,
+        ctl.p50 / probe.p50
+    );
+    println!(
         "goal: controller p99 ≤ {GOAL_P99_US} µs (2 % of the 1 ms period): {} ({:.1} % of the period)",
         if ctl.p99 <= GOAL_P99_US { "met" } else { "NOT met" },
         ctl.p99 / 10.0
+    );
+    println!(
+        "goal: law step p99 ≤ {LAW_GOAL_P99_US} µs: {} (p99 {:.3} µs; the probe of the same median {:.3} µs)",
+        if ctl.p99 <= LAW_GOAL_P99_US { "met" } else { "NOT met" },
+        ctl.p99,
+        probe.p99
     );
 
     // 2. Scaling with the number of joints.

@@ -58,13 +58,44 @@ pub fn time_each(calls: usize, mut f: impl FnMut(usize)) -> Percentiles {
         f(k);
         s.push(t.elapsed().as_secs_f64() * 1e6);
     }
-    let mean = s.iter().sum::<f64>() / s.len() as f64;
-    s.sort_by(|a, b| a.total_cmp(b));
-    let at = |q: f64| s[((s.len() - 1) as f64 * q).round() as usize];
-    Percentiles {
-        p50: at(0.5),
-        p99: at(0.99),
-        max: s[s.len() - 1],
-        mean,
+    Percentiles::of(s)
+}
+
+/// [`time_each`] for two calls at once, alternated call by call (f(k), g(k), f(k + 1), …), so
+/// that both distributions see the same host: a preemption or a noisy neighbour lands on either
+/// with the same probability per µs. Returns (f's, g's).
+pub fn time_each_interleaved(
+    calls: usize,
+    mut f: impl FnMut(usize),
+    mut g: impl FnMut(usize),
+) -> (Percentiles, Percentiles) {
+    for k in 0..1000 {
+        f(k);
+        g(k);
+    }
+    let (mut sf, mut sg) = (Vec::with_capacity(calls), Vec::with_capacity(calls));
+    for k in 0..calls {
+        let t = Instant::now();
+        f(k);
+        sf.push(t.elapsed().as_secs_f64() * 1e6);
+        let t = Instant::now();
+        g(k);
+        sg.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+    (Percentiles::of(sf), Percentiles::of(sg))
+}
+
+impl Percentiles {
+    /// The distribution of `samples` (µs; at least one).
+    pub fn of(mut s: Vec<f64>) -> Percentiles {
+        let mean = s.iter().sum::<f64>() / s.len() as f64;
+        s.sort_by(|a, b| a.total_cmp(b));
+        let at = |q: f64| s[((s.len() - 1) as f64 * q).round() as usize];
+        Percentiles {
+            p50: at(0.5),
+            p99: at(0.99),
+            max: s[s.len() - 1],
+            mean,
+        }
     }
 }
