@@ -22,7 +22,7 @@ mod common;
 
 use common::{time_each, time_each_interleaved, time_per_call, Percentiles};
 use hfpc_config::{Config, ContactModel, ControllerKind};
-use hfpc_control::{AdaptationSignals, Estimator, Measurement, CONTROLLED_JOINTS};
+use hfpc_control::{AdaptationSignals, ControlOutput, Estimator, Measurement, CONTROLLED_JOINTS};
 use hfpc_dynamics::{rnea, Arm, ArmDynamics, ToolKinematicsOut};
 use hfpc_nodes::nodes::{load_arm, ControllerNode, EstimatorNode, PlantNode};
 use hfpc_sim::SensorReading;
@@ -269,13 +269,14 @@ fn main() {
     //    of the same median: `reps` RNEA calls, fixed work without branches on the data. Its
     //    tail is what this host adds to any computation of that length, so the step's p99 is
     //    read against it, not against an absolute figure.
+    // Into a buffer kept across calls, as the controller node and service do.
+    let mut out = ControlOutput::default();
     let mut step = |k: usize| {
         let r = &run[k % run.len()];
-        black_box(
-            controller
-                .step(black_box(&r.measurement), &r.reference, &r.params)
-                .expect("step"),
-        );
+        controller
+            .step_into(black_box(&r.measurement), &r.reference, &r.params, &mut out)
+            .expect("step");
+        black_box(&out);
     };
     // The probe's length is sized from the two medians and corrected (up to twice) if the
     // host's speed moved between sizing and timing.

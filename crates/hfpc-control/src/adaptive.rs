@@ -90,6 +90,18 @@ pub struct ControlOutput {
     pub diagnostics: ControlDiagnostics,
 }
 
+impl Default for ControlOutput {
+    /// Zero voltages and signals: the buffer [`AdaptiveController::step_into`] fills.
+    fn default() -> Self {
+        ControlOutput {
+            dof: 0,
+            voltages_v: [0.0; MAX_JOINTS],
+            signals: AdaptationSignals::default(),
+            diagnostics: ControlDiagnostics::default(),
+        }
+    }
+}
+
 impl ControlOutput {
     /// The demanded voltages of the controlled joints (V).
     pub fn voltages(&self) -> &[f64] {
@@ -249,12 +261,27 @@ impl AdaptiveController {
         r: &ReferenceSample,
         params: &[f64],
     ) -> Result<ControlOutput, ControlError> {
+        let mut out = ControlOutput::default();
+        self.step_into(m, r, params, &mut out).map(|()| out)
+    }
+
+    /// [`Self::step`] into a buffer the caller keeps: the ~2.6 kB of adaptation signals are
+    /// written in place instead of zeroed and moved out every period. Every field the step
+    /// defines is written (the signals' first `num_params` columns; the columns past them
+    /// keep what `out` held). After an error `out` holds a partial step and is not to be used.
+    pub fn step_into(
+        &mut self,
+        m: &Measurement,
+        r: &ReferenceSample,
+        params: &[f64],
+        out: &mut ControlOutput,
+    ) -> Result<(), ControlError> {
         if let Some(c) = &mut self.delay {
             let n = m.dof.min(MAX_JOINTS);
             c.start(&self.motors, &m.current_a[..n], &m.qd[..n]);
         }
-        let out = self.compute(m, r, params);
-        if let (Some(est), Ok(_)) = (&mut self.normal, &out) {
+        let result = self.compute(m, r, params, out);
+        if let (Some(est), Ok(_)) = (&mut self.normal, &result) {
             // The measured tool velocity of this period (J_v q̇, kinematics only) and λ: n̂ for
             // the next period's frame.
             if est.update(&self.center.tool_velocity_mps, m.normal_force_n) {
@@ -262,12 +289,12 @@ impl AdaptiveController {
             }
         }
         if let Some(c) = &mut self.delay {
-            match &out {
-                Ok(o) => c.hold(o.voltages()),
+            match &result {
+                Ok(()) => c.hold(out.voltages()),
                 Err(_) => c.hold(&[0.0; MAX_JOINTS]),
             }
         }
-        out
+        result
     }
 
     /// Voltage of joint j (spec §7.4, or across the actuation delay) and its target current.
@@ -295,7 +322,8 @@ impl AdaptiveController {
         m: &Measurement,
         r: &ReferenceSample,
         params: &[f64],
-    ) -> Result<ControlOutput, ControlError> {
+        out: &mut ControlOutput,
+    ) -> Result<(), ControlError> {
         m.validate(CONTROLLED_JOINTS)?;
         check_reference(r)?;
         let p = self.model.num_params();
@@ -377,12 +405,7 @@ impl AdaptiveController {
         // 5. Motor inversion over one period (spec §7.4).
         let w = Vector3::new(w1.x, w1.y, w2);
         let tau_rate = c.jc.transpose() * w + jc_dot.transpose() * f_ce;
-        let mut out = ControlOutput {
-            dof: CONTROLLED_JOINTS,
-            voltages_v: [0.0; MAX_JOINTS],
-            signals: AdaptationSignals::default(),
-            diagnostics: ControlDiagnostics::default(),
-        };
+        out.dof = CONTROLLED_JOINTS;
         for j in 0..CONTROLLED_JOINTS {
             let (u, target) = self.joint_voltage(j, tau[j], tau_rate[j], i[j], qd[j], qdd_est[j]);
             out.voltages_v[j] = u;
@@ -436,7 +459,7 @@ impl AdaptiveController {
         dg.f2_star_n = f2_star;
         dg.f2_star_rate_n_per_s = f2_star_rate;
         dg.f2_command_n = f2c;
-        Ok(out)
+        Ok(())
     }
 }
 

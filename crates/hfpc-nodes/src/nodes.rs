@@ -16,7 +16,7 @@
 
 use hfpc_config::{Config, ControllerKind, ScenarioKind};
 use hfpc_control::{
-    baseline_params, AdaptationSignals, AdaptiveController, ControlError, Estimator,
+    baseline_params, AdaptationSignals, AdaptiveController, ControlError, ControlOutput, Estimator,
     HybridController, Measurement,
 };
 use hfpc_dynamics::{Arm, ArmDynamics};
@@ -466,7 +466,9 @@ pub struct ControllerNode {
     law: Law,
     reference: Reference,
     voltages_v: Vec<f64>,
-    signals: AdaptationSignals,
+    /// The paper law's output, written in place every period (its signals are what
+    /// [`ControllerStep::signals`] lends).
+    out: ControlOutput,
 }
 
 impl ControllerNode {
@@ -495,7 +497,7 @@ impl ControllerNode {
             law,
             reference,
             voltages_v: vec![0.0; n],
-            signals: AdaptationSignals::default(),
+            out: ControlOutput::default(),
         })
     }
 
@@ -524,10 +526,10 @@ impl ControllerNode {
         let result = m.and_then(|m| match &mut self.law {
             Law::Paper { controller, fixed } => {
                 let params = fixed.as_deref().unwrap_or(estimate);
-                controller.step(&m, &r, params).map(|out| {
+                let out = &mut self.out;
+                controller.step_into(&m, &r, params, out).map(|()| {
                     let n = self.voltages_v.len();
                     self.voltages_v.copy_from_slice(&out.voltages_v[..n]);
-                    self.signals = out.signals;
                     fixed.is_none()
                 })
             }
@@ -540,7 +542,7 @@ impl ControllerNode {
         match result {
             Ok(has_signals) => ControllerStep {
                 voltages_v: &self.voltages_v,
-                signals: has_signals.then_some(&self.signals),
+                signals: has_signals.then_some(&self.out.signals),
                 fault: None,
                 reference: r,
             },
