@@ -14,7 +14,7 @@ use std::process::Command;
 
 /// SHA-256 of `telemetry.csv` of `hfpc run --config config/paper.toml --mode lockstep`.
 const PAPER_LOCKSTEP_TELEMETRY_SHA256: &str =
-    "a0d699fdbe8588e01a3a04da255dae8b1fe06d36c781379ceac7bc276ede287f";
+    "bcc19cb331bad453b1c71978772c94c5afb2b78d098e74bbaedab20f980e9c93";
 
 #[test]
 fn paper_lockstep_telemetry_is_pinned() {

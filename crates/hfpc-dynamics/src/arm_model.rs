@@ -10,8 +10,8 @@ use super::coriolis::mass_coriolis_gravity;
 use super::crba;
 use super::data::Data;
 use super::derivatives::{
-    frame_acceleration_directional_derivative, rnea_directional_derivative,
-    rnea_frame_acceleration_directional_derivative,
+    bias_frame_acceleration_rate, frame_acceleration_directional_derivative,
+    rnea_directional_derivative, rnea_frame_acceleration_directional_derivative,
 };
 use super::jacobian::frame_jacobian_time_variation_from_data;
 use super::kinematics::{
@@ -390,20 +390,37 @@ impl ArmDynamics for Arm {
         dacc: &mut Vector3<f64>,
     ) {
         self.update_estimated_inertias(params);
-        let (a, da) = rnea_frame_acceleration_directional_derivative(
-            &self.model,
-            &mut self.data,
-            &self.est_inertias,
-            gravity,
-            q,
-            u,
-            w,
-            dq,
-            du,
-            self.tool,
-            tau,
-            dtau,
-        );
+        // Along the flow at w = 0 (the controller's ĥ̇ and d/dt(J̇_v q̇)) the pass specialised
+        // to it: the same values up to rounding, three transforms fewer per body.
+        let (a, da) = if dq == u && w.iter().all(|wi| *wi == 0.0) {
+            bias_frame_acceleration_rate(
+                &self.model,
+                &mut self.data,
+                &self.est_inertias,
+                gravity,
+                q,
+                u,
+                du,
+                self.tool,
+                tau,
+                dtau,
+            )
+        } else {
+            rnea_frame_acceleration_directional_derivative(
+                &self.model,
+                &mut self.data,
+                &self.est_inertias,
+                gravity,
+                q,
+                u,
+                w,
+                dq,
+                du,
+                self.tool,
+                tau,
+                dtau,
+            )
+        };
         *acc = a;
         *dacc = da;
     }

@@ -201,11 +201,11 @@ pub fn frame_acceleration_directional_derivative(
         data.da[i] = da;
         data.vf[i] = vf;
     }
-    frame_acceleration_from_body_tangents(model, data, &data.a, &data.da, frame)
+    frame_acceleration_from_body_tangents(model, data, &data.a, &data.da, &data.vf, frame)
 }
 
 /// The frame's classical acceleration and its derivative from the body velocities `data.v`,
-/// their tangents `data.dv`, the body motions along δq `data.vf` and the body accelerations
+/// their tangents `data.dv`, the body motions along δq `vf` and the body accelerations
 /// (at w = 0, without gravity) `a` with their tangents `da`.
 #[inline]
 fn frame_acceleration_from_body_tangents(
@@ -213,6 +213,7 @@ fn frame_acceleration_from_body_tangents(
     data: &Data,
     a: &[Motion],
     da: &[Motion],
+    vf: &[Motion],
     frame: FrameId,
 ) -> (Vector3<f64>, Vector3<f64>) {
     let f = &model.frames[frame];
@@ -224,7 +225,7 @@ fn frame_acceleration_from_body_tangents(
     let dv = xf.act_inv_motion(&data.dv[b]);
     let a = xf.act_inv_motion(&a[b]);
     let da = xf.act_inv_motion(&da[b]);
-    let wf = xf.act_inv_motion(&data.vf[b]).ang;
+    let wf = xf.act_inv_motion(&vf[b]).ang;
     // Classical acceleration in frame axes and its derivative; the frame turns with ω_f along
     // δq, so δ(R c) = R (ω_f × c + δc).
     let c = a.lin + v.ang.cross(&v.lin);
@@ -304,7 +305,80 @@ pub fn rnea_frame_acceleration_directional_derivative(
         data.vf[i] = vf;
     }
     force_pass(model, data, inertias, dq, tau, dtau);
-    frame_acceleration_from_body_tangents(model, data, &data.a0, &data.da0, frame)
+    frame_acceleration_from_body_tangents(model, data, &data.a0, &data.da0, &data.vf, frame)
+}
+
+/// [`rnea_frame_acceleration_directional_derivative`] along the flow at zero acceleration
+/// argument: w = 0 and δq = u, with δu free — the time derivatives of the bias torques
+/// h(q, u) = C(q, u)u + g(q) and of the frame's J̇(q, u)u as q moves at u and u at δu (the
+/// controller's ĥ̇ and d/dt(J̇_v q̇) along (q̇, q̈)). The same values up to rounding, with three
+/// transforms fewer per body, since along the flow
+///
+/// - the body moves along δq with its own velocity: v_f = v (no separate recursion);
+/// - the joint's own term −S δq_i × X v_p = (X v_p) × v_J = v × v_J, the velocity product the
+///   accelerations already carry;
+/// - the accelerations with gravity are the frame's (at w = 0, no gravity) plus gravity in
+///   body axes, a_g = (0, Rᵀ(−g)) with R the body's world rotation, whose tangent is
+///   −v_f × a_g = −(0, ω × Rᵀ(−g)): one acceleration recursion instead of two.
+///
+/// Returns the frame's (acceleration, derivative); the torques and their derivative go to
+/// `tau`, `dtau`. Leaves the body values and tangents in `data` as the general pass does
+/// (`data.vf` excepted).
+#[allow(clippy::too_many_arguments)]
+pub fn bias_frame_acceleration_rate(
+    model: &Model,
+    data: &mut Data,
+    inertias: &[Inertia],
+    gravity: bool,
+    q: &DVector<f64>,
+    u: &DVector<f64>,
+    du: &DVector<f64>,
+    frame: FrameId,
+    tau: &mut DVector<f64>,
+    dtau: &mut DVector<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let n = model.nv();
+    // w = 0 (its check is u's); the root's acceleration is added per body below.
+    tangent_rnea_setup(model, data, inertias, false, [q, u, u, u, du], tau, dtau);
+    let minus_g = -model.gravity;
+    for i in 0..n {
+        let x = data.li_m_i[i];
+        let (xv, xdv, xa0, xda0) = match model.joints[i].parent {
+            Some(p) => (
+                x.act_inv_motion(&data.v[p]),
+                x.act_inv_motion(&data.dv[p]),
+                x.act_inv_motion(&data.a0[p]),
+                x.act_inv_motion(&data.da0[p]),
+            ),
+            None => (Motion::ZERO, Motion::ZERO, Motion::ZERO, Motion::ZERO),
+        };
+        let mut v = xv;
+        add_subspace(model, i, u[i], &mut v);
+        let v_vj = motion_cross_subspace(model, &v, i, u[i]);
+        let mut dv = xdv + v_vj;
+        add_subspace(model, i, du[i], &mut dv);
+        let dv_vj = motion_cross_subspace(model, &dv, i, u[i]);
+        let v_sdu = motion_cross_subspace(model, &v, i, du[i]);
+        let a_0 = xa0 + v_vj;
+        let da_0 = xda0 - subspace_cross_motion(model, i, u[i], &xa0) + dv_vj + v_sdu;
+        let (a, da) = if gravity {
+            let g_body = data.o_m_i[i].rot.tr_mul(&minus_g);
+            (
+                a_0 + Motion::new(g_body, Vector3::zeros()),
+                da_0 - Motion::new(v.ang.cross(&g_body), Vector3::zeros()),
+            )
+        } else {
+            (a_0, da_0)
+        };
+        data.v[i] = v;
+        data.dv[i] = dv;
+        data.a[i] = a;
+        data.da[i] = da;
+        data.a0[i] = a_0;
+        data.da0[i] = da_0;
+    }
+    force_pass(model, data, inertias, u, tau, dtau);
+    frame_acceleration_from_body_tangents(model, data, &data.a0, &data.da0, &data.v, frame)
 }
 
 #[cfg(test)]
@@ -394,6 +468,78 @@ mod tests {
                 );
                 assert_eq!((&tau, &dtau), (&tau0, &dtau0), "{} case {case}", model.name);
                 assert_eq!(acc, acc0, "{} case {case}", model.name);
+            }
+        }
+    }
+
+    /// Along the flow (δq = u, w = 0) the specialised pass gives the general pass's torques,
+    /// frame acceleration and derivatives up to rounding, with and without gravity, also for
+    /// inertias that are not physically consistent.
+    #[test]
+    fn flow_pass_equals_the_general_pass_along_the_flow() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        for model in models() {
+            let n = model.nv();
+            let (mut flow, mut general) = (Data::new(&model), Data::new(&model));
+            let frame = model.frame_id("tool_tip").unwrap();
+            let zeros = DVector::zeros(n);
+            for case in 0..20 {
+                let inertias: Vec<Inertia> = if case % 3 == 0 {
+                    (0..n)
+                        .map(|_| {
+                            let mut p = [0.0; 10];
+                            for v in &mut p {
+                                *v = rng.gen_range(-1.0..1.0);
+                            }
+                            Inertia::from_params(&p)
+                        })
+                        .collect()
+                } else {
+                    model.inertias.clone()
+                };
+                let (q, u, du) = (
+                    random(n, &mut rng, 2.0),
+                    random(n, &mut rng, 2.0),
+                    random(n, &mut rng, 3.0),
+                );
+                let gravity = case % 2 == 0;
+                let (mut tau, mut dtau) = (DVector::zeros(n), DVector::zeros(n));
+                let acc = bias_frame_acceleration_rate(
+                    &model, &mut flow, &inertias, gravity, &q, &u, &du, frame, &mut tau, &mut dtau,
+                );
+                let (mut tau0, mut dtau0) = (DVector::zeros(n), DVector::zeros(n));
+                let acc0 = rnea_frame_acceleration_directional_derivative(
+                    &model,
+                    &mut general,
+                    &inertias,
+                    gravity,
+                    &q,
+                    &u,
+                    &zeros,
+                    &u,
+                    &du,
+                    frame,
+                    &mut tau0,
+                    &mut dtau0,
+                );
+                let close = |a: &[f64], b: &[f64], what: &str| {
+                    let scale = b.iter().fold(1.0_f64, |m, v| m.max(v.abs()));
+                    for (x, y) in a.iter().zip(b) {
+                        assert!(
+                            (x - y).abs() <= 1e-12 * scale,
+                            "{} case {case}: {what} {x} vs {y}",
+                            model.name
+                        );
+                    }
+                };
+                close(tau.as_slice(), tau0.as_slice(), "τ");
+                close(dtau.as_slice(), dtau0.as_slice(), "δτ");
+                close(acc.0.as_slice(), acc0.0.as_slice(), "acceleration");
+                close(acc.1.as_slice(), acc0.1.as_slice(), "its derivative");
+                // Not the same bits (the point of the specialisation is other operations).
+                if case == 0 {
+                    assert_ne!(dtau, zeros, "{}: a moving arm's torques change", model.name);
+                }
             }
         }
     }

@@ -28,8 +28,8 @@ pub use coriolis::{compute_coriolis_matrix, mass_coriolis_gravity};
 pub use crba::crba;
 pub use data::{motion_subspace, Data};
 pub use derivatives::{
-    frame_acceleration_directional_derivative, rnea_directional_derivative,
-    rnea_frame_acceleration_directional_derivative,
+    bias_frame_acceleration_rate, frame_acceleration_directional_derivative,
+    rnea_directional_derivative, rnea_frame_acceleration_directional_derivative,
 };
 pub use energy::{kinetic_energy, potential_energy};
 pub use jacobian::{
