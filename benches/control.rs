@@ -9,7 +9,8 @@
 //!    RK4 plant step of the same robot, and a bare probe of the step's median (as many RNEA
 //!    calls) timed alternately with it, whose p99 is the tail the host adds to fixed work of
 //!    that length. The step's own spread over the run (per input the fastest of 10 calls)
-//!    separates the cost of the inputs from the host's.
+//!    separates the cost of the inputs from the host's; the step after evicting L1 and L2, or
+//!    every cache, is what a cycle of the controller service starts from.
 //! 2. Scaling with the number of joints (3 = paper4dof with joint4 locked, 6 = UR5-like
 //!    config/robots/arm6dof.urdf, 7 = Panda-like config/robots/arm7dof.urdf): one plant step
 //!    (RK4, no contact) and the model calls a control step makes — the Lagrangian terms
@@ -308,6 +309,26 @@ fn main() {
         }
         Percentiles::of(best)
     };
+    // The step with cold caches, as in the controller service, where the plant, the estimator
+    // and the rest of the host run on the same cores during each 1 ms sleep: before each timed
+    // call a sweep through `mb` MB evicts the step's code and data — 4 MB (8× this host's
+    // per-core L2) from L1 and L2, 64 MB (2× its shared L3) from every cache.
+    let mut cold = |mb: usize, calls: usize| {
+        let mut sweep = vec![0u64; mb << 17];
+        let mut s = Vec::with_capacity(calls);
+        for k in 0..calls {
+            for (i, w) in sweep.iter_mut().enumerate().step_by(8) {
+                *w = w.wrapping_add(i as u64);
+            }
+            black_box(&sweep);
+            let t = std::time::Instant::now();
+            step(k);
+            s.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        Percentiles::of(s)
+    };
+    let cold_l2 = cold(4, 5000);
+    let cold_all = cold(64, 500);
     // Estimator step: replay the recorded signals, restarting at π̂(0) at each wrap (the
     // reset is outside the timed call only in the sense that it is rare: 1 in 6201).
     let mut estimator =
@@ -376,6 +397,18 @@ fn main() {
         floor.p99,
         floor.max
     );
+    for (what, c, calls) in [
+        ("L1 and L2 cold (4 MB swept", cold_l2, 5000),
+        ("all caches cold (64 MB swept", cold_all, 500),
+    ] {
+        println!(
+            "step with {what} before each of {calls} calls): p50 {:.3} µs, p99 {:.3} µs \
+             ({:.1}× the warm median)",
+            c.p50,
+            c.p99,
+            c.p50 / ctl.p50
+        );
+    }
     println!(
         "step p99 ÷ probe p99 = {:.2} (medians {:.2}): above 1 the step has a tail of its own",
         ctl.p99 / probe.p99,
