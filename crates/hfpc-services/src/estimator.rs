@@ -64,6 +64,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     let est_notifier = create_notifier(&est_event)?;
     let safety = SafetyEvents::open(&cx.node, &cx.names)?;
 
+    // Where the estimate answering sample k is first used, after t_k.
+    let used_from_ns = cx.period_ns + hfpc_rt::s_to_ns(cx.cfg.runtime.controller_offset_s.max(0.0));
     let mut mon = DeadlineMonitor::with_ride_through(
         cx.period_ns,
         hfpc_rt::s_to_ns(cx.cfg.runtime.host_stall_ride_through_s),
@@ -218,8 +220,10 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             publish(&est_pub, est)?;
             notify(&est_notifier)?;
             mon.sample_to_command(now.saturating_sub(s.header.sent_ns));
-            // The estimate must be there before the next sample (real time).
-            if !lockstep && now > s.header.stamp_ns.saturating_add(cx.period_ns) {
+            // The estimate is late when the controller's cycle k + 1 could have taken it and
+            // found it missing: that cycle wakes at t_{k+1} + `runtime.controller_offset_s` at
+            // the earliest (its own timer) and takes the newest estimate (real time).
+            if !lockstep && now > s.header.stamp_ns.saturating_add(used_from_ns) {
                 if !stalled {
                     mon.missed();
                 }
