@@ -722,19 +722,60 @@ impl FakePlant {
         notify(&self.notifier).unwrap();
     }
     fn answer(&mut self, bound: Duration) -> MotorCommand {
+        match self.try_answer(bound) {
+            Some(c) => c,
+            None => panic!("no answer to {}", self.seq),
+        }
+    }
+    /// The command answering the last sample, if one comes within `bound`.
+    fn try_answer(&mut self, bound: Duration) -> Option<MotorCommand> {
         let start = Instant::now();
         let mut latest = None;
         loop {
             take_latest(&self.cmd, &mut latest).unwrap();
             if let Some(c) = latest {
                 if c.answers_seq == self.seq {
-                    return c;
+                    return Some(c);
                 }
             }
-            assert!(start.elapsed() < bound, "no answer to {}", self.seq);
+            if start.elapsed() >= bound {
+                return None;
+            }
             std::thread::sleep(Duration::from_millis(1));
         }
     }
+}
+
+/// In lockstep the adaptive controller waits for the estimate before it computes; with no
+/// estimator none comes. An e-stop raised meanwhile is served without it: the waiting sample
+/// is answered with 0 V and the stop is latched.
+#[test]
+fn an_estop_is_served_while_the_lockstep_controller_waits_for_its_estimate() {
+    let prefix = unique_prefix("fle");
+    let mut w = Watcher::new(&prefix);
+    let mut plant = FakePlant::new(&prefix);
+    let mut g = Guard(vec![spawn(
+        Role::Controller,
+        &prefix,
+        "lockstep",
+        60.0,
+        &[],
+    )]);
+    w.wait_for(Role::Controller, BOUND, |d| {
+        d.service_state() == ServiceState::Ready
+    });
+    plant.publish(0, 0.0);
+    let early = plant.try_answer(Duration::from_millis(300));
+    assert!(early.is_none(), "answered without an estimate: {early:?}");
+    safety_cli("estop", &prefix);
+    let c = plant.answer(BOUND);
+    assert!(is_zero(&c), "{c:?}");
+    let d = w.wait_for(Role::Controller, BOUND, |d| d.fault_bits & FAULT_ESTOP != 0);
+    assert_ne!(d.flags & FLAG_OUTPUT_STOPPED, 0);
+    drop(w);
+    stop_all(&mut g);
+    drop(plant);
+    remove_prefix_files(&prefix);
 }
 
 #[test]

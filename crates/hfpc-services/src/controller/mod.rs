@@ -403,6 +403,12 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 if signals::termination_requested() {
                     break;
                 }
+                // An e-stop raised while the estimator is away is served now: a stopped
+                // controller computes no law, so it needs no estimate and answers 0 V.
+                poll_safety(&mut cx, &safety, &mut contact_lost_since)?;
+                if cx.diag.stopped() {
+                    break;
+                }
                 cx.diag.tick(&mon, sim_s)?;
                 let now = monotonic_ns();
                 if now - last_wait_log > 5_000_000_000 {
