@@ -38,12 +38,19 @@ const GOAL_P99_US: f64 = 20.0;
 /// telemetry and the scheduler's wake-up latency (tens of µs on this host, docs/runtime.md).
 const LAW_GOAL_P99_US: f64 = 4.0;
 
-/// One period of the recorded run: what the controller saw and what it sent the estimator.
+/// One period of the recorded run: what the controller saw.
 struct Period {
     measurement: Measurement,
     reference: ReferenceSample,
     params: Vec<f64>,
-    signals: AdaptationSignals,
+}
+
+/// The recorded run: the controller's inputs, and apart from them (2.6 kB each, read by the
+/// estimator's replay only, so that replaying the law's inputs does not stream them through
+/// the caches inside the timed calls) what it sent the estimator.
+struct Run {
+    periods: Vec<Period>,
+    signals: Vec<AdaptationSignals>,
 }
 
 fn root() -> &'static Path {
@@ -51,7 +58,7 @@ fn root() -> &'static Path {
 }
 
 /// Run the paper experiment once (node order of hfpc_nodes::nodes) and record it.
-fn record(cfg: &Config) -> Vec<Period> {
+fn record(cfg: &Config) -> Run {
     let arm = load_arm(cfg).expect("robot");
     let pi = arm.base_params().to_vec();
     let mut plant = PlantNode::from_config(cfg).expect("plant");
@@ -60,6 +67,7 @@ fn record(cfg: &Config) -> Vec<Period> {
     let mut rd = SensorReading::zeros(plant.dof());
     let periods = (ctl.reference().duration_s() / cfg.controller.period_s).round() as usize;
     let mut out = Vec::with_capacity(periods + 1);
+    let mut sent = Vec::with_capacity(periods + 1);
     for k in 0..=periods {
         plant.sample_into(&mut rd);
         let params = est.estimate().to_vec();
@@ -78,15 +86,18 @@ fn record(cfg: &Config) -> Vec<Period> {
             .expect("measurement"),
             reference,
             params,
-            signals,
         });
+        sent.push(signals);
         est.update(&signals);
         plant.apply(&voltages);
         if k < periods {
             plant.advance_period().expect("plant");
         }
     }
-    out
+    Run {
+        periods: out,
+        signals: sent,
+    }
 }
 
 /// A config for a robot of `n` active joints without locks or named base parameters: the
@@ -240,7 +251,10 @@ fn dynamics_cost(name: &str, cfg: &Config) -> DynamicsCost {
 fn main() {
     let cfg = Config::load(&root().join("config/paper.toml"), &[]).expect("config/paper.toml");
     assert_eq!(cfg.controller.kind, ControllerKind::Adaptive);
-    let run = record(&cfg);
+    let Run {
+        periods: run,
+        signals: sent,
+    } = record(&cfg);
     let arm = load_arm(&cfg).expect("robot");
     let pi = arm.base_params().to_vec();
     let mut controller =
@@ -337,11 +351,7 @@ fn main() {
         if k.is_multiple_of(run.len()) {
             estimator.reset();
         }
-        black_box(
-            estimator
-                .try_update(black_box(&run[k % run.len()].signals))
-                .ok(),
-        );
+        black_box(estimator.try_update(black_box(&sent[k % sent.len()])).ok());
     });
 
     let paper_cost = dynamics_cost(
