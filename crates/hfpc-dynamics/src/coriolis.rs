@@ -132,6 +132,7 @@ fn assemble_coriolis(model: &Model, data: &mut Data) {
 #[cfg(test)]
 mod tests {
     use super::super::crba::tests::bench_robots;
+    use super::super::derivatives::tests::random_inertias;
     use super::super::{compute_generalized_gravity, crba, rnea_directional_derivative};
     use super::*;
     use rand::{Rng, SeedableRng};
@@ -230,18 +231,10 @@ mod tests {
             let mut tau = DVector::zeros(n);
             let mut dtau = DVector::zeros(n);
             for trial in 0..10 {
-                let inertias: Vec<Inertia> = if trial % 2 == 0 {
+                let inertias = if trial % 2 == 0 {
                     model.inertias.clone()
                 } else {
-                    (0..n)
-                        .map(|_| {
-                            let mut p = [0.0; 10];
-                            for v in &mut p {
-                                *v = rng.gen_range(-1.0..1.0);
-                            }
-                            Inertia::from_params(&p)
-                        })
-                        .collect()
+                    random_inertias(n, &mut rng)
                 };
                 let q = DVector::from_fn(n, |_, _| rng.gen_range(-3.0..3.0));
                 let qd = DVector::from_fn(n, |_, _| rng.gen_range(-2.0..2.0));

@@ -382,7 +382,7 @@ pub fn bias_frame_acceleration_rate(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::super::{frame_classical_acceleration, rnea};
     use super::*;
     use hfpc_model::load_urdf;
@@ -405,6 +405,20 @@ mod tests {
         DVector::from_fn(n, |_, _| rng.gen_range(-a..a))
     }
 
+    /// `n` body inertias of random standard parameters in ±1, not physically consistent in
+    /// general (everything the recursions compute is linear in them).
+    pub(crate) fn random_inertias(n: usize, rng: &mut impl Rng) -> Vec<Inertia> {
+        (0..n)
+            .map(|_| {
+                let mut p = [0.0; 10];
+                for v in &mut p {
+                    *v = rng.gen_range(-1.0..1.0);
+                }
+                Inertia::from_params(&p)
+            })
+            .collect()
+    }
+
     /// The fused pass gives bit for bit the torques, the frame acceleration and their
     /// derivatives of the two separate recursions, with and without gravity and w, also for
     /// inertias that are not physically consistent.
@@ -416,16 +430,8 @@ mod tests {
             let (mut fused, mut separate) = (Data::new(&model), Data::new(&model));
             let frame = model.frame_id("tool_tip").unwrap();
             for case in 0..20 {
-                let inertias: Vec<Inertia> = if case % 3 == 0 {
-                    (0..n)
-                        .map(|_| {
-                            let mut p = [0.0; 10];
-                            for v in &mut p {
-                                *v = rng.gen_range(-1.0..1.0);
-                            }
-                            Inertia::from_params(&p)
-                        })
-                        .collect()
+                let inertias = if case % 3 == 0 {
+                    random_inertias(n, &mut rng)
                 } else {
                     model.inertias.clone()
                 };
@@ -484,16 +490,8 @@ mod tests {
             let frame = model.frame_id("tool_tip").unwrap();
             let zeros = DVector::zeros(n);
             for case in 0..20 {
-                let inertias: Vec<Inertia> = if case % 3 == 0 {
-                    (0..n)
-                        .map(|_| {
-                            let mut p = [0.0; 10];
-                            for v in &mut p {
-                                *v = rng.gen_range(-1.0..1.0);
-                            }
-                            Inertia::from_params(&p)
-                        })
-                        .collect()
+                let inertias = if case % 3 == 0 {
+                    random_inertias(n, &mut rng)
                 } else {
                     model.inertias.clone()
                 };
