@@ -79,9 +79,11 @@ fn the_controller_service_cycle_does_not_allocate() {
             sig.answers_seq = h.seq;
             sig.validate(&limits).unwrap();
         }
+        // After the outputs: the statistics and the telemetry row.
         mon.sample_to_command(120_000);
         mon.met();
         mon.exec(30_000);
+        core.record_cycle(&pi_hat[..p]);
         mon.fill(diag);
         assert!(tracking_ok);
         // The plant closes the loop (not part of the counted cycle's claim, but it allocates

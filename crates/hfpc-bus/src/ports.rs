@@ -23,6 +23,9 @@ pub type Sub<T> = iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>;
 pub type Notifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
 /// Event listener.
 pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
+/// A shared-memory sample loaned from a publisher of `T`, initialised, to be filled in place
+/// and sent ([`loan`], [`send_loaned`]).
+pub type Loaned<T> = iceoryx2::sample_mut::SampleMut<ipc::Service, T, ()>;
 /// iceoryx2 node.
 pub type IoxNode = iceoryx2::node::Node<ipc::Service>;
 
@@ -319,6 +322,31 @@ pub fn publish_ref<T: Debug + ZeroCopySend + Copy + 'static>(
         .map_err(|e| BusError::iox("loan", "publisher", e))?;
     sample
         .write_payload(*value)
+        .send()
+        .map(|_| ())
+        .map_err(|e| BusError::iox("send", "publisher", e))
+}
+
+/// Loan a sample from `publisher`'s shared memory and initialise it with `init`: a sender
+/// that loans ahead, outside its cycle, keeps iceoryx2's allocation (the pool's free list,
+/// the chunks its subscribers returned) off the path from an input to its output, and can
+/// build a large message in place. A loan held counts against the publisher's
+/// `max_loaned_samples` (2 by default).
+pub fn loan<T: Debug + ZeroCopySend + Copy + 'static>(
+    publisher: &Pub<T>,
+    init: T,
+) -> Result<Loaned<T>, BusError> {
+    publisher
+        .loan_uninit()
+        .map(|s| s.write_payload(init))
+        .map_err(|e| BusError::iox("loan", "publisher", e))
+}
+
+/// Send a loaned sample.
+pub fn send_loaned<T: Debug + ZeroCopySend + Copy + 'static>(
+    sample: Loaned<T>,
+) -> Result<(), BusError> {
+    sample
         .send()
         .map(|_| ())
         .map_err(|e| BusError::iox("send", "publisher", e))

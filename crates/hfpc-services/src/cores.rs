@@ -23,7 +23,9 @@ pub trait ControllerCore {
     /// One control cycle for the sample (`js`, `fs`, time `js.header.sim_time_s`) with the
     /// estimate `pi_hat`: fill the command body (voltages, count, enable) and, when the law
     /// produced them, the adaptation signals body (returns true). A refused measurement gives
-    /// zero volts and `Err` (the cycle is still recorded; the service goes on).
+    /// zero volts and `Err` (the service goes on). The cycle's tool position (for the
+    /// tracking limit) is known when this returns; its telemetry row is made by
+    /// [`ControllerCore::record_cycle`].
     fn cycle(
         &mut self,
         js: &JointState,
@@ -32,6 +34,10 @@ pub trait ControllerCore {
         cmd: &mut MotorCommand,
         sig: &mut AdaptationSignals,
     ) -> Result<bool, CoreError>;
+    /// The telemetry row and the core's statistics of the last [`ControllerCore::cycle`],
+    /// with the estimate it used: bookkeeping that no output waits for, so the service runs
+    /// it once the cycle's command and signals are out. Nothing when no cycle is pending.
+    fn record_cycle(&mut self, pi_hat: &[f64]);
     /// Stream one telemetry row per cycle to `path` (CSV) from now on
     /// ([`crate::telemetry_stream`]); `lockstep`: keep every row (wait for the writer).
     fn start_telemetry(&mut self, path: &std::path::Path, lockstep: bool) -> Result<(), CoreError>;
@@ -54,7 +60,8 @@ pub trait ControllerCore {
 pub struct CoreProfile {
     /// The law's step ([`hfpc_nodes::nodes::ControllerNode::step`]).
     pub law: hfpc_bus::Percentiles,
-    /// The telemetry of the cycle: flags, tool point, row, queue hand-off.
+    /// The telemetry of the cycle: the tool position (in the cycle) and the flags, row and
+    /// queue hand-off (after the outputs).
     pub telemetry: hfpc_bus::Percentiles,
 }
 

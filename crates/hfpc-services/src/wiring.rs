@@ -289,6 +289,14 @@ pub struct ControllerAdapter {
     applied_v: Vec<f64>,
     desired_force_n: f64,
     tracking_error_m: f64,
+    // What the cycle leaves for its row ([`ControllerCore::record_cycle`]): the demanded
+    // voltages, the reference x_pd(t_k), the tool position, the fault bits, the durations.
+    demanded_v: Vec<f64>,
+    reference_position_m: nalgebra::Vector2<f64>,
+    tool_position_m: nalgebra::Vector3<f64>,
+    tool_in_plane_m: nalgebra::Vector2<f64>,
+    faults: u32,
+    pending: Option<(u64, u64)>,
     // The core's own split (ControllerCore::profile): law step, telemetry.
     law_ns: hfpc_rt::LatencyHistogram,
     telemetry_ns: hfpc_rt::LatencyHistogram,
@@ -320,10 +328,10 @@ impl ControllerCore for ControllerAdapter {
         let t_law = hfpc_rt::monotonic_ns();
         let step = self.node.step(&self.reading, pi_hat);
         let t_telemetry = hfpc_rt::monotonic_ns();
-        self.law_ns.record(t_telemetry.saturating_sub(t_law));
         cmd.n_joints = n as u32;
         cmd.enable = 1;
         cmd.voltage_v[..n].copy_from_slice(&step.voltages_v[..n]);
+        self.demanded_v.copy_from_slice(&step.voltages_v[..n]);
         // Converted straight into the bus message the service sends (one copy of the ~2.6 kB
         // body per cycle).
         let has_signals = match step.signals {
@@ -336,15 +344,39 @@ impl ControllerCore for ControllerAdapter {
         let fault = step.fault.as_ref().map(|e| CoreError(e.to_string()));
         let reference = step.reference;
 
-        // Telemetry row (the same fields and flags as the single-process runner).
-        let mut faults = 0;
-        if fault.is_some() {
-            faults |= FAULT_CONTROLLER;
+        // The tracking limit needs the tool's position before the command leaves: the
+        // placements of the measured q, without the velocities and the Jacobian of
+        // `ArmDynamics::tool_point` (the same placements, so the same position).
+        let tool = self.arm.tool_frame();
+        let (model, data) = self.arm.parts_mut();
+        forward_kinematics(model, data, &self.reading.q);
+        let p = frame_placement(model, data, tool).trans;
+        self.tool_position_m = p;
+        self.tool_in_plane_m = self.frame.in_plane(&p);
+        self.reference_position_m = reference.position_m;
+        self.tracking_error_m = (self.tool_in_plane_m - reference.position_m).norm();
+        self.faults = if fault.is_some() { FAULT_CONTROLLER } else { 0 };
+        self.pending = Some((
+            t_telemetry.saturating_sub(t_law),
+            hfpc_rt::monotonic_ns().saturating_sub(t_telemetry),
+        ));
+        match fault {
+            Some(e) => Err(e),
+            None => Ok(has_signals),
         }
-        let ok = cmd.voltage_v[..n].iter().all(|u| u.is_finite());
+    }
+    fn record_cycle(&mut self, pi_hat: &[f64]) {
+        let Some((law_ns, tool_ns)) = self.pending.take() else {
+            return;
+        };
+        let t_row = hfpc_rt::monotonic_ns();
+        // Telemetry row (the same fields and flags as the single-process runner).
+        let n = self.applied_v.len();
+        let mut faults = self.faults;
+        let ok = self.demanded_v.iter().all(|u| u.is_finite());
         let mut saturated = false;
         for j in 0..n {
-            let u = if ok { cmd.voltage_v[j] } else { 0.0 };
+            let u = if ok { self.demanded_v[j] } else { 0.0 };
             let s = self.supply_v[j];
             let a = u.clamp(-s, s);
             saturated |= a != u;
@@ -359,26 +391,18 @@ impl ControllerCore for ControllerAdapter {
         if self.reading.normal_force_n.is_nan() || self.reading.normal_force_n <= 0.0 {
             faults |= FAULT_CONTACT_LOST;
         }
-        // The row needs the tool's position only: the placements of the measured q, without
-        // the velocities and the Jacobian of `ArmDynamics::tool_point` (the same placements,
-        // so the same position).
-        let tool = self.arm.tool_frame();
-        let (model, data) = self.arm.parts_mut();
-        forward_kinematics(model, data, &self.reading.q);
-        let p = frame_placement(model, data, tool).trans;
-        let tool_in_plane_m = self.frame.in_plane(&p);
-        self.tracking_error_m = (tool_in_plane_m - reference.position_m).norm();
+        let p = self.tool_position_m;
         let row = TelemetrySample {
             t_s: self.reading.t_s,
             q: self.reading.q.as_slice(),
             qd: self.reading.qd.as_slice(),
             current_a: self.reading.current_a.as_slice(),
-            voltage_demanded_v: &cmd.voltage_v[..n],
+            voltage_demanded_v: &self.demanded_v,
             voltage_applied_v: &self.applied_v,
             tool_position_m: p,
-            reference_position_m: self.frame.to_world(&reference.position_m),
-            tool_in_plane_m,
-            reference_in_plane_m: reference.position_m,
+            reference_position_m: self.frame.to_world(&self.reference_position_m),
+            tool_in_plane_m: self.tool_in_plane_m,
+            reference_in_plane_m: self.reference_position_m,
             normal_force_n: self.reading.normal_force_n,
             desired_force_n: self.desired_force_n,
             phi_m: self.plane.signed_distance(&p),
@@ -391,12 +415,9 @@ impl ControllerCore for ControllerAdapter {
                 stream.push(&self.row);
             }
         }
+        self.law_ns.record(law_ns);
         self.telemetry_ns
-            .record(hfpc_rt::monotonic_ns().saturating_sub(t_telemetry));
-        match fault {
-            Some(e) => Err(e),
-            None => Ok(has_signals),
-        }
+            .record(tool_ns.saturating_add(hfpc_rt::monotonic_ns().saturating_sub(t_row)));
     }
     fn start_telemetry(&mut self, path: &std::path::Path, lockstep: bool) -> Result<(), CoreError> {
         self.stream = Some(crate::telemetry_stream::TelemetryStream::create(
@@ -461,6 +482,12 @@ pub fn controller_core(cfg: &Config) -> Result<Box<dyn ControllerCore>, CoreErro
         applied_v: vec![0.0; n],
         desired_force_n: cfg.task.desired_force_n,
         tracking_error_m: f64::NAN,
+        demanded_v: vec![0.0; n],
+        reference_position_m: nalgebra::Vector2::zeros(),
+        tool_position_m: nalgebra::Vector3::zeros(),
+        tool_in_plane_m: nalgebra::Vector2::zeros(),
+        faults: 0,
+        pending: None,
         law_ns: hfpc_rt::LatencyHistogram::new(),
         telemetry_ns: hfpc_rt::LatencyHistogram::new(),
     }))

@@ -158,12 +158,21 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     cx.diag.set_state(ServiceState::Ready, &mon, 0.0)?;
 
     // Where a cycle's time goes (logged at the end of the run): inputs (samples, estimate,
-    // validation), the control core (law, telemetry row), outputs (publish + notify).
+    // validation), the control core (law, tool position), outputs (publish + notify).
+    // After the outputs: statistics, the telemetry row, the loans for the next cycle.
     let mut prof = [
         LatencyHistogram::new(),
         LatencyHistogram::new(),
         LatencyHistogram::new(),
+        LatencyHistogram::new(),
     ];
+    // The next cycle's command and signals, loaned ahead ([`hfpc_bus::loan`]).
+    let mut cmd_loan = Some(loan(&cmd_pub, MotorCommand::zeroed())?);
+    let mut sig_loan = if adaptive {
+        Some(loan(&sig_pub, AdaptationSignals::zeroed())?)
+    } else {
+        None
+    };
     let mut finished = false;
     let mut telemetry_written = false;
     let mut last_wait_log = monotonic_ns();
@@ -334,7 +343,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         js = j;
         last_seq = js.header.seq;
         sim_s = js.header.sim_time_s;
-        mon.wakeup(sched.wakeup_latency_ns(&js.header, woke));
+        let wakeup_ns = sched.wakeup_latency_ns(&js.header, woke);
 
         // The estimate: in lockstep the one answering the previous period's signals is an
         // input of this period; in real time the newest is taken as it is.
@@ -449,15 +458,22 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             break;
         }
 
+        let mut inputs_ns = None;
+        let mut core_ns = None;
         let has_signals = if cx.diag.stopped() {
             // Safe stop: 0 V, drives disabled, no adaptation, until `hfpc enable`.
             cmd.n_joints = n as u32;
             false
         } else {
             let t_core = monotonic_ns();
-            prof[0].record(t_core.saturating_sub(woke));
-            let cycled = core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, &mut sig);
-            prof[1].record(monotonic_ns().saturating_sub(t_core));
+            inputs_ns = Some(t_core.saturating_sub(woke));
+            // The signals are built in the loaned shared-memory sample when there is one.
+            let sig_out = match sig_loan.as_mut() {
+                Some(s) => s.payload_mut(),
+                None => &mut sig,
+            };
+            let cycled = core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, sig_out);
+            core_ns = Some(monotonic_ns().saturating_sub(t_core));
             let r = match cycled {
                 Ok(s) => s,
                 Err(e) => {
@@ -493,7 +509,13 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             sent_ns: now,
         };
         cmd.answers_seq = js.header.seq;
-        publish(&cmd_pub, cmd)?;
+        match cmd_loan.take() {
+            Some(mut s) => {
+                *s.payload_mut() = cmd;
+                send_loaned(s)?;
+            }
+            None => publish(&cmd_pub, cmd)?,
+        }
         // The plant latches by its own timer in real time and does not wait for this event,
         // but tools do (`hfpc replay --lockstep` against a real-time controller); not sending
         // it measured no faster (docs/performance.md).
@@ -515,9 +537,19 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         let latched_as_assumed = !late && !prev_late;
         prev_late = late;
         if adaptive && has_signals && !in_stall && latched_as_assumed {
-            sig.header = cmd.header;
-            sig.answers_seq = js.header.seq;
-            publish_ref(&sig_pub, &sig)?;
+            match sig_loan.take() {
+                Some(mut s) => {
+                    let body = s.payload_mut();
+                    body.header = cmd.header;
+                    body.answers_seq = js.header.seq;
+                    send_loaned(s)?;
+                }
+                None => {
+                    sig.header = cmd.header;
+                    sig.answers_seq = js.header.seq;
+                    publish_ref(&sig_pub, &sig)?;
+                }
+            }
             notify(&sig_notifier)?;
             last_signals_seq = js.header.seq;
         }
@@ -527,7 +559,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             Some(_) => js.header.stamp_ns,
             None => js.header.sent_ns,
         };
-        mon.sample_to_command(now.saturating_sub(origin));
+        let sample_to_command_ns = now.saturating_sub(origin);
         if late {
             // Late command (not counted twice when its sample was counted missing, nor when a
             // host stall made it late).
@@ -537,10 +569,28 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         } else {
             mon.met();
         }
+        // The outputs are out. What follows waits for no input and delays no output: the
+        // cycle's statistics (each record touches a histogram's counters, cold after a period
+        // of other processes), its telemetry row, and the loans for the next cycle's outputs
+        // (iceoryx2's allocation off the path from the next sample to its command).
         let done = monotonic_ns();
+        mon.wakeup(wakeup_ns);
+        mon.sample_to_command(sample_to_command_ns);
+        if let (Some(i), Some(c)) = (inputs_ns, core_ns) {
+            prof[0].record(i);
+            prof[1].record(c);
+        }
         prof[2].record(done.saturating_sub(t_out));
         mon.exec(done.saturating_sub(woke));
         sched.cycle_done(done.saturating_sub(woke));
+        core.record_cycle(&pi_hat[..p]);
+        if cmd_loan.is_none() {
+            cmd_loan = Some(loan(&cmd_pub, MotorCommand::zeroed())?);
+        }
+        if adaptive && sig_loan.is_none() {
+            sig_loan = Some(loan(&sig_pub, AdaptationSignals::zeroed())?);
+        }
+        prof[3].record(monotonic_ns().saturating_sub(done));
 
         if js.header.seq >= last_seq_of_run {
             finished = true;
@@ -557,6 +607,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 inputs_p50_p99_us = ?us(prof[0].percentiles()),
                 core_p50_p99_us = ?us(prof[1].percentiles()),
                 outputs_p50_p99_us = ?us(prof[2].percentiles()),
+                after_outputs_p50_p99_us = ?us(prof[3].percentiles()),
                 "controller run over; waiting for SIGTERM"
             );
         } else if mon.cycles == 1 {
