@@ -729,12 +729,21 @@ impl FakePlant {
     }
     /// The command answering the last sample, if one comes within `bound`.
     fn try_answer(&mut self, bound: Duration) -> Option<MotorCommand> {
+        self.answer_where(bound, |_| true)
+    }
+    /// The newest command answering the last sample once it satisfies `pred`, if that
+    /// happens within `bound`.
+    fn answer_where(
+        &mut self,
+        bound: Duration,
+        pred: impl Fn(&MotorCommand) -> bool,
+    ) -> Option<MotorCommand> {
         let start = Instant::now();
         let mut latest = None;
         loop {
             take_latest(&self.cmd, &mut latest).unwrap();
             if let Some(c) = latest {
-                if c.answers_seq == self.seq {
+                if c.answers_seq == self.seq && pred(&c) {
                     return Some(c);
                 }
             }
@@ -772,6 +781,51 @@ fn an_estop_is_served_while_the_lockstep_controller_waits_for_its_estimate() {
     assert!(is_zero(&c), "{c:?}");
     let d = w.wait_for(Role::Controller, BOUND, |d| d.fault_bits & FAULT_ESTOP != 0);
     assert_ne!(d.flags & FLAG_OUTPUT_STOPPED, 0);
+    drop(w);
+    stop_all(&mut g);
+    drop(plant);
+    remove_prefix_files(&prefix);
+}
+
+/// In real time the controller polls the safety service after its outputs. An e-stop raised
+/// as a sample comes, before the pass that takes the sample has polled, is answered for that
+/// very sample: the computed command is followed by a 0 V one for the same sample, the newest
+/// the plant latches at t_k + d.
+#[test]
+fn an_estop_raised_as_a_sample_comes_is_answered_with_0_v_for_that_sample() {
+    let _host = realtime_host();
+    let prefix = unique_prefix("fre");
+    let mut w = Watcher::new(&prefix);
+    let mut plant = FakePlant::new(&prefix);
+    let mut g = Guard(vec![spawn(
+        Role::Controller,
+        &prefix,
+        "realtime",
+        60.0,
+        &[],
+    )]);
+    w.wait_for(Role::Controller, BOUND, |d| {
+        d.service_state() == ServiceState::Ready
+    });
+    plant.publish(0, 0.0);
+    assert_eq!(plant.answer(BOUND).enable, 1);
+    let names = ServiceNames::new(ROOT);
+    let node = create_node("hfpc-test-estop-rt", Some(prefix.as_str())).unwrap();
+    let service = open_safety_event(&node, &names.safety()).unwrap();
+    let notifier = create_notifier(&service).unwrap();
+    plant.publish(0, 0.0);
+    notify_id(&notifier, SAFETY_EVENT_ESTOP).unwrap();
+    let zero = plant.answer_where(BOUND, is_zero);
+    assert!(
+        zero.is_some(),
+        "sample {} was never answered with 0 V after the e-stop",
+        plant.seq
+    );
+    let d = w.wait_for(Role::Controller, BOUND, |d| d.fault_bits & FAULT_ESTOP != 0);
+    assert_ne!(d.flags & FLAG_OUTPUT_STOPPED, 0);
+    drop(notifier);
+    drop(service);
+    drop(node);
     drop(w);
     stop_all(&mut g);
     drop(plant);

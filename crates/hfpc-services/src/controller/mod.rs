@@ -11,7 +11,10 @@
 //! its latch instant. A late controller always answers the newest sample; the samples it skipped
 //! are counted as stale inputs. When the estimator is absent or stale for
 //! `runtime.estimator_timeout_s`, the controller keeps its last estimate, flags "adaptation
-//! frozen" and goes on. In lockstep the input of period k is sample k and the estimate of
+//! frozen" and goes on. What no output waits for follows the outputs: the cycle's statistics,
+//! its telemetry row, the loans of the next cycle's messages and, in real time, the poll of
+//! the safety service (an e-stop found there answers the sample again, with 0 V, before its
+//! latch). In lockstep the input of period k is sample k and the estimate of
 //! period k − 1, awaited in turn.
 //! The controller streams the run's telemetry (one row per sample) to `--telemetry FILE`
 //! through a bounded queue and a writer thread off the control cycle
@@ -173,12 +176,15 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     } else {
         None
     };
+    // Real time: the safety service is polled after the outputs (a datagram socket read, a
+    // system call each time, docs/performance.md).
+    let safety_after_outputs = cx.args.mode == Mode::Realtime;
     let mut finished = false;
     let mut telemetry_written = false;
     let mut last_wait_log = monotonic_ns();
     // Refusals are counted each time, logged at most once per second and kind.
     let mut logs = RefusalLogs::default();
-    while !signals::termination_requested() {
+    'main: while !signals::termination_requested() {
         if finished {
             // The run is over: only the safety events and the diagnostics until SIGTERM.
             std::thread::sleep(POLL);
@@ -199,419 +205,444 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             }
             missed_upto = missed_upto.max(seq);
         }
-        poll_safety(&mut cx, &safety, &mut contact_lost_since)?;
-        cx.diag.tick(&mon, sim_s)?;
-        // A controller stalled with the host did not see the samples of the stall either.
-        let own_excused_ns = if own_stall.excused() { own_late_ns } else { 0 };
-        let absent = monotonic_ns()
-            .saturating_sub(last_sample_ns)
-            .saturating_sub(own_excused_ns)
-            > plant_timeout_ns;
-        if absent != (cx.diag.msg.flags & FLAG_PLANT_ABSENT != 0) && last_seq > 0 {
-            if absent {
-                tracing::error!(
-                    last_seq,
-                    "plant absent: no sample for {} s; not commanding until samples return",
-                    limits_cfg.plant_timeout_s
+        // Lockstep: a safety request is an input of the cycle. Real time: it is polled after
+        // the outputs (below), off the path from the sample to its command.
+        if !safety_after_outputs {
+            poll_safety(&mut cx, &safety, &mut contact_lost_since)?;
+            cx.diag.tick(&mon, sim_s)?;
+        }
+        // The sample whose computed command went out in this pass.
+        let mut answered: Option<JointState> = None;
+        'cycle: {
+            // A controller stalled with the host did not see the samples of the stall either.
+            let own_excused_ns = if own_stall.excused() { own_late_ns } else { 0 };
+            let absent = monotonic_ns()
+                .saturating_sub(last_sample_ns)
+                .saturating_sub(own_excused_ns)
+                > plant_timeout_ns;
+            if absent != (cx.diag.msg.flags & FLAG_PLANT_ABSENT != 0) && last_seq > 0 {
+                if absent {
+                    tracing::error!(
+                        last_seq,
+                        "plant absent: no sample for {} s; not commanding until samples return",
+                        limits_cfg.plant_timeout_s
+                    );
+                    cx.diag.msg.flags |= FLAG_PLANT_ABSENT;
+                    // Not the controller's misses: no periods are due while the plant is away.
+                    sched.lose_grid();
+                } else {
+                    cx.diag.msg.flags &= !FLAG_PLANT_ABSENT;
+                }
+                cx.diag.publish(&mon, sim_s)?;
+            }
+            if wake != Wake::Input {
+                break 'cycle;
+            }
+            // The newest sample with the force sample of the same sequence number (the plant
+            // publishes force, then joints, then notifies).
+            let Some(j) = latest_js else { break 'cycle };
+            if j.header.seq < last_seq && j.header.seq > 0 {
+                // Sequence numbers restarted: a new plant instance (the old one died).
+                if let Some(left_out) = logs.new_plant.allow(monotonic_ns()) {
+                    tracing::warn!(
+                        seq = j.header.seq,
+                        last_seq,
+                        left_out,
+                        "a new plant instance: following its samples"
+                    );
+                }
+                last_seq = 0;
+                last_signals_seq = 0;
+                missed_upto = 0;
+                latest_fs = None;
+                est.answers_seq = 0;
+            }
+            if j.header.seq <= last_seq {
+                break 'cycle;
+            }
+            let woke = monotonic_ns();
+            // The sample is judged as of when it was taken (a stop of the host since then makes
+            // this cycle's command late, not its sample stale).
+            let taken = sched.input_taken_ns().map_or(woke, |t| t.min(woke));
+            let stamp_now = sched.stamp_clock_ns(taken);
+            let last = (last_seq, last_sample_ns, js.header.stamp_ns);
+            if let Some(why) = implausible(&j, last, woke, stamp_now, cx.period_ns) {
+                // Not a sample this plant can have published: refused as stale, answered 0 V,
+                // safe stop. Its seq is not followed (a seq far ahead would end the run).
+                mon.stale();
+                cx.diag.latch(
+                    FAULT_STALE_INPUT,
+                    format_args!("sample {} refused: {why}", j.header.seq),
                 );
-                cx.diag.msg.flags |= FLAG_PLANT_ABSENT;
-                // Not the controller's misses: no periods are due while the plant is away.
-                sched.lose_grid();
-            } else {
+                if j.n_joints as usize == n {
+                    cmd_seq += 1;
+                    send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
+                }
+                break 'cycle;
+            }
+            last_sample_ns = woke;
+            if cx.diag.msg.flags & FLAG_PLANT_ABSENT != 0 {
                 cx.diag.msg.flags &= !FLAG_PLANT_ABSENT;
+                tracing::info!(seq = j.header.seq, "plant back: samples flowing");
             }
-            cx.diag.publish(&mon, sim_s)?;
-        }
-        if wake != Wake::Input {
-            continue;
-        }
-        // The newest sample with the force sample of the same sequence number (the plant
-        // publishes force, then joints, then notifies).
-        let Some(j) = latest_js else { continue };
-        if j.header.seq < last_seq && j.header.seq > 0 {
-            // Sequence numbers restarted: a new plant instance (the old one died).
-            if let Some(left_out) = logs.new_plant.allow(monotonic_ns()) {
-                tracing::warn!(
-                    seq = j.header.seq,
-                    last_seq,
-                    left_out,
-                    "a new plant instance: following its samples"
+            let (j, matched) = newest_pair(&js_sub, &fs_sub, j, &mut latest_js, &mut latest_fs)?;
+            // The grid is the plant's: it follows every plausible sample (a plant restarted or
+            // resumed after a stall sets it again).
+            sched.follow(&j.header);
+            let (Some(fs), true) = (latest_fs, matched) else {
+                mon.stale();
+                last_seq = j.header.seq;
+                break 'cycle;
+            };
+            if let Err(r) = j.validate(&limits).and_then(|_| fs.validate(&limits)) {
+                mon.refused(r.code());
+                if let Some(left_out) = logs.sample.allow(woke) {
+                    tracing::warn!(seq = j.header.seq, reason = %r, left_out, "refused sample");
+                }
+                cx.diag.latch(
+                    FAULT_BAD_INPUT,
+                    format_args!("sample {} refused: {r}", j.header.seq),
+                );
+                last_seq = j.header.seq;
+                if j.n_joints as usize == n {
+                    // Answer it with 0 V so the drive sees a live, stopped controller.
+                    cmd_seq += 1;
+                    send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
+                }
+                break 'cycle;
+            }
+            // Host stalls: the plant's own lateness in publishing the sample (it stamps the
+            // scheduled instant and sends when it ran) or the controller's own lateness, the
+            // larger. Within the ride-through bound that much of the sample's age is the host's,
+            // not a peer's. Not their sum: one stop of the whole host makes both late by its
+            // length (an 80 ms stop summed to 160 ms, past the 150 ms bound, excused nothing and
+            // latched a stale input).
+            let (excused_ns, age_ns) = match stamp_now {
+                Some(now) => {
+                    let plant_late_ns = j.header.sent_ns.saturating_sub(j.header.stamp_ns);
+                    let excused = mon.stalls.excusable_ns(plant_late_ns.max(own_late_ns));
+                    (excused, now.saturating_sub(j.header.stamp_ns))
+                }
+                // Simulated time stands still while the controller computes: no age, no stall.
+                None => (0, 0),
+            };
+            let in_stall = excused_ns > cx.period_ns;
+            if age_ns.saturating_sub(excused_ns) > max_age_ns {
+                cx.diag.latch(
+                    FAULT_STALE_INPUT,
+                    format_args!(
+                        "sample {} is {:.1} ms old (safety.max_input_age_s = {} s)",
+                        j.header.seq,
+                        age_ns as f64 * 1e-6,
+                        limits_cfg.max_input_age_s
+                    ),
                 );
             }
-            last_seq = 0;
-            last_signals_seq = 0;
-            missed_upto = 0;
-            latest_fs = None;
-            est.answers_seq = 0;
-        }
-        if j.header.seq <= last_seq {
-            continue;
-        }
-        let woke = monotonic_ns();
-        // The sample is judged as of when it was taken (a stop of the host since then makes
-        // this cycle's command late, not its sample stale).
-        let taken = sched.input_taken_ns().map_or(woke, |t| t.min(woke));
-        let stamp_now = sched.stamp_clock_ns(taken);
-        let last = (last_seq, last_sample_ns, js.header.stamp_ns);
-        if let Some(why) = implausible(&j, last, woke, stamp_now, cx.period_ns) {
-            // Not a sample this plant can have published: refused as stale, answered 0 V,
-            // safe stop. Its seq is not followed (a seq far ahead would end the run).
-            mon.stale();
-            cx.diag.latch(
-                FAULT_STALE_INPUT,
-                format_args!("sample {} refused: {why}", j.header.seq),
-            );
-            if j.n_joints as usize == n {
-                cmd_seq += 1;
-                send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
-            }
-            continue;
-        }
-        last_sample_ns = woke;
-        if cx.diag.msg.flags & FLAG_PLANT_ABSENT != 0 {
-            cx.diag.msg.flags &= !FLAG_PLANT_ABSENT;
-            tracing::info!(seq = j.header.seq, "plant back: samples flowing");
-        }
-        let (j, matched) = newest_pair(&js_sub, &fs_sub, j, &mut latest_js, &mut latest_fs)?;
-        // The grid is the plant's: it follows every plausible sample (a plant restarted or
-        // resumed after a stall sets it again).
-        sched.follow(&j.header);
-        let (Some(fs), true) = (latest_fs, matched) else {
-            mon.stale();
-            last_seq = j.header.seq;
-            continue;
-        };
-        if let Err(r) = j.validate(&limits).and_then(|_| fs.validate(&limits)) {
-            mon.refused(r.code());
-            if let Some(left_out) = logs.sample.allow(woke) {
-                tracing::warn!(seq = j.header.seq, reason = %r, left_out, "refused sample");
-            }
-            cx.diag.latch(
-                FAULT_BAD_INPUT,
-                format_args!("sample {} refused: {r}", j.header.seq),
-            );
-            last_seq = j.header.seq;
-            if j.n_joints as usize == n {
-                // Answer it with 0 V so the drive sees a live, stopped controller.
-                cmd_seq += 1;
-                send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
-            }
-            continue;
-        }
-        // Host stalls: the plant's own lateness in publishing the sample (it stamps the
-        // scheduled instant and sends when it ran) or the controller's own lateness, the
-        // larger. Within the ride-through bound that much of the sample's age is the host's,
-        // not a peer's. Not their sum: one stop of the whole host makes both late by its
-        // length (an 80 ms stop summed to 160 ms, past the 150 ms bound, excused nothing and
-        // latched a stale input).
-        let (excused_ns, age_ns) = match stamp_now {
-            Some(now) => {
-                let plant_late_ns = j.header.sent_ns.saturating_sub(j.header.stamp_ns);
-                let excused = mon.stalls.excusable_ns(plant_late_ns.max(own_late_ns));
-                (excused, now.saturating_sub(j.header.stamp_ns))
-            }
-            // Simulated time stands still while the controller computes: no age, no stall.
-            None => (0, 0),
-        };
-        let in_stall = excused_ns > cx.period_ns;
-        if age_ns.saturating_sub(excused_ns) > max_age_ns {
-            cx.diag.latch(
-                FAULT_STALE_INPUT,
-                format_args!(
-                    "sample {} is {:.1} ms old (safety.max_input_age_s = {} s)",
+            if in_stall && last_seq > 0 {
+                // No adaptation signals from a stall (below): the estimator's answers for these
+                // periods are not due, until it answers a sample from after the stall.
+                if est.answers_seq >= est_credit.0 {
+                    est_credit = (0, 0);
+                }
+                est_credit = (
                     j.header.seq,
-                    age_ns as f64 * 1e-6,
-                    limits_cfg.max_input_age_s
-                ),
-            );
-        }
-        if in_stall && last_seq > 0 {
-            // No adaptation signals from a stall (below): the estimator's answers for these
-            // periods are not due, until it answers a sample from after the stall.
-            if est.answers_seq >= est_credit.0 {
-                est_credit = (0, 0);
+                    est_credit
+                        .1
+                        .saturating_add(j.header.seq.saturating_sub(last_seq)),
+                );
+            } else if last_seq > 0 && j.header.seq > last_seq.saturating_add(1) {
+                mon.stale_inputs = mon.stale_inputs.saturating_add(j.header.seq - last_seq - 1);
             }
-            est_credit = (
-                j.header.seq,
-                est_credit
-                    .1
-                    .saturating_add(j.header.seq.saturating_sub(last_seq)),
-            );
-        } else if last_seq > 0 && j.header.seq > last_seq.saturating_add(1) {
-            mon.stale_inputs = mon.stale_inputs.saturating_add(j.header.seq - last_seq - 1);
-        }
-        js = j;
-        last_seq = js.header.seq;
-        sim_s = js.header.sim_time_s;
-        let wakeup_ns = sched.wakeup_latency_ns(&js.header, woke);
+            js = j;
+            last_seq = js.header.seq;
+            sim_s = js.header.sim_time_s;
+            let wakeup_ns = sched.wakeup_latency_ns(&js.header, woke);
 
-        // The estimate: in lockstep the one answering the previous period's signals is an
-        // input of this period; in real time the newest is taken as it is.
-        if adaptive {
-            let want = last_signals_seq;
-            let must_wait = sched.estimate_is_input();
-            // Real time does not wait here. The host clock is read after each take: an
-            // estimate published while this process was preempted before the take would
-            // otherwise look sent in the future.
-            let stamps_on_host_clock = sched.stamp_clock_ns(0).is_some();
-            loop {
-                let mut fresh = || -> Result<bool, BusError> {
-                    take_latest(&est_sub, &mut latest_est)?;
-                    let est_clock_ns = stamps_on_host_clock.then(monotonic_ns);
-                    let Some(e) = latest_est.take() else {
-                        return Ok(have_est && est.answers_seq >= want);
-                    };
-                    let held = have_est.then_some(&est);
-                    let checked = e
-                        .validate(&limits)
-                        .map_err(Implausible::from)
-                        .and_then(|_| {
-                            plausible::estimate(
-                                &e,
-                                &est_set,
-                                held,
-                                last_signals_seq,
-                                est_clock_ns,
-                                cx.period_ns,
-                            )
-                        });
-                    match checked {
-                        Ok(()) => {
-                            // Latest-value QoS delivers only newer publications; a smaller
-                            // sequence number is a restarted estimator (it starts at its prior).
-                            if have_est && e.header.seq < est.header.seq {
-                                if let Some(left_out) = logs.new_estimator.allow(monotonic_ns()) {
-                                    tracing::warn!(
-                                        left_out,
-                                        "a new estimator instance: adaptation resumes from its estimate"
-                                    );
+            // The estimate: in lockstep the one answering the previous period's signals is an
+            // input of this period; in real time the newest is taken as it is.
+            if adaptive {
+                let want = last_signals_seq;
+                let must_wait = sched.estimate_is_input();
+                // Real time does not wait here. The host clock is read after each take: an
+                // estimate published while this process was preempted before the take would
+                // otherwise look sent in the future.
+                let stamps_on_host_clock = sched.stamp_clock_ns(0).is_some();
+                loop {
+                    let mut fresh = || -> Result<bool, BusError> {
+                        take_latest(&est_sub, &mut latest_est)?;
+                        let est_clock_ns = stamps_on_host_clock.then(monotonic_ns);
+                        let Some(e) = latest_est.take() else {
+                            return Ok(have_est && est.answers_seq >= want);
+                        };
+                        let held = have_est.then_some(&est);
+                        let checked =
+                            e.validate(&limits)
+                                .map_err(Implausible::from)
+                                .and_then(|_| {
+                                    plausible::estimate(
+                                        &e,
+                                        &est_set,
+                                        held,
+                                        last_signals_seq,
+                                        est_clock_ns,
+                                        cx.period_ns,
+                                    )
+                                });
+                        match checked {
+                            Ok(()) => {
+                                // Latest-value QoS delivers only newer publications; a smaller
+                                // sequence number is a restarted estimator (it starts at its prior).
+                                if have_est && e.header.seq < est.header.seq {
+                                    if let Some(left_out) = logs.new_estimator.allow(monotonic_ns())
+                                    {
+                                        tracing::warn!(
+                                            left_out,
+                                            "a new estimator instance: adaptation resumes from its estimate"
+                                        );
+                                    }
+                                }
+                                est = e;
+                                have_est = true;
+                                pi_hat[..p].copy_from_slice(&e.pi_hat[..p]);
+                            }
+                            Err(r) => {
+                                // The estimate held stays in use (a stale one freezes adaptation
+                                // after `runtime.estimator_timeout_s`).
+                                match r.refusal_code() {
+                                    Some(code) => mon.refused(code),
+                                    None => mon.stale(),
+                                }
+                                if let Some(left_out) = logs.estimate.allow(monotonic_ns()) {
+                                    tracing::warn!(reason = %r, left_out, "refused parameter estimate");
                                 }
                             }
-                            est = e;
-                            have_est = true;
-                            pi_hat[..p].copy_from_slice(&e.pi_hat[..p]);
                         }
-                        Err(r) => {
-                            // The estimate held stays in use (a stale one freezes adaptation
-                            // after `runtime.estimator_timeout_s`).
-                            match r.refusal_code() {
-                                Some(code) => mon.refused(code),
-                                None => mon.stale(),
-                            }
-                            if let Some(left_out) = logs.estimate.allow(monotonic_ns()) {
-                                tracing::warn!(reason = %r, left_out, "refused parameter estimate");
-                            }
-                        }
+                        Ok(have_est && est.answers_seq >= want)
+                    };
+                    let ready = sched.wait_estimate(&mut fresh)?;
+                    if !must_wait || ready {
+                        break;
                     }
-                    Ok(have_est && est.answers_seq >= want)
-                };
-                let ready = sched.wait_estimate(&mut fresh)?;
-                if !must_wait || ready {
-                    break;
+                    if signals::termination_requested() {
+                        break;
+                    }
+                    // An e-stop raised while the estimator is away is served now: a stopped
+                    // controller computes no law, so it needs no estimate and answers 0 V.
+                    poll_safety(&mut cx, &safety, &mut contact_lost_since)?;
+                    if cx.diag.stopped() {
+                        break;
+                    }
+                    cx.diag.tick(&mon, sim_s)?;
+                    let now = monotonic_ns();
+                    if now - last_wait_log > 5_000_000_000 {
+                        tracing::warn!(want, "lockstep: still waiting for the parameter estimate");
+                        last_wait_log = now;
+                    }
                 }
-                if signals::termination_requested() {
-                    break;
-                }
-                // An e-stop raised while the estimator is away is served now: a stopped
-                // controller computes no law, so it needs no estimate and answers 0 V.
-                poll_safety(&mut cx, &safety, &mut contact_lost_since)?;
-                if cx.diag.stopped() {
-                    break;
-                }
-                cx.diag.tick(&mon, sim_s)?;
-                let now = monotonic_ns();
-                if now - last_wait_log > 5_000_000_000 {
-                    tracing::warn!(want, "lockstep: still waiting for the parameter estimate");
-                    last_wait_log = now;
-                }
-            }
-            let behind = js.header.seq.saturating_sub(1);
-            let credit = if est.answers_seq < est_credit.0 {
-                est_credit.1
-            } else {
-                0
-            };
-            let frozen = !have_est
-                || behind
-                    > est
-                        .answers_seq
-                        .saturating_add(timeout_periods)
-                        .saturating_add(credit);
-            if have_est && est.answers_seq.saturating_add(1) < js.header.seq && !must_wait {
-                mon.stale();
-            }
-            let flagged = cx.diag.msg.flags & FLAG_ADAPTATION_FROZEN != 0;
-            if frozen != flagged {
-                if frozen {
-                    tracing::warn!(
-                        seq = js.header.seq,
-                        "estimator absent or stale: adaptation frozen, keeping the last estimate"
-                    );
-                    cx.diag.msg.flags |= FLAG_ADAPTATION_FROZEN;
+                let behind = js.header.seq.saturating_sub(1);
+                let credit = if est.answers_seq < est_credit.0 {
+                    est_credit.1
                 } else {
-                    tracing::info!(seq = js.header.seq, "estimates flowing: adaptation active");
-                    cx.diag.msg.flags &= !FLAG_ADAPTATION_FROZEN;
+                    0
+                };
+                let frozen = !have_est
+                    || behind
+                        > est
+                            .answers_seq
+                            .saturating_add(timeout_periods)
+                            .saturating_add(credit);
+                if have_est && est.answers_seq.saturating_add(1) < js.header.seq && !must_wait {
+                    mon.stale();
                 }
-            }
-        }
-        if signals::termination_requested() {
-            break;
-        }
-
-        let mut inputs_ns = None;
-        let mut core_ns = None;
-        let has_signals = if cx.diag.stopped() {
-            // Safe stop: 0 V, drives disabled, no adaptation, until `hfpc enable`.
-            cmd.n_joints = n as u32;
-            false
-        } else {
-            let t_core = monotonic_ns();
-            inputs_ns = Some(t_core.saturating_sub(woke));
-            // The signals are built in the loaned shared-memory sample when there is one.
-            let sig_out = match sig_loan.as_mut() {
-                Some(s) => s.payload_mut(),
-                None => &mut sig,
-            };
-            let cycled = core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, sig_out);
-            core_ns = Some(monotonic_ns().saturating_sub(t_core));
-            let r = match cycled {
-                Ok(s) => s,
-                Err(e) => {
-                    // Zero volts this period (as in `hfpc simulate`); the run goes on.
-                    if cx.diag.msg.fault_bits & FAULT_COMPUTATION == 0 {
-                        tracing::error!(seq = js.header.seq, "control cycle refused: {e}");
+                let flagged = cx.diag.msg.flags & FLAG_ADAPTATION_FROZEN != 0;
+                if frozen != flagged {
+                    if frozen {
+                        tracing::warn!(
+                            seq = js.header.seq,
+                            "estimator absent or stale: adaptation frozen, keeping the last estimate"
+                        );
+                        cx.diag.msg.flags |= FLAG_ADAPTATION_FROZEN;
+                    } else {
+                        tracing::info!(seq = js.header.seq, "estimates flowing: adaptation active");
+                        cx.diag.msg.flags &= !FLAG_ADAPTATION_FROZEN;
                     }
-                    cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
-                    false
                 }
-            };
-            check_limits(
-                &mut cx,
-                &limits_cfg,
-                &js,
-                &fs,
-                core.tracking_error_m(),
-                &mut contact_lost_since,
-            );
-            r && !cx.diag.stopped()
-        };
-        if cx.diag.stopped() {
-            cmd.enable = 0;
-            cmd.voltage_v = [0.0; MAX_JOINTS];
-        }
-        cmd_seq += 1;
-        let now = monotonic_ns();
-        let t_out = now;
-        cmd.header = Header {
-            seq: cmd_seq,
-            stamp_ns: js.header.stamp_ns,
-            sim_time_s: sim_s,
-            sent_ns: now,
-        };
-        cmd.answers_seq = js.header.seq;
-        match cmd_loan.take() {
-            Some(mut s) => {
-                *s.payload_mut() = cmd;
-                send_loaned(s)?;
             }
-            None => publish(&cmd_pub, cmd)?,
-        }
-        // The plant latches by its own timer in real time and does not wait for this event,
-        // but tools do (`hfpc replay --lockstep` against a real-time controller); not sending
-        // it measured no faster (docs/performance.md).
-        notify(&cmd_notifier)?;
-        // A sample of a host stall (published or answered more than T late) is answered, but
-        // its command cannot be latched in time: the plant holds the one in force, so the
-        // law's assumption that its command acts from t_k + d does not hold for it, and the
-        // update law (eqs. 37–46) would integrate errors the command never shaped. Measured:
-        // with these signals an 80 ms stall drove π̂ onto its projection bounds and the
-        // tracking error to 0.1 m for the rest of the run. The same holds for a command that
-        // leaves after its latch instant t_k + d (the plant holds the previous one over
-        // [t_k + d, t_{k+1} + d)) and for the sample after it (the compensation of spec §7.4
-        // predicted the state at t_k + d under a command that was not applied). Measured: a
-        // 60 s run through a burst of host preemption (probe p99 5 ms) with these signals
-        // drove π̂1 from 16.5 to its projection bound in 0.2 s and then faulted.
-        let late = sched
-            .command_deadline_ns(&js.header)
-            .is_some_and(|latch| now > latch);
-        let latched_as_assumed = !late && !prev_late;
-        prev_late = late;
-        if adaptive && has_signals && !in_stall && latched_as_assumed {
-            match sig_loan.take() {
+            if signals::termination_requested() {
+                break 'main;
+            }
+
+            let mut inputs_ns = None;
+            let mut core_ns = None;
+            let has_signals = if cx.diag.stopped() {
+                // Safe stop: 0 V, drives disabled, no adaptation, until `hfpc enable`.
+                cmd.n_joints = n as u32;
+                false
+            } else {
+                let t_core = monotonic_ns();
+                inputs_ns = Some(t_core.saturating_sub(woke));
+                // The signals are built in the loaned shared-memory sample when there is one.
+                let sig_out = match sig_loan.as_mut() {
+                    Some(s) => s.payload_mut(),
+                    None => &mut sig,
+                };
+                let cycled = core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, sig_out);
+                core_ns = Some(monotonic_ns().saturating_sub(t_core));
+                let r = match cycled {
+                    Ok(s) => s,
+                    Err(e) => {
+                        // Zero volts this period (as in `hfpc simulate`); the run goes on.
+                        if cx.diag.msg.fault_bits & FAULT_COMPUTATION == 0 {
+                            tracing::error!(seq = js.header.seq, "control cycle refused: {e}");
+                        }
+                        cx.diag.msg.fault_bits |= FAULT_COMPUTATION;
+                        false
+                    }
+                };
+                check_limits(
+                    &mut cx,
+                    &limits_cfg,
+                    &js,
+                    &fs,
+                    core.tracking_error_m(),
+                    &mut contact_lost_since,
+                );
+                r && !cx.diag.stopped()
+            };
+            if cx.diag.stopped() {
+                cmd.enable = 0;
+                cmd.voltage_v = [0.0; MAX_JOINTS];
+            }
+            cmd_seq += 1;
+            let now = monotonic_ns();
+            let t_out = now;
+            cmd.header = Header {
+                seq: cmd_seq,
+                stamp_ns: js.header.stamp_ns,
+                sim_time_s: sim_s,
+                sent_ns: now,
+            };
+            cmd.answers_seq = js.header.seq;
+            match cmd_loan.take() {
                 Some(mut s) => {
-                    let body = s.payload_mut();
-                    body.header = cmd.header;
-                    body.answers_seq = js.header.seq;
+                    *s.payload_mut() = cmd;
                     send_loaned(s)?;
                 }
-                None => {
-                    sig.header = cmd.header;
-                    sig.answers_seq = js.header.seq;
-                    publish_ref(&sig_pub, &sig)?;
+                None => publish(&cmd_pub, cmd)?,
+            }
+            if !cx.diag.stopped() {
+                answered = Some(js);
+            }
+            // The plant latches by its own timer in real time and does not wait for this event,
+            // but tools do (`hfpc replay --lockstep` against a real-time controller); not sending
+            // it measured no faster (docs/performance.md).
+            notify(&cmd_notifier)?;
+            // A sample of a host stall (published or answered more than T late) is answered, but
+            // its command cannot be latched in time: the plant holds the one in force, so the
+            // law's assumption that its command acts from t_k + d does not hold for it, and the
+            // update law (eqs. 37–46) would integrate errors the command never shaped. Measured:
+            // with these signals an 80 ms stall drove π̂ onto its projection bounds and the
+            // tracking error to 0.1 m for the rest of the run. The same holds for a command that
+            // leaves after its latch instant t_k + d (the plant holds the previous one over
+            // [t_k + d, t_{k+1} + d)) and for the sample after it (the compensation of spec §7.4
+            // predicted the state at t_k + d under a command that was not applied). Measured: a
+            // 60 s run through a burst of host preemption (probe p99 5 ms) with these signals
+            // drove π̂1 from 16.5 to its projection bound in 0.2 s and then faulted.
+            let late = sched
+                .command_deadline_ns(&js.header)
+                .is_some_and(|latch| now > latch);
+            let latched_as_assumed = !late && !prev_late;
+            prev_late = late;
+            if adaptive && has_signals && !in_stall && latched_as_assumed {
+                match sig_loan.take() {
+                    Some(mut s) => {
+                        let body = s.payload_mut();
+                        body.header = cmd.header;
+                        body.answers_seq = js.header.seq;
+                        send_loaned(s)?;
+                    }
+                    None => {
+                        sig.header = cmd.header;
+                        sig.answers_seq = js.header.seq;
+                        publish_ref(&sig_pub, &sig)?;
+                    }
                 }
+                notify(&sig_notifier)?;
+                last_signals_seq = js.header.seq;
             }
-            notify(&sig_notifier)?;
-            last_signals_seq = js.header.seq;
-        }
-        // From the scheduled t_k on the host's clock; from the sample's publication in
-        // simulated time (its stamp is not on this clock).
-        let origin = match stamp_now {
-            Some(_) => js.header.stamp_ns,
-            None => js.header.sent_ns,
-        };
-        let sample_to_command_ns = now.saturating_sub(origin);
-        if late {
-            // Late command (not counted twice when its sample was counted missing, nor when a
-            // host stall made it late).
-            if js.header.seq > missed_upto && !in_stall {
-                mon.missed();
+            // From the scheduled t_k on the host's clock; from the sample's publication in
+            // simulated time (its stamp is not on this clock).
+            let origin = match stamp_now {
+                Some(_) => js.header.stamp_ns,
+                None => js.header.sent_ns,
+            };
+            let sample_to_command_ns = now.saturating_sub(origin);
+            if late {
+                // Late command (not counted twice when its sample was counted missing, nor when a
+                // host stall made it late).
+                if js.header.seq > missed_upto && !in_stall {
+                    mon.missed();
+                }
+            } else {
+                mon.met();
             }
-        } else {
-            mon.met();
-        }
-        // The outputs are out. What follows waits for no input and delays no output: the
-        // cycle's statistics (each record touches a histogram's counters, cold after a period
-        // of other processes), its telemetry row, and the loans for the next cycle's outputs
-        // (iceoryx2's allocation off the path from the next sample to its command).
-        let done = monotonic_ns();
-        mon.wakeup(wakeup_ns);
-        mon.sample_to_command(sample_to_command_ns);
-        if let (Some(i), Some(c)) = (inputs_ns, core_ns) {
-            prof[0].record(i);
-            prof[1].record(c);
-        }
-        prof[2].record(done.saturating_sub(t_out));
-        mon.exec(done.saturating_sub(woke));
-        sched.cycle_done(done.saturating_sub(woke));
-        core.record_cycle(&pi_hat[..p]);
-        if cmd_loan.is_none() {
-            cmd_loan = Some(loan(&cmd_pub, MotorCommand::zeroed())?);
-        }
-        if adaptive && sig_loan.is_none() {
-            sig_loan = Some(loan(&sig_pub, AdaptationSignals::zeroed())?);
-        }
-        prof[3].record(monotonic_ns().saturating_sub(done));
+            // The outputs are out. What follows waits for no input and delays no output: the
+            // cycle's statistics (each record touches a histogram's counters, cold after a period
+            // of other processes), its telemetry row, and the loans for the next cycle's outputs
+            // (iceoryx2's allocation off the path from the next sample to its command).
+            let done = monotonic_ns();
+            mon.wakeup(wakeup_ns);
+            mon.sample_to_command(sample_to_command_ns);
+            if let (Some(i), Some(c)) = (inputs_ns, core_ns) {
+                prof[0].record(i);
+                prof[1].record(c);
+            }
+            prof[2].record(done.saturating_sub(t_out));
+            mon.exec(done.saturating_sub(woke));
+            sched.cycle_done(done.saturating_sub(woke));
+            core.record_cycle(&pi_hat[..p]);
+            if cmd_loan.is_none() {
+                cmd_loan = Some(loan(&cmd_pub, MotorCommand::zeroed())?);
+            }
+            if adaptive && sig_loan.is_none() {
+                sig_loan = Some(loan(&sig_pub, AdaptationSignals::zeroed())?);
+            }
+            prof[3].record(monotonic_ns().saturating_sub(done));
 
-        if js.header.seq >= last_seq_of_run {
-            finished = true;
-            sched.lose_grid();
-            telemetry_written = finish_telemetry(&cx, core.as_mut());
-            cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
-            let split = core.profile().unwrap_or_default();
-            tracing::info!(
-                law_p50_p99_us = ?us(split.law),
-                telemetry_p50_p99_us = ?us(split.telemetry),
-                cycles = mon.cycles,
-                misses = mon.deadline_misses,
-                exec_p50_p99_us = ?us(mon.exec_time.percentiles()),
-                inputs_p50_p99_us = ?us(prof[0].percentiles()),
-                core_p50_p99_us = ?us(prof[1].percentiles()),
-                outputs_p50_p99_us = ?us(prof[2].percentiles()),
-                after_outputs_p50_p99_us = ?us(prof[3].percentiles()),
-                "controller run over; waiting for SIGTERM"
-            );
-        } else if mon.cycles == 1 {
-            cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
+            if js.header.seq >= last_seq_of_run {
+                finished = true;
+                sched.lose_grid();
+                telemetry_written = finish_telemetry(&cx, core.as_mut());
+                cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
+                let split = core.profile().unwrap_or_default();
+                tracing::info!(
+                    law_p50_p99_us = ?us(split.law),
+                    telemetry_p50_p99_us = ?us(split.telemetry),
+                    cycles = mon.cycles,
+                    misses = mon.deadline_misses,
+                    exec_p50_p99_us = ?us(mon.exec_time.percentiles()),
+                    inputs_p50_p99_us = ?us(prof[0].percentiles()),
+                    core_p50_p99_us = ?us(prof[1].percentiles()),
+                    outputs_p50_p99_us = ?us(prof[2].percentiles()),
+                    after_outputs_p50_p99_us = ?us(prof[3].percentiles()),
+                    "controller run over; waiting for SIGTERM"
+                );
+            } else if mon.cycles == 1 {
+                cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
+            }
+        }
+        if safety_after_outputs {
+            let stopped_before = cx.diag.stopped();
+            poll_safety(&mut cx, &safety, &mut contact_lost_since)?;
+            if let (false, true, Some(j)) = (stopped_before, cx.diag.stopped(), answered) {
+                // A stop that came while this cycle ran: its sample is answered again, with
+                // 0 V. The plant latches the newest command answering sample k at t_k + d, so
+                // the stop takes effect at the latch it would have had if polled before the
+                // cycle.
+                cmd_seq += 1;
+                send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
+            }
+            cx.diag.tick(&mon, sim_s)?;
         }
     }
     if !telemetry_written {
