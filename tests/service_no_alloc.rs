@@ -1,10 +1,18 @@
-//! The controller service's whole per-sample cycle allocates nothing, not only the law: message
-//! validation, the control core (law, telemetry row, tool point for the tracking limit), the
-//! telemetry stream's queue, the deadline and host-stall monitors and the diagnostics fill. An
-//! allocation in a real-time period can take the allocator's lock or fault in a page, both
-//! unbounded in time. A counting global allocator counts this thread's allocations; the samples
-//! come from the real simulated plant driver closed in a loop with the controller.
+//! The controller service's per-sample cycle allocates nothing from its inputs to its outputs,
+//! not only the law: the iceoryx2 receives of the sample, the force and the estimate, message
+//! validation, the control core (law, tool point for the tracking limit), the loaned command
+//! and signals filled in shared memory, sent and notified. After the outputs the statistics,
+//! the telemetry row and the stream's queue, the safety poll and the diagnostics fill allocate
+//! nothing either; the loans of the next cycle's samples allocate what iceoryx2 0.10 allocates
+//! per loan (one small object, freed at the send), counted apart. An allocation in a real-time
+//! period can take the allocator's lock or fault in a page, both unbounded in time. A counting
+//! global allocator counts this thread's allocations; the samples come from the real simulated
+//! plant driver closed in a loop with the controller, through real iceoryx2 services in this
+//! process.
 
+mod common;
+
+use hfpc_bus::safety::SafetyEvents;
 use hfpc_bus::*;
 use hfpc_driver::{CycleTime, Driver};
 use hfpc_rt::DeadlineMonitor;
@@ -16,8 +24,20 @@ use counting_alloc::count_allocations;
 #[global_allocator]
 static GLOBAL: counting_alloc::Counting = counting_alloc::Counting;
 
+/// Allocations of one period, by part of the cycle.
+#[derive(Debug, Default)]
+struct Counted {
+    /// From the inputs' receives to the outputs' notifications.
+    to_outputs: usize,
+    /// Statistics, telemetry row, safety poll, diagnostics after the outputs.
+    bookkeeping: usize,
+    /// Samples loaned for the next cycle, and the allocations those loans made.
+    loans: usize,
+    loaned: usize,
+}
+
 #[test]
-fn the_controller_service_cycle_does_not_allocate() {
+fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/paper.toml");
     let mut cfg = hfpc_config::Config::load(path.as_ref(), &[]).unwrap();
     cfg.resolve_mode(true);
@@ -32,6 +52,43 @@ fn the_controller_service_cycle_does_not_allocate() {
     // Real time: a full queue drops rows rather than waiting.
     core.start_telemetry(&csv, false).unwrap();
 
+    // Both ends of every service the controller's cycle touches.
+    let prefix = common::unique_prefix("sna");
+    let node = create_node("hfpc-test-noalloc", Some(prefix.as_str())).unwrap();
+    let names = ServiceNames::new(common::ROOT);
+    let js_service = open_latest::<JointState>(&node, &names.joint_state()).unwrap();
+    let fs_service = open_latest::<ForceSensor>(&node, &names.force_sensor()).unwrap();
+    let est_service = open_latest::<ParameterEstimate>(&node, &names.parameter_estimate()).unwrap();
+    let cmd_service = open_latest::<MotorCommand>(&node, &names.motor_command()).unwrap();
+    let sig_service =
+        open_queue::<AdaptationSignals>(&node, &names.adaptation_signals(), SIGNALS_QUEUE_DEPTH)
+            .unwrap();
+    let cmd_event = open_event(&node, &names.motor_command()).unwrap();
+    let sig_event = open_event(&node, &names.adaptation_signals()).unwrap();
+    let (js_pub, fs_pub) = (
+        create_publisher(&js_service, Role::Plant).unwrap(),
+        create_publisher(&fs_service, Role::Plant).unwrap(),
+    );
+    let est_pub = create_publisher(&est_service, Role::Estimator).unwrap();
+    let (js_sub, fs_sub, est_sub) = (
+        create_subscriber(&js_service).unwrap(),
+        create_subscriber(&fs_service).unwrap(),
+        create_subscriber(&est_service).unwrap(),
+    );
+    let cmd_pub = create_publisher(&cmd_service, Role::Controller).unwrap();
+    let sig_pub = create_publisher(&sig_service, Role::Controller).unwrap();
+    let cmd_sub = create_subscriber(&cmd_service).unwrap();
+    let sig_sub = create_subscriber_with_buffer(&sig_service, SIGNALS_QUEUE_DEPTH).unwrap();
+    let (cmd_notifier, sig_notifier) = (
+        create_notifier(&cmd_event).unwrap(),
+        create_notifier(&sig_event).unwrap(),
+    );
+    let safety = SafetyEvents::open(&node, &names).unwrap();
+    let mut cmd_loan = Some(loan(&cmd_pub, MotorCommand::zeroed()).unwrap());
+    let mut sig_loan = Some(loan(&sig_pub, AdaptationSignals::zeroed()).unwrap());
+    let (mut latest_js, mut latest_fs, mut latest_est, mut latest_cmd) = (None, None, None, None);
+    let mut est = ParameterEstimate::zeroed();
+
     let n = core.n_joints();
     let p = core.n_params();
     let mut pi_hat = [0.0; MAX_BASE_PARAMS];
@@ -40,7 +97,7 @@ fn the_controller_service_cycle_does_not_allocate() {
     let mut mon = DeadlineMonitor::with_ride_through(period_ns, 150_000_000);
     let mut diag = NodeDiagnostics::new(Role::Controller as u32);
     let (mut js, mut fs) = (JointState::zeroed(), ForceSensor::zeroed());
-    let (mut cmd, mut sig) = (MotorCommand::zeroed(), AdaptationSignals::zeroed());
+    let mut cmd = MotorCommand::zeroed();
     let mut u = [0.0; MAX_JOINTS];
     plant.holding_voltages(&mut u);
     let steps = plant.steps_per_period() as u64;
@@ -62,33 +119,82 @@ fn the_controller_service_cycle_does_not_allocate() {
         };
         js.header = h;
         fs.header = h;
-        // The service cycle.
-        let lateness = mon.stalls.observe(h.sent_ns - h.stamp_ns);
-        mon.wakeup(10_000);
-        js.validate(&limits).unwrap();
-        fs.validate(&limits).unwrap();
-        let has_signals = core
-            .cycle(&js, &fs, &pi_hat[..p], &mut cmd, &mut sig)
-            .unwrap();
-        let tracking_ok = core.tracking_error_m() < cfg.safety.max_tracking_error_m;
-        cmd.header = h;
-        cmd.answers_seq = h.seq;
-        cmd.validate(&limits).unwrap();
-        if has_signals && !lateness.excused() {
-            sig.header = h;
-            sig.answers_seq = h.seq;
-            sig.validate(&limits).unwrap();
-        }
-        // After the outputs: the statistics and the telemetry row.
-        mon.sample_to_command(120_000);
-        mon.met();
-        mon.exec(30_000);
-        core.record_cycle(&pi_hat[..p]);
-        mon.fill(diag);
+        // The plant's and the estimator's sends (their own cycles allocate nothing either).
+        publish(&fs_pub, fs).unwrap();
+        publish(&js_pub, js).unwrap();
+        est.header = h;
+        est.answers_seq = k;
+        est.n_params = p as u32;
+        est.flags = ESTIMATE_VALID;
+        est.pi_hat[..p].copy_from_slice(&pi_hat[..p]);
+        publish_ref(&est_pub, &est).unwrap();
+        // The service cycle, from its inputs in shared memory to its outputs' notifications.
+        let mut has_signals = false;
+        let mut tracking_ok = false;
+        let to_outputs = count_allocations(|| {
+            assert_eq!(take_latest(&js_sub, &mut latest_js).unwrap(), 1);
+            assert_eq!(take_latest(&fs_sub, &mut latest_fs).unwrap(), 1);
+            assert_eq!(take_latest(&est_sub, &mut latest_est).unwrap(), 1);
+            let (js, fs) = (latest_js.unwrap(), latest_fs.unwrap());
+            let lateness = mon.stalls.observe(h.sent_ns - h.stamp_ns);
+            js.validate(&limits).unwrap();
+            fs.validate(&limits).unwrap();
+            let e = latest_est.take().unwrap();
+            e.validate(&limits).unwrap();
+            pi_hat[..p].copy_from_slice(&e.pi_hat[..p]);
+            let loaned = sig_loan.as_mut().unwrap();
+            has_signals = core
+                .cycle(&js, &fs, &pi_hat[..p], &mut cmd, loaned.payload_mut())
+                .unwrap();
+            tracking_ok = core.tracking_error_m() < cfg.safety.max_tracking_error_m;
+            cmd.header = h;
+            cmd.answers_seq = h.seq;
+            cmd.validate(&limits).unwrap();
+            let mut c = cmd_loan.take().unwrap();
+            *c.payload_mut() = cmd;
+            send_loaned(c).unwrap();
+            notify(&cmd_notifier).unwrap();
+            if has_signals && !lateness.excused() {
+                let mut s = sig_loan.take().unwrap();
+                let body = s.payload_mut();
+                body.header = h;
+                body.answers_seq = h.seq;
+                body.validate(&limits).unwrap();
+                send_loaned(s).unwrap();
+                notify(&sig_notifier).unwrap();
+            }
+        });
+        // After the outputs: the statistics, the telemetry row, the safety poll, the diagnostics.
+        let bookkeeping = count_allocations(|| {
+            mon.wakeup(10_000);
+            mon.sample_to_command(120_000);
+            mon.met();
+            mon.exec(30_000);
+            core.record_cycle(&pi_hat[..p]);
+            assert_eq!(safety.poll().unwrap(), None);
+            mon.fill(diag);
+        });
+        // And the loans of the next cycle's messages, counted apart (iceoryx2's own).
+        let mut loans = 0;
+        let loaned = count_allocations(|| {
+            if cmd_loan.is_none() {
+                cmd_loan = Some(loan(&cmd_pub, MotorCommand::zeroed()).unwrap());
+                loans += 1;
+            }
+            if sig_loan.is_none() {
+                sig_loan = Some(loan(&sig_pub, AdaptationSignals::zeroed()).unwrap());
+                loans += 1;
+            }
+        });
+        // The plant's and the estimator's receives.
+        assert_eq!(take_latest(&cmd_sub, &mut latest_cmd).unwrap(), 1);
+        while take_next(&sig_sub).unwrap().is_some() {}
         assert!(tracking_ok);
         // The plant closes the loop (not part of the counted cycle's claim, but it allocates
         // nothing either: tests/plant_no_alloc.rs).
-        u[..n].copy_from_slice(&cmd.voltage_v[..n]);
+        let applied = latest_cmd.unwrap();
+        assert_eq!(applied.answers_seq, h.seq);
+        u[..n].copy_from_slice(&applied.voltage_v[..n]);
         for j in 0..steps {
             let sub = CycleTime {
                 time_s: t_s + j as f64 * 1e-3 / steps as f64,
@@ -97,20 +203,41 @@ fn the_controller_service_cycle_does_not_allocate() {
             plant.write(sub, &u).unwrap();
         }
         k += 1;
+        Counted {
+            to_outputs,
+            bookkeeping,
+            loans,
+            loaned,
+        }
     };
     // Warm-up (first-use paths, lazily sized buffers), then counted.
     for _ in 0..50 {
         period(&mut core, &mut mon, &mut diag);
     }
-    let allocations = count_allocations(|| {
-        for _ in 0..2000 {
-            period(&mut core, &mut mon, &mut diag);
-        }
-    });
+    let mut total = Counted::default();
+    for _ in 0..2000 {
+        let c = period(&mut core, &mut mon, &mut diag);
+        total.to_outputs += c.to_outputs;
+        total.bookkeeping += c.bookkeeping;
+        total.loans += c.loans;
+        total.loaned += c.loaned;
+    }
+    println!("2000 periods: {total:?}");
     assert_eq!(
-        allocations, 0,
-        "the controller service cycle allocated {allocations} times in 2000 periods"
+        total.to_outputs, 0,
+        "from the inputs to the outputs the cycle allocated {} times in 2000 periods",
+        total.to_outputs
     );
+    assert_eq!(
+        total.bookkeeping, 0,
+        "the bookkeeping after the outputs allocated {} times in 2000 periods",
+        total.bookkeeping
+    );
+    // iceoryx2 0.10 allocates one small object per loaned sample (the sample's shared state,
+    // `ChunkMutSharedState::new` → `ArcThreadSafetyPolicy::new`), freed when the sample is
+    // sent: at most that, and only after the outputs, where the cycle loans ahead.
+    assert!(total.loans >= 2000, "{total:?}");
+    assert!(total.loaned <= total.loans, "{total:?}");
     let (rows, dropped) = core.finish_telemetry().unwrap().unwrap();
     assert_eq!(rows + dropped, 2050, "every cycle made one row");
     let text = std::fs::read_to_string(&csv).unwrap();
@@ -120,4 +247,24 @@ fn the_controller_service_cycle_does_not_allocate() {
         "header + the rows written"
     );
     let _ = std::fs::remove_dir_all(&dir);
+    drop(period);
+    drop((cmd_loan, sig_loan, safety));
+    drop((js_pub, fs_pub, est_pub, js_sub, fs_sub, est_sub));
+    drop((
+        cmd_pub,
+        sig_pub,
+        cmd_sub,
+        sig_sub,
+        cmd_notifier,
+        sig_notifier,
+    ));
+    drop((
+        js_service,
+        fs_service,
+        est_service,
+        cmd_service,
+        sig_service,
+    ));
+    drop((cmd_event, sig_event, node));
+    common::remove_prefix_files(&prefix);
 }
