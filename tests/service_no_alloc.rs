@@ -247,7 +247,6 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
         "header + the rows written"
     );
     let _ = std::fs::remove_dir_all(&dir);
-    drop(period);
     drop((cmd_loan, sig_loan, safety));
     drop((js_pub, fs_pub, est_pub, js_sub, fs_sub, est_sub));
     drop((
