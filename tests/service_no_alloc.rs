@@ -75,8 +75,16 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
         create_subscriber(&fs_service).unwrap(),
         create_subscriber(&est_service).unwrap(),
     );
-    let cmd_pub = create_publisher(&cmd_service, Role::Controller).unwrap();
-    let sig_pub = create_publisher(&sig_service, Role::Controller).unwrap();
+    let mut cmd_pub = AheadPublisher::new(
+        create_publisher(&cmd_service, Role::Controller).unwrap(),
+        MotorCommand::zeroed(),
+    )
+    .unwrap();
+    let mut sig_pub = AheadPublisher::new(
+        create_publisher(&sig_service, Role::Controller).unwrap(),
+        AdaptationSignals::zeroed(),
+    )
+    .unwrap();
     let cmd_sub = create_subscriber(&cmd_service).unwrap();
     let sig_sub = create_subscriber_with_buffer(&sig_service, SIGNALS_QUEUE_DEPTH).unwrap();
     let (cmd_notifier, sig_notifier) = (
@@ -84,8 +92,6 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
         create_notifier(&sig_event).unwrap(),
     );
     let safety = SafetyEvents::open(&node, &names).unwrap();
-    let mut cmd_loan = Some(loan(&cmd_pub, MotorCommand::zeroed()).unwrap());
-    let mut sig_loan = Some(loan(&sig_pub, AdaptationSignals::zeroed()).unwrap());
     let (mut latest_js, mut latest_fs, mut latest_est, mut latest_cmd) = (None, None, None, None);
     let mut est = ParameterEstimate::zeroed();
 
@@ -142,25 +148,22 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
             let e = latest_est.take().unwrap();
             e.validate(&limits).unwrap();
             pi_hat[..p].copy_from_slice(&e.pi_hat[..p]);
-            let loaned = sig_loan.as_mut().unwrap();
-            has_signals = core
-                .cycle(&js, &fs, &pi_hat[..p], &mut cmd, loaned.payload_mut())
-                .unwrap();
+            let body = sig_pub.next_mut().unwrap();
+            has_signals = core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, body).unwrap();
             tracking_ok = core.tracking_error_m() < cfg.safety.max_tracking_error_m;
             cmd.header = h;
             cmd.answers_seq = h.seq;
             cmd.validate(&limits).unwrap();
-            let mut c = cmd_loan.take().unwrap();
-            *c.payload_mut() = cmd;
-            send_loaned(c).unwrap();
+            cmd_pub.publish(&cmd).unwrap();
             notify(&cmd_notifier).unwrap();
             if has_signals && !lateness.excused() {
-                let mut s = sig_loan.take().unwrap();
-                let body = s.payload_mut();
-                body.header = h;
-                body.answers_seq = h.seq;
-                body.validate(&limits).unwrap();
-                send_loaned(s).unwrap();
+                sig_pub
+                    .publish_with(|body| {
+                        body.header = h;
+                        body.answers_seq = h.seq;
+                        body.validate(&limits).unwrap();
+                    })
+                    .unwrap();
                 notify(&sig_notifier).unwrap();
             }
         });
@@ -175,16 +178,11 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
             mon.fill(diag);
         });
         // And the loans of the next cycle's messages, counted apart (iceoryx2's own).
-        let mut loans = 0;
+        let loans =
+            usize::from(cmd_pub.next_mut().is_none()) + usize::from(sig_pub.next_mut().is_none());
         let loaned = count_allocations(|| {
-            if cmd_loan.is_none() {
-                cmd_loan = Some(loan(&cmd_pub, MotorCommand::zeroed()).unwrap());
-                loans += 1;
-            }
-            if sig_loan.is_none() {
-                sig_loan = Some(loan(&sig_pub, AdaptationSignals::zeroed()).unwrap());
-                loans += 1;
-            }
+            cmd_pub.reloan().unwrap();
+            sig_pub.reloan().unwrap();
         });
         // The plant's and the estimator's receives.
         assert_eq!(take_latest(&cmd_sub, &mut latest_cmd).unwrap(), 1);
@@ -247,7 +245,7 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
         "header + the rows written"
     );
     let _ = std::fs::remove_dir_all(&dir);
-    drop((cmd_loan, sig_loan, safety));
+    drop(safety);
     drop((js_pub, fs_pub, est_pub, js_sub, fs_sub, est_sub));
     drop((
         cmd_pub,

@@ -16,6 +16,6 @@ pub use ports::{
     create_subscriber, create_subscriber_with_buffer, drain, drain_ids, iceoryx_config, loan,
     notify, notify_id, open_event, open_latest, open_latest_existing, open_queue,
     open_safety_event, publish, publish_ref, send_loaned, spin_then_wait, take_latest, take_next,
-    update_connections, wait_event, BusError, Event, IoxNode, Listener, Loaned, Notifier, Pub,
-    PubSub, Sub,
+    update_connections, wait_event, AheadPublisher, BusError, Event, IoxNode, Listener, Loaned,
+    Notifier, Pub, PubSub, Sub,
 };

@@ -352,6 +352,62 @@ pub fn send_loaned<T: Debug + ZeroCopySend + Copy + 'static>(
         .map_err(|e| BusError::iox("send", "publisher", e))
 }
 
+/// A publisher with its next sample loaned ahead: [`AheadPublisher::publish`] writes into the
+/// sample held and sends it, [`AheadPublisher::reloan`] loans the next one once the cycle's
+/// outputs are out, so iceoryx2's allocation and free-list work (see [`loan`]) stay off the
+/// path from a cycle's input to its output.
+pub struct AheadPublisher<T: Debug + ZeroCopySend + Copy + 'static> {
+    publisher: Pub<T>,
+    next: Option<Loaned<T>>,
+    init: T,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> AheadPublisher<T> {
+    /// Wrap `publisher`; the first sample is loaned now, initialised with `init` (as every
+    /// later one).
+    pub fn new(publisher: Pub<T>, init: T) -> Result<Self, BusError> {
+        let next = Some(loan(&publisher, init)?);
+        Ok(AheadPublisher {
+            publisher,
+            next,
+            init,
+        })
+    }
+
+    /// The sample held, to build a message in place (`None` only after a failed loan).
+    pub fn next_mut(&mut self) -> Option<&mut T> {
+        self.next.as_mut().map(|s| s.payload_mut())
+    }
+
+    /// Send the sample held, with `fill` applied to it; loans one now if none is held.
+    pub fn publish_with(&mut self, fill: impl FnOnce(&mut T)) -> Result<(), BusError> {
+        let mut sample = match self.next.take() {
+            Some(s) => s,
+            None => loan(&self.publisher, self.init)?,
+        };
+        fill(sample.payload_mut());
+        send_loaned(sample)
+    }
+
+    /// Send `value` in the sample held (or one loaned now).
+    pub fn publish(&mut self, value: &T) -> Result<(), BusError> {
+        self.publish_with(|m| *m = *value)
+    }
+
+    /// Loan the next sample if none is held.
+    pub fn reloan(&mut self) -> Result<(), BusError> {
+        if self.next.is_none() {
+            self.next = Some(loan(&self.publisher, self.init)?);
+        }
+        Ok(())
+    }
+
+    /// The publisher, for what is sent outside the cycle (`send_copy`).
+    pub fn publisher(&self) -> &Pub<T> {
+        &self.publisher
+    }
+}
+
 /// Drain a listener's pending events; returns how many there were.
 pub fn drain(listener: &Listener) -> Result<u64, BusError> {
     listener
@@ -415,4 +471,53 @@ pub fn notify(notifier: &Notifier) -> Result<(), BusError> {
         .notify()
         .map(|_| ())
         .map_err(|e| BusError::iox("notify", "notifier", e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hfpc_msgs::{MotorCommand, Role};
+
+    /// Real iceoryx2 ports in this process: what is published arrives, a message built in
+    /// the held sample arrives as built, and a publish with no sample held loans one.
+    #[test]
+    fn an_ahead_publisher_sends_what_it_is_given_and_what_was_built_in_place() {
+        let prefix = format!("hfpc_ahead_{}_", std::process::id());
+        let node = create_node("hfpc-test-ahead", Some(&prefix)).unwrap();
+        let service = open_latest::<MotorCommand>(&node, "test/ahead/command").unwrap();
+        let mut publisher = AheadPublisher::new(
+            create_publisher(&service, Role::Controller).unwrap(),
+            MotorCommand::zeroed(),
+        )
+        .unwrap();
+        let subscriber = create_subscriber(&service).unwrap();
+        let mut got = None;
+
+        let mut m = MotorCommand::zeroed();
+        m.answers_seq = 1;
+        m.voltage_v[0] = 1.5;
+        publisher.publish(&m).unwrap();
+        assert_eq!(take_latest(&subscriber, &mut got).unwrap(), 1);
+        assert_eq!(got, Some(m));
+
+        // Nothing held (no reloan): the publish loans its own sample.
+        assert!(publisher.next_mut().is_none());
+        m.answers_seq = 2;
+        publisher.publish(&m).unwrap();
+        assert_eq!(take_latest(&subscriber, &mut got).unwrap(), 1);
+        assert_eq!(got.map(|c| c.answers_seq), Some(2));
+
+        // Reloaned: the held sample starts from the initial value and is built in place.
+        publisher.reloan().unwrap();
+        let body = publisher.next_mut().unwrap();
+        assert_eq!(*body, MotorCommand::zeroed());
+        body.voltage_v[1] = -2.0;
+        publisher.publish_with(|b| b.answers_seq = 3).unwrap();
+        assert_eq!(take_latest(&subscriber, &mut got).unwrap(), 1);
+        let c = got.unwrap();
+        assert_eq!(
+            (c.answers_seq, c.voltage_v[0], c.voltage_v[1]),
+            (3, 0.0, -2.0)
+        );
+    }
 }

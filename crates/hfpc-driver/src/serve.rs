@@ -90,10 +90,10 @@ impl ServiceFailure for ServeError {
 
 struct Ports {
     /// The voltages the drives hold at each sample (docs/bus.md `<root>/applied_voltage`).
-    applied_pub: Pub<MotorCommand>,
+    applied_pub: AheadPublisher<MotorCommand>,
     safety: SafetyEvents,
-    js_pub: Pub<JointState>,
-    fs_pub: Pub<ForceSensor>,
+    js_pub: AheadPublisher<JointState>,
+    fs_pub: AheadPublisher<ForceSensor>,
     sample_notifier: Notifier,
     cmd_service: PubSub<MotorCommand>,
     cmd_sub: Sub<MotorCommand>,
@@ -164,10 +164,19 @@ pub fn serve(
     let cmd_event = open_event(&node, &names.motor_command())?;
     let applied_service = open_latest::<MotorCommand>(&node, &names.applied_voltage())?;
     let ports = Ports {
-        applied_pub: create_publisher(&applied_service, Role::Plant)?,
+        applied_pub: AheadPublisher::new(
+            create_publisher(&applied_service, Role::Plant)?,
+            MotorCommand::zeroed(),
+        )?,
         safety: SafetyEvents::open(&node, &names)?,
-        js_pub: create_publisher(&js_service, Role::Plant)?,
-        fs_pub: create_publisher(&fs_service, Role::Plant)?,
+        js_pub: AheadPublisher::new(
+            create_publisher(&js_service, Role::Plant)?,
+            JointState::zeroed(),
+        )?,
+        fs_pub: AheadPublisher::new(
+            create_publisher(&fs_service, Role::Plant)?,
+            ForceSensor::zeroed(),
+        )?,
         sample_notifier: create_notifier(&js_event)?,
         cmd_sub: create_subscriber(&cmd_service)?,
         cmd_service,
@@ -234,7 +243,7 @@ pub fn serve(
     }
     let end_s = outcome.sim_time_s;
     if outcome.terminated {
-        publish_released(&p, n)?;
+        publish_released(&mut p, n)?;
         return stop(&mut p, &mon, end_s);
     }
     let faulted = p.diag.msg.fault_bits & FAULTS_FATAL != 0;
@@ -299,8 +308,8 @@ fn publish_sample(
     js.header = h;
     fs.header = h;
     p.last_sample = h;
-    publish(&p.ports.fs_pub, *fs)?;
-    publish(&p.ports.js_pub, *js)?;
+    p.ports.fs_pub.publish(fs)?;
+    p.ports.js_pub.publish(js)?;
     notify(&p.ports.sample_notifier)?;
     Ok(t_s)
 }
@@ -413,7 +422,7 @@ fn check_protection(p: &mut Plant, driver: &mut dyn Driver) -> bool {
 
 /// Publish the voltages held at sample `h` (`answers_seq` = the command in effect, 0 none).
 fn publish_applied(
-    p: &Plant,
+    p: &mut Plant,
     driver: &dyn Driver,
     h: Header,
     answers_seq: u64,
@@ -432,14 +441,22 @@ fn publish_applied(
         m.voltage_v = *driver.applied_v();
         m.voltage_v[n..].fill(0.0);
     }
-    publish(&p.ports.applied_pub, m)?;
+    p.ports.applied_pub.publish(&m)?;
+    Ok(())
+}
+
+/// Loan the next period's samples, once this period's are out.
+fn reloan(p: &mut Plant) -> Result<(), ServeError> {
+    p.ports.fs_pub.reloan()?;
+    p.ports.js_pub.reloan()?;
+    p.ports.applied_pub.reloan()?;
     Ok(())
 }
 
 /// Stopped by SIGTERM mid-run (an operator, systemd, the death of `hfpc run`): the drives were
 /// disabled; one last `<root>/applied_voltage` (0 V, `enable` 0, the seq after the last
 /// sample's) tells whoever watches them.
-fn publish_released(p: &Plant, n: usize) -> Result<(), ServeError> {
+fn publish_released(p: &mut Plant, n: usize) -> Result<(), ServeError> {
     let mut m = MotorCommand::zeroed();
     m.header = Header {
         seq: p.last_sample.seq.saturating_add(1),
@@ -447,7 +464,7 @@ fn publish_released(p: &Plant, n: usize) -> Result<(), ServeError> {
         ..p.last_sample
     };
     m.n_joints = n as u32;
-    publish(&p.ports.applied_pub, m)?;
+    p.ports.applied_pub.publish(&m)?;
     Ok(())
 }
 
@@ -478,6 +495,7 @@ fn lockstep(
         let seq = k + 1;
         t_s = publish_sample(p, driver, seq, None, &mut js, &mut fs)?;
         publish_applied(p, driver, js.header, in_effect)?;
+        reloan(p)?;
         let sent = js.header.sent_ns;
         let cmd = loop {
             poll_safety(p, driver)?;
@@ -730,6 +748,7 @@ fn realtime(
         t_s = publish_sample(p, driver, k + 1, Some(tick.scheduled_ns), &mut js, &mut fs)?;
         publish_applied(p, driver, js.header, in_effect)?;
         mon.exec(monotonic_ns().saturating_sub(tick.woke_ns));
+        reloan(p)?;
         p.diag.tick(mon, t_s)?;
     }
     // Wait one more period for the command answering the last sample (the watchdog's view).

@@ -60,7 +60,12 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     };
     let est_service = open_latest::<ParameterEstimate>(&cx.node, &cx.names.parameter_estimate())?;
     let est_event = open_event(&cx.node, &cx.names.parameter_estimate())?;
-    let est_pub = create_publisher(&est_service, Role::Estimator)?;
+    // The next estimate's sample is loaned ahead, after each estimate is out
+    // ([`AheadPublisher`]).
+    let mut est_pub = AheadPublisher::new(
+        create_publisher(&est_service, Role::Estimator)?,
+        ParameterEstimate::zeroed(),
+    )?;
     let est_notifier = create_notifier(&est_event)?;
     let safety = SafetyEvents::open(&cx.node, &cx.names)?;
 
@@ -82,8 +87,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         sim_time_s: 0.0,
         sent_ns: now,
     };
-    publish(&est_pub, est)?;
+    est_pub.publish(&est)?;
     notify(&est_notifier)?;
+    est_pub.reloan()?;
     tracing::info!(params = p, mode = cx.args.mode.name(), "estimator ready");
     cx.diag.set_state(ServiceState::Ready, &mon, 0.0)?;
 
@@ -115,7 +121,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             None => {}
         }
         // A controller that connected late gets the current estimate (history).
-        update_connections(&est_pub)?;
+        update_connections(est_pub.publisher())?;
         while let Some(s) = take_next(&sig_sub)? {
             let woke = monotonic_ns();
             if let Err(r) = s.validate(&limits) {
@@ -217,7 +223,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 sent_ns: now,
             };
             est.answers_seq = s.answers_seq;
-            publish(&est_pub, est)?;
+            est_pub.publish(&est)?;
             notify(&est_notifier)?;
             mon.sample_to_command(now.saturating_sub(s.header.sent_ns));
             // The estimate is late when the controller's cycle k + 1 could have taken it and
@@ -231,6 +237,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 mon.met();
             }
             mon.exec(monotonic_ns() - woke);
+            est_pub.reloan()?;
             if mon.cycles == 1 {
                 cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
             }

@@ -108,11 +108,18 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         SIGNALS_QUEUE_DEPTH,
     )?;
     let sig_event = open_event(&cx.node, &cx.names.adaptation_signals())?;
-    let sig_pub = create_publisher(&sig_service, Role::Controller)?;
+    // The next cycle's command and signals are loaned ahead ([`AheadPublisher`]).
+    let mut sig_pub = AheadPublisher::new(
+        create_publisher(&sig_service, Role::Controller)?,
+        AdaptationSignals::zeroed(),
+    )?;
     let sig_notifier = create_notifier(&sig_event)?;
     let cmd_service = open_latest::<MotorCommand>(&cx.node, &cx.names.motor_command())?;
     let cmd_event = open_event(&cx.node, &cx.names.motor_command())?;
-    let cmd_pub = create_publisher(&cmd_service, Role::Controller)?;
+    let mut cmd_pub = AheadPublisher::new(
+        create_publisher(&cmd_service, Role::Controller)?,
+        MotorCommand::zeroed(),
+    )?;
     let cmd_notifier = create_notifier(&cmd_event)?;
     let safety = SafetyEvents::open(&cx.node, &cx.names)?;
     let limits_cfg = cx.cfg.safety.clone();
@@ -169,13 +176,6 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
         LatencyHistogram::new(),
         LatencyHistogram::new(),
     ];
-    // The next cycle's command and signals, loaned ahead ([`hfpc_bus::loan`]).
-    let mut cmd_loan = Some(loan(&cmd_pub, MotorCommand::zeroed())?);
-    let mut sig_loan = if adaptive {
-        Some(loan(&sig_pub, AdaptationSignals::zeroed())?)
-    } else {
-        None
-    };
     // Real time: the safety service is polled after the outputs (a datagram socket read, a
     // system call each time, docs/performance.md).
     let safety_after_outputs = cx.args.mode == Mode::Realtime;
@@ -276,7 +276,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 );
                 if j.n_joints as usize == n {
                     cmd_seq += 1;
-                    send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
+                    send_stop(cmd_pub.publisher(), &cmd_notifier, &j, cmd_seq, n)?;
                 }
                 break 'cycle;
             }
@@ -307,7 +307,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 if j.n_joints as usize == n {
                     // Answer it with 0 V so the drive sees a live, stopped controller.
                     cmd_seq += 1;
-                    send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
+                    send_stop(cmd_pub.publisher(), &cmd_notifier, &j, cmd_seq, n)?;
                 }
                 break 'cycle;
             }
@@ -473,6 +473,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             }
 
             let mut inputs_ns = None;
+            let mut sig_built_apart = false;
             let mut core_ns = None;
             let has_signals = if cx.diag.stopped() {
                 // Safe stop: 0 V, drives disabled, no adaptation, until `hfpc enable`.
@@ -482,11 +483,13 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 let t_core = monotonic_ns();
                 inputs_ns = Some(t_core.saturating_sub(woke));
                 // The signals are built in the loaned shared-memory sample when there is one.
-                let sig_out = match sig_loan.as_mut() {
-                    Some(s) => s.payload_mut(),
-                    None => &mut sig,
+                let cycled = match sig_pub.next_mut() {
+                    Some(body) => core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, body),
+                    None => {
+                        sig_built_apart = true;
+                        core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, &mut sig)
+                    }
                 };
-                let cycled = core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, sig_out);
                 core_ns = Some(monotonic_ns().saturating_sub(t_core));
                 let r = match cycled {
                     Ok(s) => s,
@@ -523,13 +526,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 sent_ns: now,
             };
             cmd.answers_seq = js.header.seq;
-            match cmd_loan.take() {
-                Some(mut s) => {
-                    *s.payload_mut() = cmd;
-                    send_loaned(s)?;
-                }
-                None => publish(&cmd_pub, cmd)?,
-            }
+            cmd_pub.publish(&cmd)?;
             if !cx.diag.stopped() {
                 answered = Some(js);
             }
@@ -554,19 +551,14 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             let latched_as_assumed = !late && !prev_late;
             prev_late = late;
             if adaptive && has_signals && !in_stall && latched_as_assumed {
-                match sig_loan.take() {
-                    Some(mut s) => {
-                        let body = s.payload_mut();
-                        body.header = cmd.header;
-                        body.answers_seq = js.header.seq;
-                        send_loaned(s)?;
+                let (header, answers_seq) = (cmd.header, js.header.seq);
+                sig_pub.publish_with(|body| {
+                    if sig_built_apart {
+                        *body = sig;
                     }
-                    None => {
-                        sig.header = cmd.header;
-                        sig.answers_seq = js.header.seq;
-                        publish_ref(&sig_pub, &sig)?;
-                    }
-                }
+                    body.header = header;
+                    body.answers_seq = answers_seq;
+                })?;
                 notify(&sig_notifier)?;
                 last_signals_seq = js.header.seq;
             }
@@ -601,12 +593,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             mon.exec(done.saturating_sub(woke));
             sched.cycle_done(done.saturating_sub(woke));
             core.record_cycle(&pi_hat[..p]);
-            if cmd_loan.is_none() {
-                cmd_loan = Some(loan(&cmd_pub, MotorCommand::zeroed())?);
-            }
-            if adaptive && sig_loan.is_none() {
-                sig_loan = Some(loan(&sig_pub, AdaptationSignals::zeroed())?);
-            }
+            cmd_pub.reloan()?;
+            sig_pub.reloan()?;
             prof[3].record(monotonic_ns().saturating_sub(done));
 
             if js.header.seq >= last_seq_of_run {
@@ -640,7 +628,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 // the stop takes effect at the latch it would have had if polled before the
                 // cycle.
                 cmd_seq += 1;
-                send_stop(&cmd_pub, &cmd_notifier, &j, cmd_seq, n)?;
+                send_stop(cmd_pub.publisher(), &cmd_notifier, &j, cmd_seq, n)?;
             }
             cx.diag.tick(&mon, sim_s)?;
         }
