@@ -178,8 +178,7 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
             mon.fill(diag);
         });
         // And the loans of the next cycle's messages, counted apart (iceoryx2's own).
-        let loans =
-            usize::from(cmd_pub.next_mut().is_none()) + usize::from(sig_pub.next_mut().is_none());
+        let loans = usize::from(!cmd_pub.holds()) + usize::from(!sig_pub.holds());
         let loaned = count_allocations(|| {
             cmd_pub.reloan().unwrap();
             sig_pub.reloan().unwrap();

@@ -374,9 +374,18 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> AheadPublisher<T> {
         })
     }
 
-    /// The sample held, to build a message in place (`None` only after a failed loan).
-    pub fn next_mut(&mut self) -> Option<&mut T> {
-        self.next.as_mut().map(|s| s.payload_mut())
+    /// The next sample, to build a message in place (loaned now if none is held).
+    pub fn next_mut(&mut self) -> Result<&mut T, BusError> {
+        let sample = match self.next.take() {
+            Some(s) => s,
+            None => loan(&self.publisher, self.init)?,
+        };
+        Ok(self.next.insert(sample).payload_mut())
+    }
+
+    /// Whether a sample is held (the next publish needs no loan).
+    pub fn holds(&self) -> bool {
+        self.next.is_some()
     }
 
     /// Send the sample held, with `fill` applied to it; loans one now if none is held.
@@ -501,7 +510,7 @@ mod tests {
         assert_eq!(got, Some(m));
 
         // Nothing held (no reloan): the publish loans its own sample.
-        assert!(publisher.next_mut().is_none());
+        assert!(!publisher.holds());
         m.answers_seq = 2;
         publisher.publish(&m).unwrap();
         assert_eq!(take_latest(&subscriber, &mut got).unwrap(), 1);

@@ -135,7 +135,6 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
     );
     let mut js = JointState::zeroed();
     let mut cmd = MotorCommand::zeroed();
-    let mut sig = AdaptationSignals::zeroed();
     let mut est = ParameterEstimate::zeroed();
     let mut have_est = false;
     let mut cmd_seq = 0_u64;
@@ -473,7 +472,6 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             }
 
             let mut inputs_ns = None;
-            let mut sig_built_apart = false;
             let mut core_ns = None;
             let has_signals = if cx.diag.stopped() {
                 // Safe stop: 0 V, drives disabled, no adaptation, until `hfpc enable`.
@@ -482,14 +480,8 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             } else {
                 let t_core = monotonic_ns();
                 inputs_ns = Some(t_core.saturating_sub(woke));
-                // The signals are built in the loaned shared-memory sample when there is one.
-                let cycled = match sig_pub.next_mut() {
-                    Some(body) => core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, body),
-                    None => {
-                        sig_built_apart = true;
-                        core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, &mut sig)
-                    }
-                };
+                // The signals are built in the loaned shared-memory sample.
+                let cycled = core.cycle(&js, &fs, &pi_hat[..p], &mut cmd, sig_pub.next_mut()?);
                 core_ns = Some(monotonic_ns().saturating_sub(t_core));
                 let r = match cycled {
                     Ok(s) => s,
@@ -553,9 +545,6 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             if adaptive && has_signals && !in_stall && latched_as_assumed {
                 let (header, answers_seq) = (cmd.header, js.header.seq);
                 sig_pub.publish_with(|body| {
-                    if sig_built_apart {
-                        *body = sig;
-                    }
                     body.header = header;
                     body.answers_seq = answers_seq;
                 })?;
