@@ -755,24 +755,37 @@ impl FakePlant {
     }
 }
 
+/// The controller alone in `mode` (with the `extra` arguments), fed by a [`FakePlant`], once
+/// it is ready.
+fn controller_with_fake_plant(
+    prefix: &str,
+    mode: &str,
+    extra: &[&str],
+) -> (Watcher, FakePlant, Guard) {
+    let mut w = Watcher::new(prefix);
+    let plant = FakePlant::new(prefix);
+    let g = Guard(vec![spawn(Role::Controller, prefix, mode, 60.0, extra)]);
+    w.wait_for(Role::Controller, BOUND, |d| {
+        d.service_state() == ServiceState::Ready
+    });
+    (w, plant, g)
+}
+
+/// Stop what [`controller_with_fake_plant`] started and remove the prefix's files.
+fn stop_controller_with_fake_plant(w: Watcher, mut g: Guard, plant: FakePlant, prefix: &str) {
+    drop(w);
+    stop_all(&mut g);
+    drop(plant);
+    remove_prefix_files(prefix);
+}
+
 /// In lockstep the adaptive controller waits for the estimate before it computes; with no
 /// estimator none comes. An e-stop raised meanwhile is served without it: the waiting sample
 /// is answered with 0 V and the stop is latched.
 #[test]
 fn an_estop_is_served_while_the_lockstep_controller_waits_for_its_estimate() {
     let prefix = unique_prefix("fle");
-    let mut w = Watcher::new(&prefix);
-    let mut plant = FakePlant::new(&prefix);
-    let mut g = Guard(vec![spawn(
-        Role::Controller,
-        &prefix,
-        "lockstep",
-        60.0,
-        &[],
-    )]);
-    w.wait_for(Role::Controller, BOUND, |d| {
-        d.service_state() == ServiceState::Ready
-    });
+    let (mut w, mut plant, g) = controller_with_fake_plant(&prefix, "lockstep", &[]);
     plant.publish(0, 0.0);
     let early = plant.try_answer(Duration::from_millis(300));
     assert!(early.is_none(), "answered without an estimate: {early:?}");
@@ -781,10 +794,7 @@ fn an_estop_is_served_while_the_lockstep_controller_waits_for_its_estimate() {
     assert!(is_zero(&c), "{c:?}");
     let d = w.wait_for(Role::Controller, BOUND, |d| d.fault_bits & FAULT_ESTOP != 0);
     assert_ne!(d.flags & FLAG_OUTPUT_STOPPED, 0);
-    drop(w);
-    stop_all(&mut g);
-    drop(plant);
-    remove_prefix_files(&prefix);
+    stop_controller_with_fake_plant(w, g, plant, &prefix);
 }
 
 /// In real time the controller polls the safety service after its outputs. An e-stop raised
@@ -795,18 +805,7 @@ fn an_estop_is_served_while_the_lockstep_controller_waits_for_its_estimate() {
 fn an_estop_raised_as_a_sample_comes_is_answered_with_0_v_for_that_sample() {
     let _host = realtime_host();
     let prefix = unique_prefix("fre");
-    let mut w = Watcher::new(&prefix);
-    let mut plant = FakePlant::new(&prefix);
-    let mut g = Guard(vec![spawn(
-        Role::Controller,
-        &prefix,
-        "realtime",
-        60.0,
-        &[],
-    )]);
-    w.wait_for(Role::Controller, BOUND, |d| {
-        d.service_state() == ServiceState::Ready
-    });
+    let (mut w, mut plant, g) = controller_with_fake_plant(&prefix, "realtime", &[]);
     plant.publish(0, 0.0);
     assert_eq!(plant.answer(BOUND).enable, 1);
     let names = ServiceNames::new(ROOT);
@@ -826,30 +825,20 @@ fn an_estop_raised_as_a_sample_comes_is_answered_with_0_v_for_that_sample() {
     drop(notifier);
     drop(service);
     drop(node);
-    drop(w);
-    stop_all(&mut g);
-    drop(plant);
-    remove_prefix_files(&prefix);
+    stop_controller_with_fake_plant(w, g, plant, &prefix);
 }
 
 #[test]
 fn controller_safe_stops_on_stale_and_nan_samples() {
     let _host = realtime_host();
     let prefix = unique_prefix("fcs");
-    let mut w = Watcher::new(&prefix);
-    let mut plant = FakePlant::new(&prefix);
     // A 1 s old sample is stale against a 0.5 s limit, a host stall of this machine (tens of
     // ms) is not: only the faults this test provokes may latch.
-    let mut g = Guard(vec![spawn(
-        Role::Controller,
+    let (mut w, mut plant, g) = controller_with_fake_plant(
         &prefix,
         "realtime",
-        60.0,
         &["--set", "safety.max_input_age_s=0.5"],
-    )]);
-    w.wait_for(Role::Controller, BOUND, |d| {
-        d.service_state() == ServiceState::Ready
-    });
+    );
     // A fresh sample is answered with an enabled command.
     plant.publish(0, 0.0);
     let c = plant.answer(BOUND);
@@ -880,10 +869,7 @@ fn controller_safe_stops_on_stale_and_nan_samples() {
     assert_eq!(d.last_refusal, 1);
     assert_eq!(d.last_fault, FAULT_BAD_INPUT);
     assert_eq!(d.faults_latched, 2);
-    drop(w);
-    stop_all(&mut g);
-    drop(plant);
-    remove_prefix_files(&prefix);
+    stop_controller_with_fake_plant(w, g, plant, &prefix);
 }
 
 /// A lockstep `hfpc run` with overrides, recorded: its exit code, summary, telemetry and
