@@ -6,6 +6,10 @@
 //! (up to the sign of an exact zero): the general one only adds products with the axis' zero
 //! components, which are ±0 and leave every nonzero sum unchanged, and multiplies by s = ±1,
 //! which is exact.
+//!
+//! The kernels that return or update a motion or force inside the recursions' per-body loops
+//! are `#[inline(always)]`: the compiler kept them out of line once several algorithms called
+//! them, and then each 48-byte result goes through memory before the caller reads it back.
 
 use nalgebra::Vector3;
 
@@ -122,7 +126,7 @@ pub(crate) fn inertia_times_subspace(model: &Model, i: usize, y: &Inertia) -> Fo
 
 /// `v × (S_i u)` (`Motion::cross_motion` with the joint motion on the right, rounded the
 /// same): the velocity-product acceleration of a body moving at `v`.
-#[inline]
+#[inline(always)]
 pub(crate) fn motion_cross_subspace(model: &Model, v: &Motion, i: usize, u: f64) -> Motion {
     let j = &model.joints[i];
     match (j.kind, j.aligned_axis) {
@@ -142,7 +146,7 @@ pub(crate) fn motion_cross_subspace(model: &Model, v: &Motion, i: usize, u: f64)
 }
 
 /// `(S_i u) × m` (`Motion::cross_motion` with the joint motion on the left).
-#[inline]
+#[inline(always)]
 pub(crate) fn subspace_cross_motion(model: &Model, i: usize, u: f64, m: &Motion) -> Motion {
     let j = &model.joints[i];
     match (j.kind, j.aligned_axis) {
@@ -164,7 +168,7 @@ pub(crate) fn subspace_cross_motion(model: &Model, i: usize, u: f64, m: &Motion)
 }
 
 /// `(S_i u) ×* f` (`Motion::cross_force` with the joint motion on the left).
-#[inline]
+#[inline(always)]
 pub(crate) fn subspace_cross_force(model: &Model, i: usize, u: f64, f: &Force) -> Force {
     let j = &model.joints[i];
     match (j.kind, j.aligned_axis) {
@@ -186,7 +190,7 @@ pub(crate) fn subspace_cross_force(model: &Model, i: usize, u: f64, f: &Force) -
 }
 
 /// `S_i u` added to the motion `m` (the component along the axis only, when aligned).
-#[inline]
+#[inline(always)]
 pub(crate) fn add_subspace(model: &Model, i: usize, u: f64, m: &mut Motion) {
     let j = &model.joints[i];
     match (j.kind, j.aligned_axis) {
