@@ -11,7 +11,7 @@
 //! are `#[inline(always)]`: the compiler kept them out of line once several algorithms called
 //! them, and then each 48-byte result goes through memory before the caller reads it back.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use hfpc_model::{Force, Inertia, JointKind, Model, Motion, Se3};
 
@@ -200,6 +200,20 @@ pub(crate) fn add_subspace(model: &Model, i: usize, u: f64, m: &mut Motion) {
     }
 }
 
+/// `P exp([e_k]× q)` for a rotation about e_k, (A, B) = [`others`]`(k)`: R e_A = c e_A + ss e_B,
+/// R e_B = −ss e_A + c e_B, R e_k = e_k, so column A of the product is c P e_A + ss P e_B and
+/// column B is −ss P e_A + c P e_B, each entry rounded as the column expressions round it.
+#[inline(always)]
+fn mix_columns<const A: usize, const B: usize>(p: &Matrix3<f64>, c: f64, ss: f64) -> Matrix3<f64> {
+    let mut rot = *p;
+    for r in 0..3 {
+        let (pa, pb) = (p[(r, A)], p[(r, B)]);
+        rot[(r, A)] = pa * c + pb * ss;
+        rot[(r, B)] = pa * (-ss) + pb * c;
+    }
+    rot
+}
+
 /// Placement of body `i` in its parent for joint position `qi`: the joint placement composed
 /// with the joint motion `exp(S_i qi)`. For an aligned axis the rotation's entries are those
 /// `spatial::axis_angle` (Rodrigues, I + [a]× sin + [a]×²(1 − cos)) rounds them to —
@@ -213,14 +227,13 @@ pub(crate) fn joint_placement(model: &Model, i: usize, qi: f64) -> Se3 {
             let (sn, cs) = qi.sin_cos();
             let c = 1.0 - (1.0 - cs);
             let ss = s * sn;
-            let (a, b) = others(k);
             let p = &j.placement.rot;
-            let mut rot = *p;
-            // R e_a = c e_a + ss e_b, R e_b = −ss e_a + c e_b, R e_k = e_k.
-            let col_a = p.column(a) * c + p.column(b) * ss;
-            let col_b = p.column(a) * (-ss) + p.column(b) * c;
-            rot.set_column(a, &col_a);
-            rot.set_column(b, &col_b);
+            // The axis index as a constant: no index arithmetic or bounds check per entry.
+            let rot = match k {
+                0 => mix_columns::<1, 2>(p, c, ss),
+                1 => mix_columns::<2, 0>(p, c, ss),
+                _ => mix_columns::<0, 1>(p, c, ss),
+            };
             Se3 {
                 rot,
                 trans: j.placement.trans,
