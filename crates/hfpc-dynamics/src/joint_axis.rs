@@ -8,8 +8,8 @@
 //! which is exact.
 //!
 //! The kernels that return or update a motion or force inside the recursions' per-body loops
-//! are `#[inline(always)]`: the compiler kept them out of line once several algorithms called
-//! them, and then each 48-byte result goes through memory before the caller reads it back.
+//! are `#[inline(always)]`: out of line (the compiler's choice when several algorithms call
+//! them) each 48-byte result goes through memory before the caller reads it back.
 
 use nalgebra::{Matrix3, Vector3};
 

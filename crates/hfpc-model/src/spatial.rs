@@ -317,9 +317,9 @@ impl Se3 {
     /// `[u]×[v]× = v uᵀ − (u·v)E` with `b = R h + (m/2) p`,
     /// `I_O' = R I_O Rᵀ + 2(p·b)E − (b pᵀ + p bᵀ)`, computing only the six entries of the
     /// symmetric results. Equal to `act_inertia` up to rounding (the composite inertias of the
-    /// CRBA use it). Always inlined: out of line, its 104-byte result goes through memory
-    /// before the caller's `+=` reads it back, which made the CRBA ~10 % slower in time at
-    /// ≈ 3 % more instructions (7 dof) once several algorithms called it.
+    /// CRBA use it). Always inlined: out of line (the compiler's choice when several algorithms
+    /// call it) its 104-byte result goes through memory before the caller's `+=` reads it
+    /// back, measured as a 10 % slower CRBA at 7 dof for 3 % more instructions.
     #[inline(always)]
     pub fn act_inertia_compact(&self, i: &Inertia) -> Inertia {
         let r = &self.rot;
