@@ -218,7 +218,7 @@ impl Arm {
         jv.fill(0.0);
         if let Some(jd) = jv_dot.as_deref_mut() {
             assert_eq!(jd.shape(), (3, self.model.nv()), "J̇_v is 3×n");
-            jd.fill(0.0);
+            super::data::zero(jd);
         }
         let mut acc: Option<Vector3<f64>> = None;
         for &k in &self.tool_chain {

@@ -103,7 +103,7 @@ fn composite_world_terms(model: &Model, data: &mut Data, inertias: &[Inertia]) {
 /// C_jm = s_jᵀ F_mm for j on m's chain and C_mk = s_mᵀ F_mk for k strictly above m.
 #[inline]
 fn assemble_coriolis(model: &Model, data: &mut Data) {
-    data.coriolis.fill(0.0);
+    super::data::zero(&mut data.coriolis);
     for m in 0..model.nv() {
         let (ic, ic_rate, hc) = (data.ycrb[m], data.ycrb_rate[m], data.hcrb[m]);
         let mut k_opt = Some(m);

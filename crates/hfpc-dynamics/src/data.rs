@@ -186,6 +186,14 @@ pub fn motion_subspace(model: &Model, i: usize) -> Motion {
     }
 }
 
+/// Sets every entry of `m` to 0 through its contiguous storage: nalgebra's `fill` walks a
+/// strided iterator (≈ 11 instructions per entry under callgrind, 1 000 of the 3-joint
+/// regressor's 6 500), the slice is one `memset`. The same +0.0 in every entry.
+#[inline]
+pub(crate) fn zero(m: &mut DMatrix<f64>) {
+    m.as_mut_slice().fill(0.0);
+}
+
 /// Checks that a joint-space vector has length n (programming error otherwise).
 #[inline]
 pub(crate) fn check_len(model: &Model, v: &DVector<f64>, what: &str) {

@@ -25,7 +25,7 @@ fn check_shape(model: &Model, m: &DMatrix<f64>, what: &str) {
 /// [`forward_kinematics_velocity`] or [`compute_frame_jacobian`]).
 pub fn frame_jacobian_from_data(model: &Model, data: &Data, frame: FrameId, j: &mut DMatrix<f64>) {
     check_shape(model, j, "jacobian");
-    j.fill(0.0);
+    super::data::zero(j);
     let p = frame_placement(model, data, frame).trans;
     let mut k_opt = model.frames[frame].body;
     while let Some(k) = k_opt {
@@ -62,7 +62,7 @@ pub fn frame_jacobian_time_variation_from_data(
     jdot: &mut DMatrix<f64>,
 ) {
     check_shape(model, jdot, "jacobian time variation");
-    jdot.fill(0.0);
+    super::data::zero(jdot);
     let p = frame_placement(model, data, frame).trans;
     let pd = frame_body_velocity_world(model, data, frame).point_velocity(&p);
     let mut k_opt = model.frames[frame].body;

@@ -269,7 +269,7 @@ pub fn joint_torque_regressor<'a>(
     super::data::check_len(model, qdd, "qdd");
     forward_pass_joint_placements(model, data, q, qd, qdd, true);
     let mut y = std::mem::take(&mut data.regressor);
-    y.fill(0.0);
+    super::data::zero(&mut y);
     if is_serial_chain(model) {
         regressor_serial(model, data, &mut y);
     } else {
@@ -471,7 +471,7 @@ pub(crate) fn joint_torque_regressor_columns(
         "one output column per selected column"
     );
     forward_pass_joint_placements(model, data, q, qd, qdd, true);
-    out.fill(0.0);
+    super::data::zero(out);
     let mut cols = data.reg_cols;
     let mut body_done = usize::MAX;
     for (j, &standard) in columns.iter().enumerate() {
