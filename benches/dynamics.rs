@@ -11,10 +11,15 @@
 //!   q) never serves a call;
 //! - per algorithm the batch size is chosen once so that hfpc's batch takes ≈ 20 ms, and both
 //!   sides then run batches of exactly that many calls;
-//! - 3 rounds × 11 batch pairs per algorithm, hfpc's batch and Pinocchio's back to back in
+//! - 5 rounds × 7 batch pairs per algorithm, hfpc's batch and Pinocchio's back to back in
 //!   alternating order, so a phase of the shared machine hits both alike; each pair gives a
-//!   ratio. Printed: the median batch time of each side, the median of the per-pair ratios and
-//!   the range of the three rounds' median ratios.
+//!   ratio. Each round runs on a new Pinocchio process and a new hfpc workspace (allocated
+//!   after a block whose size depends on the round): a call's time depends on where its data
+//!   fall against pages and cache sets, and on the process's address-space layout, which a
+//!   single process or allocation would fix for the whole run: one draw of the layout per
+//!   robot and side (docs/performance.md "Rounds on new layouts"). Printed: the median batch
+//!   time of each side, the median of the per-pair ratios and the range of the rounds' median
+//!   ratios.
 //!
 //! Pinocchio 4.1 (pip `pin`) is compiled from its headers with `-O3 -march=native` once, cached
 //! under the target directory (benches/anchors/pinocchio/). If it cannot be built or started
@@ -43,8 +48,11 @@ use rand_chacha::ChaCha8Rng;
 
 const STATES: usize = 16;
 const BATCH_S: f64 = 0.02;
-const ROUNDS: usize = 3;
-const PAIRS: usize = 11;
+const ROUNDS: usize = 5;
+const PAIRS: usize = 7;
+/// Step of the block allocated before each round's hfpc workspace: 1 kB plus a cache line, so
+/// that the rounds' workspaces start at different offsets within a page.
+const SHIFT_BYTES: usize = 1024 + 64;
 
 /// hfpc's algorithms, each paired with the Pinocchio call(s) it is compared with.
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -329,7 +337,7 @@ fn compare(robot: &Robot, pin: &Prepared, sel: &Selection) -> Result<(), String>
     let (model, _) = model_of(robot);
     let n = model.nv();
     let st = states(&model, 7);
-    let mut p: Pinocchio = pin.start(
+    let exported = pin.export(
         robot.name,
         &root().join(robot.urdf),
         &robot
@@ -349,14 +357,19 @@ fn compare(robot: &Robot, pin: &Prepared, sel: &Selection) -> Result<(), String>
     };
     let rows: Vec<_> = ROWS.iter().filter(|r| sel.row(r.2)).collect();
     let iters: Vec<usize> = rows.iter().map(|r| h.calibrate(r.1)).collect();
-    for (r, &it) in rows.iter().zip(&iters) {
-        p.batch(r.2, it)?; // Pinocchio's warm-up batch
-    }
     // Per-pair samples: times per row, ratios per round and row.
     let mut hf = vec![Vec::new(); rows.len()];
     let mut pn = vec![Vec::new(); rows.len()];
     let mut ratio = vec![vec![Vec::new(); rows.len()]; ROUNDS]; // [round][row]
     for (round, ratio) in ratio.iter_mut().enumerate() {
+        // A new layout on both sides (module doc).
+        let shift = black_box(vec![0u8; 1 + SHIFT_BYTES * round]);
+        h.data = Data::new(&model);
+        h.jac = DMatrix::zeros(6, n);
+        let mut p: Pinocchio = exported.spawn()?;
+        for (r, &it) in rows.iter().zip(&iters) {
+            p.batch(r.2, it)?; // Pinocchio's warm-up batch
+        }
         for (ri, (_, alg, pin_alg)) in rows.iter().enumerate() {
             for pair in 0..PAIRS {
                 let (a, b) = if (pair + round) % 2 == 0 {
@@ -371,6 +384,7 @@ fn compare(robot: &Robot, pin: &Prepared, sel: &Selection) -> Result<(), String>
                 ratio[ri].push(a / b);
             }
         }
+        drop(shift);
     }
     println!(
         "\n{} (n = {n}): µs per call, median of {} batches each side; ratio = hfpc ÷ Pinocchio",

@@ -119,17 +119,39 @@ pub fn prepare() -> Result<Prepared, String> {
 /// A running probe for one model.
 pub type Pinocchio = LineServer;
 
+/// A model exported for the probe, with its state sequence: every [`Exported::spawn`] starts
+/// a new probe process on it (a new address-space layout).
+pub struct Exported {
+    binary: PathBuf,
+    model: PathBuf,
+    seq_path: PathBuf,
+    nv: usize,
+}
+
+impl Exported {
+    /// Starts a probe process on the exported model.
+    pub fn spawn(&self) -> Result<Pinocchio, String> {
+        LineServer::spawn(
+            Command::new(&self.binary)
+                .arg(&self.model)
+                .arg(&self.seq_path),
+            &format!("ready {}", self.nv),
+            "pinbench",
+        )
+    }
+}
+
 impl Prepared {
-    /// Exports `urdf` (with `locks`, as `pinocchio.buildReducedModel`) and starts the probe on
-    /// it with the states in `seq` (see pinbench.cpp for the format).
-    pub fn start(
+    /// Exports `urdf` (with `locks`, as `pinocchio.buildReducedModel`) with the states in `seq`
+    /// (see pinbench.cpp for the format), for probes started by [`Exported::spawn`].
+    pub fn export(
         &self,
         name: &str,
         urdf: &Path,
         locks: &[String],
         seq: &str,
         nv: usize,
-    ) -> Result<Pinocchio, String> {
+    ) -> Result<Exported, String> {
         let model = self.dir.join(format!("{name}.model.txt"));
         let seq_path = self.dir.join(format!("{name}.seq.txt"));
         std::fs::write(&seq_path, seq)
@@ -148,10 +170,11 @@ impl Prepared {
                 String::from_utf8_lossy(&out.stderr).trim()
             ));
         }
-        LineServer::spawn(
-            Command::new(&self.binary).arg(&model).arg(&seq_path),
-            &format!("ready {nv}"),
-            "pinbench",
-        )
+        Ok(Exported {
+            binary: self.binary.clone(),
+            model,
+            seq_path,
+            nv,
+        })
     }
 }

@@ -1,6 +1,6 @@
 //! Fixed sequence of dynamics calls for instruction counting (`valgrind --tool=callgrind`):
 //! `dyn_calls ALG ROBOT CALLS` runs CALLS calls of ALG (`crba`, `regressor`, `fk`, `fkv`
-//! (forward kinematics with velocities), `coriolis`, `mcg` (D, C and g in one pass)) on ROBOT
+//! (forward kinematics with velocities), `coriolis`, `mcg` (D, C and g in one pass), `aba`) on ROBOT
 //! (`paper4dof-3dof`, `paper4dof`, `arm6dof`, `arm7dof`, `ur5`, `panda`), call k on state
 //! k mod 16 of a fixed random sequence (q, q̇, q̈ uniform in ±2), so that, as in
 //! `benches/dynamics.rs`, the placement cache never serves a call.
@@ -8,7 +8,7 @@
 use std::hint::black_box;
 
 use hfpc_dynamics::{
-    compute_coriolis_matrix, crba, forward_kinematics, forward_kinematics_velocity,
+    aba, compute_coriolis_matrix, crba, forward_kinematics, forward_kinematics_velocity,
     frame_placement, joint_torque_regressor, mass_coriolis_gravity, Data,
 };
 use hfpc_model::load_urdf;
@@ -17,7 +17,7 @@ use rand::{Rng, SeedableRng};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: dyn_calls crba|regressor|fk|fkv|coriolis|mcg ROBOT CALLS";
+    let usage = "usage: dyn_calls crba|regressor|fk|fkv|coriolis|mcg|aba ROBOT CALLS";
     let alg = args.get(1).ok_or(usage)?.as_str();
     let robot = args.get(2).ok_or(usage)?.as_str();
     let calls: usize = args.get(3).ok_or(usage)?.parse()?;
@@ -56,6 +56,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "coriolis" => {
                 sum += compute_coriolis_matrix(&model, &mut data, black_box(q), qd)[(0, 0)]
             }
+            "aba" => sum += aba(&model, &mut data, black_box(q), qd, qdd)[0],
             "mcg" => {
                 mass_coriolis_gravity(&model, &mut data, &model.inertias, black_box(q), qd);
                 sum += data.m[(0, 0)] + data.coriolis[(0, 0)] + data.tau[0];
