@@ -272,16 +272,25 @@ pub fn create_listener(service: &Event) -> Result<Listener, BusError> {
 
 /// Drain a subscriber; the newest sample (if any) is copied into `out`. Returns how many
 /// samples were taken.
+///
+/// A subscriber with a queue of one sample ([`create_subscriber`]; safe overflow keeps the
+/// newest) is empty after a receive that returned a sample, so the receive that would find
+/// nothing is not made: every receive takes the port's lock and reads the publishers' list and
+/// the queue in shared memory, lines another CPU wrote since the last cycle.
 pub fn take_latest<T: Debug + ZeroCopySend + Copy + 'static>(
     sub: &Sub<T>,
     out: &mut Option<T>,
 ) -> Result<u32, BusError> {
+    let single = sub.buffer_size() == 1;
     let mut n = 0;
     loop {
         match sub.receive() {
             Ok(Some(s)) => {
                 *out = Some(*s.payload());
                 n += 1;
+                if single {
+                    return Ok(n);
+                }
             }
             Ok(None) => return Ok(n),
             Err(e) => return Err(BusError::iox("receive", "subscriber", e)),
@@ -528,5 +537,32 @@ mod tests {
             (c.answers_seq, c.voltage_v[0], c.voltage_v[1]),
             (3, 0.0, -2.0)
         );
+    }
+
+    /// `take_latest` gives the newest sample: from a queue of one after several publications
+    /// (the newest replaced the unread ones; one receive), and from a deeper queue by draining it.
+    #[test]
+    fn take_latest_gives_the_newest_sample() {
+        let prefix = format!("hfpc_test_{}_latest", std::process::id());
+        let node = create_node("hfpc-test-latest", Some(&prefix)).unwrap();
+        let service = open_latest::<MotorCommand>(&node, "test/latest/command").unwrap();
+        let publisher = create_publisher(&service, Role::Controller).unwrap();
+        let one = create_subscriber(&service).unwrap();
+        let deep = create_subscriber_with_buffer(&service, 4).unwrap();
+        let mut got = None;
+        assert_eq!(take_latest(&one, &mut got).unwrap(), 0);
+        assert_eq!(got, None);
+        for seq in 1..=3 {
+            let mut m = MotorCommand::zeroed();
+            m.answers_seq = seq;
+            publish(&publisher, m).unwrap();
+        }
+        assert_eq!(take_latest(&one, &mut got).unwrap(), 1);
+        assert_eq!(got.map(|c| c.answers_seq), Some(3));
+        assert_eq!(take_latest(&one, &mut got).unwrap(), 0);
+        assert_eq!(got.map(|c| c.answers_seq), Some(3));
+        let mut drained = None;
+        assert_eq!(take_latest(&deep, &mut drained).unwrap(), 3);
+        assert_eq!(drained.map(|c| c.answers_seq), Some(3));
     }
 }
