@@ -11,8 +11,12 @@
 //!   CRBA + RNEA + Cholesky per stage instead, plus motors and contact).
 //!
 //! Protocol: every batch is 20 000 steps (or calls) from the same start state on both sides;
-//! 3 rounds × 7 slots, each slot runs every variant once in an order rotated by the slot, and
-//! the ratios are taken within a slot (adjacent in time), then the median over the 21 slots.
+//! 5 rounds × 4 slots, each slot runs every variant once in an order rotated by the slot, and
+//! the ratios are taken within a slot (adjacent in time), then the median over the 20 slots.
+//! Each round builds new plants and a new ABA workspace (after a block whose size depends on
+//! the round) and starts a new MuJoCo process: a call's time depends on where its data fall
+//! against pages and cache sets, which one allocation or one process fixes for a whole run, so
+//! the medians are over several layouts (docs/performance.md "Rounds on new layouts").
 //! If MuJoCo is missing, the bench prints hfpc's figures, says why and exits with status 1.
 
 mod anchors;
@@ -29,8 +33,11 @@ use hfpc_sim::{Plant, SensorReading};
 use nalgebra::DVector;
 
 const STEPS: usize = 20_000;
-const ROUNDS: usize = 3;
-const SLOTS: usize = 7;
+const ROUNDS: usize = 5;
+const SLOTS: usize = 4;
+/// Step of the block allocated before each round's plants and ABA workspace: 1 kB plus a cache
+/// line, so that the rounds' data start at different offsets within a page.
+const SHIFT_BYTES: usize = 1024 + 64;
 /// Goal of the plant step, in ABA calls (RK4's floor is 4).
 const GOAL_ABA_CALLS: f64 = 5.0;
 
@@ -183,30 +190,41 @@ fn main() {
     };
     let mut failed: Option<String> = mj.is_none().then(|| "MuJoCo unavailable".to_string());
 
-    let (mut rigid, u0) = plant(&cfg, ContactModel::Rigid);
-    let (mut compliant, u0c) = plant(&cfg, ContactModel::Compliant);
-    let (mut free, u0f) = plant(&cfg, ContactModel::None);
     let model = load_urdf(cfg.resolve(&cfg.robot.urdf), &locks(&cfg)).expect("model");
-    let mut data = Data::new(&model);
     let states = trajectory_states(&cfg);
-
-    let mut run = |item: Item, mj: &mut Option<LineServer>| -> Option<f64> {
-        match item {
-            Item::HfpcRigid => Some(hfpc_batch(&mut rigid, &cfg, &u0)),
-            Item::HfpcCompliant => Some(hfpc_batch(&mut compliant, &cfg, &u0c)),
-            Item::HfpcFree => Some(hfpc_batch(&mut free, &cfg, &u0f)),
-            Item::Aba => Some(aba_batch(&model, &mut data, &states)),
-            Item::MjRigid => mj_batch(mj, "rk4_rigid"),
-            Item::MjFree => mj_batch(mj, "rk4_free"),
-            Item::MjEuler => mj_batch(mj, "euler_free"),
-        }
-    };
-    // Warm-up: one batch of each.
-    for item in ITEMS {
-        run(item, &mut mj);
-    }
     let mut samples: Vec<Vec<Option<f64>>> = Vec::new();
     for round in 0..ROUNDS {
+        // A new layout on both sides (module doc).
+        let shift = black_box(vec![0u8; 1 + SHIFT_BYTES * round]);
+        if round > 0 && mj.is_some() {
+            drop(mj.take());
+            mj = match mujoco_anchor::start(&path) {
+                Ok(s) => Some(s),
+                Err(why) => {
+                    failed = Some(format!("MuJoCo did not restart: {why}"));
+                    None
+                }
+            };
+        }
+        let (mut rigid, u0) = plant(&cfg, ContactModel::Rigid);
+        let (mut compliant, u0c) = plant(&cfg, ContactModel::Compliant);
+        let (mut free, u0f) = plant(&cfg, ContactModel::None);
+        let mut data = Data::new(&model);
+        let mut run = |item: Item, mj: &mut Option<LineServer>| -> Option<f64> {
+            match item {
+                Item::HfpcRigid => Some(hfpc_batch(&mut rigid, &cfg, &u0)),
+                Item::HfpcCompliant => Some(hfpc_batch(&mut compliant, &cfg, &u0c)),
+                Item::HfpcFree => Some(hfpc_batch(&mut free, &cfg, &u0f)),
+                Item::Aba => Some(aba_batch(&model, &mut data, &states)),
+                Item::MjRigid => mj_batch(mj, "rk4_rigid"),
+                Item::MjFree => mj_batch(mj, "rk4_free"),
+                Item::MjEuler => mj_batch(mj, "euler_free"),
+            }
+        };
+        // Warm-up: one batch of each.
+        for item in ITEMS {
+            run(item, &mut mj);
+        }
         for slot in 0..SLOTS {
             let mut row = vec![None; ITEMS.len()];
             for j in 0..ITEMS.len() {
@@ -215,6 +233,7 @@ fn main() {
             }
             samples.push(row);
         }
+        drop(shift);
     }
     let col = |item: Item| ITEMS.iter().position(|&i| i == item).unwrap();
     let med = |item: Item| -> Option<f64> {
