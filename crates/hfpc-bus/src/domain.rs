@@ -8,6 +8,7 @@
 //! release it, or /dev/shm fills with one segment per run.
 
 use crate::ports::{cleanup_dead_nodes, iceoryx_config};
+use crate::service_type::PooledIpc;
 use crate::BusError;
 use iceoryx2::prelude::*;
 use std::path::Path;
@@ -30,7 +31,7 @@ pub fn release_domain(prefix: &str) -> Result<DomainRelease, BusError> {
     let dead_nodes_removed = cleanup_dead_nodes(Some(prefix))?;
     let cfg = iceoryx_config(Some(prefix))?;
     let mut live_nodes = 0;
-    Node::<ipc::Service>::list(&cfg, |state| {
+    Node::<PooledIpc>::list(&cfg, |state| {
         if !matches!(state, NodeState::Dead(_)) {
             live_nodes += 1;
         }
@@ -42,7 +43,7 @@ pub fn release_domain(prefix: &str) -> Result<DomainRelease, BusError> {
         // SAFETY: no node of the domain is alive and the caller owns the prefix, so no process
         // uses the segment (iceoryx2's condition for removing it).
         segment_removed =
-            unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&cfg) }
+            unsafe { iceoryx2::testing::remove_global_mgmt_segment::<PooledIpc>(&cfg) }
                 .map_err(|e| BusError::iox("remove the global management segment", prefix, e))?;
     }
     Ok(DomainRelease {

@@ -7,6 +7,7 @@ pub mod diagnostics;
 pub mod domain;
 pub mod ports;
 pub mod safety;
+pub mod service_type;
 
 pub use diagnostics::{service_node, Diagnostics};
 pub use domain::{abandoned_domains, release_domain, DomainRelease};
@@ -19,3 +20,4 @@ pub use ports::{
     update_connections, wait_event, AheadPublisher, BusError, Event, IoxNode, Listener, Loaned,
     Notifier, Pub, PubSub, Sub,
 };
+pub use service_type::PooledIpc;

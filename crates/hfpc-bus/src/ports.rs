@@ -11,23 +11,25 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
+use crate::service_type::PooledIpc;
+
 /// Publish-subscribe service of payload `T`.
-pub type PubSub<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
+pub type PubSub<T> = publish_subscribe::PortFactory<PooledIpc, T, ()>;
 /// Event service.
-pub type Event = event::PortFactory<ipc::Service>;
+pub type Event = event::PortFactory<PooledIpc>;
 /// Publisher of `T`.
-pub type Pub<T> = iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>;
+pub type Pub<T> = iceoryx2::port::publisher::Publisher<PooledIpc, T, ()>;
 /// Subscriber of `T`.
-pub type Sub<T> = iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>;
+pub type Sub<T> = iceoryx2::port::subscriber::Subscriber<PooledIpc, T, ()>;
 /// Event notifier.
-pub type Notifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
+pub type Notifier = iceoryx2::port::notifier::Notifier<PooledIpc>;
 /// Event listener.
-pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
+pub type Listener = iceoryx2::port::listener::Listener<PooledIpc>;
 /// A shared-memory sample loaned from a publisher of `T`, initialised, to be filled in place
 /// and sent ([`loan`], [`send_loaned`]).
-pub type Loaned<T> = iceoryx2::sample_mut::SampleMut<ipc::Service, T, ()>;
+pub type Loaned<T> = iceoryx2::sample_mut::SampleMut<PooledIpc, T, ()>;
 /// iceoryx2 node.
-pub type IoxNode = iceoryx2::node::Node<ipc::Service>;
+pub type IoxNode = iceoryx2::node::Node<PooledIpc>;
 
 /// Errors of the bus layer; every one names the service.
 #[derive(Debug, thiserror::Error)]
@@ -87,7 +89,7 @@ pub fn create_node(name: &str, prefix: Option<&str>) -> Result<IoxNode, BusError
         .name(&node_name)
         .config(&cfg)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<PooledIpc>()
         .map_err(|e| BusError::iox("create node", name, e))
 }
 
@@ -199,7 +201,7 @@ pub fn drain_ids(listener: &Listener, mut f: impl FnMut(usize)) -> Result<u64, B
 pub fn cleanup_dead_nodes(prefix: Option<&str>) -> Result<usize, BusError> {
     let cfg = iceoryx_config(prefix)?;
     let mut dead = Vec::new();
-    Node::<ipc::Service>::list(&cfg, |state| {
+    Node::<PooledIpc>::list(&cfg, |state| {
         if let NodeState::Dead(d) = state {
             dead.push(d);
         }

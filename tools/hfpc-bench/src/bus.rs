@@ -14,6 +14,8 @@
 //! **bare ping-pong**: one `[u8; 288]` message (= JointState + ForceSensor) one way and one
 //! `[u8; 112]` (= MotorCommand) back, default-like QoS (no history, buffer 1), a notifier and a
 //! listener (`timed_wait`) on each side; no WaitSet, no validation, no second message.
+//! Both variants open their ports on hfpc's service type (`hfpc_bus::PooledIpc`), so the
+//! difference is hfpc's message path, not the process-local handles.
 //!
 //! The round trip is timed on the plant side (publish → valid answer received). Both peer
 //! processes hold the ports of both variants and alternate between them in short blocks
@@ -30,8 +32,8 @@ use hfpc_bus::*;
 use hfpc_config::Config;
 use hfpc_rt::{monotonic_ns, s_to_ns, LatencyHistogram, PeriodicTimer, TimerFd};
 use iceoryx2::prelude::{
-    ipc, CallbackProgression, PortFactory, ServiceName, SignalHandlingMode, WaitSet,
-    WaitSetBuilder, WaitSetGuard, ZeroCopySend,
+    CallbackProgression, PortFactory, ServiceName, SignalHandlingMode, WaitSet, WaitSetBuilder,
+    WaitSetGuard, ZeroCopySend,
 };
 use std::process::{Command, Stdio};
 
@@ -186,7 +188,7 @@ pub fn child_main(cfg: &Config, spec: &PeerSpec) -> Result<(), BenchError> {
             let bare = BareController::new(&node)?;
             let waitset = WaitSetBuilder::new()
                 .signal_handling_mode(SignalHandlingMode::Disabled)
-                .create::<ipc::Service>()
+                .create::<PooledIpc>()
                 .map_err(|e| iox("create", "WaitSet", e))?;
             let wakeups = Wakeups {
                 sample: waitset
@@ -199,7 +201,7 @@ pub fn child_main(cfg: &Config, spec: &PeerSpec) -> Result<(), BenchError> {
             };
             let bare_waitset = WaitSetBuilder::new()
                 .signal_handling_mode(SignalHandlingMode::Disabled)
-                .create::<ipc::Service>()
+                .create::<PooledIpc>()
                 .map_err(|e| iox("create", "WaitSet", e))?;
             let bare_guard = bare_waitset
                 .attach_notification(&bare.listener)
@@ -364,9 +366,9 @@ struct ControllerState {
 
 /// The controller's WaitSet with the sample listener and the deadline timer attached.
 struct Wakeups<'w, 'a> {
-    waitset: &'w WaitSet<ipc::Service>,
-    sample: WaitSetGuard<'w, 'a, ipc::Service>,
-    timer: WaitSetGuard<'w, 'a, ipc::Service>,
+    waitset: &'w WaitSet<PooledIpc>,
+    sample: WaitSetGuard<'w, 'a, PooledIpc>,
+    timer: WaitSetGuard<'w, 'a, PooledIpc>,
 }
 
 impl HfpcController {
@@ -680,8 +682,8 @@ impl BareController {
     /// Wait for the next request in a WaitSet (then drain the listener) and answer it.
     fn serve_one_waitset(
         &self,
-        waitset: &WaitSet<ipc::Service>,
-        guard: &WaitSetGuard<'_, '_, ipc::Service>,
+        waitset: &WaitSet<PooledIpc>,
+        guard: &WaitSetGuard<'_, '_, PooledIpc>,
     ) -> Result<(), BenchError> {
         let start = monotonic_ns();
         loop {
