@@ -1,14 +1,14 @@
-//! The controller service's per-sample cycle allocates nothing from its inputs to its outputs,
-//! not only the law: the iceoryx2 receives of the sample, the force and the estimate, message
-//! validation, the control core (law, tool point for the tracking limit), the loaned command
-//! and signals filled in shared memory, sent and notified. After the outputs the statistics,
-//! the telemetry row and the stream's queue, the safety poll and the diagnostics fill allocate
-//! nothing either; the loans of the next cycle's samples allocate what iceoryx2 0.10 allocates
-//! per loan (one small object, freed at the send), counted apart. An allocation in a real-time
-//! period can take the allocator's lock or fault in a page, both unbounded in time. A counting
-//! global allocator counts this thread's allocations; the samples come from the real simulated
-//! plant driver closed in a loop with the controller, through real iceoryx2 services in this
-//! process.
+//! The controller service's per-sample cycle allocates nothing, not only the law: the iceoryx2
+//! receives of the sample, the force and the estimate, message validation, the control core
+//! (law, tool point for the tracking limit), the loaned command and signals filled in shared
+//! memory, sent and notified; after the outputs the statistics, the telemetry row and the
+//! stream's queue, the safety poll and the diagnostics fill; and the loans of the next cycle's
+//! samples, whose process-local handles come from the bus's pooled service type
+//! (`hfpc_bus::PooledIpc`) instead of the heap. The plant's and the estimator's sends that feed
+//! the cycle allocate nothing either. An allocation in a real-time period can take the
+//! allocator's lock or fault in a page, both unbounded in time. A counting global allocator
+//! counts this thread's allocations; the samples come from the real simulated plant driver
+//! closed in a loop with the controller, through real iceoryx2 services in this process.
 
 mod common;
 
@@ -34,10 +34,12 @@ struct Counted {
     /// Samples loaned for the next cycle, and the allocations those loans made.
     loans: usize,
     loaned: usize,
+    /// The plant's and the estimator's sends of the period's inputs.
+    peers: usize,
 }
 
 #[test]
-fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
+fn the_controller_service_cycle_allocates_nothing() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/paper.toml");
     let mut cfg = hfpc_config::Config::load(path.as_ref(), &[]).unwrap();
     cfg.resolve_mode(true);
@@ -125,15 +127,17 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
         };
         js.header = h;
         fs.header = h;
-        // The plant's and the estimator's sends (their own cycles allocate nothing either).
-        publish(&fs_pub, fs).unwrap();
-        publish(&js_pub, js).unwrap();
-        est.header = h;
-        est.answers_seq = k;
-        est.n_params = p as u32;
-        est.flags = ESTIMATE_VALID;
-        est.pi_hat[..p].copy_from_slice(&pi_hat[..p]);
-        publish_ref(&est_pub, &est).unwrap();
+        // The plant's and the estimator's sends, each a loan, a copy and a send.
+        let peers = count_allocations(|| {
+            publish(&fs_pub, fs).unwrap();
+            publish(&js_pub, js).unwrap();
+            est.header = h;
+            est.answers_seq = k;
+            est.n_params = p as u32;
+            est.flags = ESTIMATE_VALID;
+            est.pi_hat[..p].copy_from_slice(&pi_hat[..p]);
+            publish_ref(&est_pub, &est).unwrap();
+        });
         // The service cycle, from its inputs in shared memory to its outputs' notifications.
         let mut has_signals = false;
         let mut tracking_ok = false;
@@ -177,7 +181,7 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
             assert_eq!(safety.poll().unwrap(), None);
             mon.fill(diag);
         });
-        // And the loans of the next cycle's messages, counted apart (iceoryx2's own).
+        // And the loans of the next cycle's messages.
         let loans = usize::from(!cmd_pub.holds()) + usize::from(!sig_pub.holds());
         let loaned = count_allocations(|| {
             cmd_pub.reloan().unwrap();
@@ -205,6 +209,7 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
             bookkeeping,
             loans,
             loaned,
+            peers,
         }
     };
     // Warm-up (first-use paths, lazily sized buffers), then counted.
@@ -218,6 +223,7 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
         total.bookkeeping += c.bookkeeping;
         total.loans += c.loans;
         total.loaned += c.loaned;
+        total.peers += c.peers;
     }
     println!("2000 periods: {total:?}");
     assert_eq!(
@@ -230,11 +236,21 @@ fn the_controller_service_cycle_allocates_nothing_up_to_its_outputs() {
         "the bookkeeping after the outputs allocated {} times in 2000 periods",
         total.bookkeeping
     );
-    // iceoryx2 0.10 allocates one small object per loaned sample (the sample's shared state,
-    // `ChunkMutSharedState::new` → `ArcThreadSafetyPolicy::new`), freed when the sample is
-    // sent: at most that, and only after the outputs, where the cycle loans ahead.
+    // iceoryx2 0.10 creates one process-local handle per loaned sample (the sample's shared
+    // state, `ChunkMutSharedState::new` → `ArcThreadSafetyPolicy::new`), freed when the sample
+    // is sent; with `PooledIpc` it reuses the block of the sample sent before. Every period
+    // loans the command ahead, and the signals when it sent them.
     assert!(total.loans >= 2000, "{total:?}");
-    assert!(total.loaned <= total.loans, "{total:?}");
+    assert_eq!(
+        total.loaned, 0,
+        "{} loans allocated {} times in 2000 periods",
+        total.loans, total.loaned
+    );
+    assert_eq!(
+        total.peers, 0,
+        "the plant's and the estimator's sends allocated {} times in 2000 periods",
+        total.peers
+    );
     let (rows, dropped) = core.finish_telemetry().unwrap().unwrap();
     assert_eq!(rows + dropped, 2050, "every cycle made one row");
     let text = std::fs::read_to_string(&csv).unwrap();
