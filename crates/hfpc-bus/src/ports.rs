@@ -339,8 +339,9 @@ pub fn publish_ref<T: Debug + ZeroCopySend + Copy + 'static>(
 }
 
 /// Loan a sample from `publisher`'s shared memory and initialise it with `init`: a sender
-/// that loans ahead, outside its cycle, keeps iceoryx2's allocation (the pool's free list,
-/// the chunks its subscribers returned) off the path from an input to its output, and can
+/// that loans ahead, outside its cycle, keeps the loan's work (a chunk from the payload
+/// segment's pool, the chunks its subscribers returned, the sample's process-local handle from
+/// [`crate::PooledIpc`]'s free list) off the path from an input to its output, and can
 /// build a large message in place. A loan held counts against the publisher's
 /// `max_loaned_samples` (2 by default).
 pub fn loan<T: Debug + ZeroCopySend + Copy + 'static>(
@@ -365,8 +366,8 @@ pub fn send_loaned<T: Debug + ZeroCopySend + Copy + 'static>(
 
 /// A publisher with its next sample loaned ahead: [`AheadPublisher::publish`] writes into the
 /// sample held and sends it, [`AheadPublisher::reloan`] loans the next one once the cycle's
-/// outputs are out, so iceoryx2's allocation and free-list work (see [`loan`]) stay off the
-/// path from a cycle's input to its output.
+/// outputs are out, so the loan's work (see [`loan`]) stays off the path from a cycle's input
+/// to its output.
 pub struct AheadPublisher<T: Debug + ZeroCopySend + Copy + 'static> {
     publisher: Pub<T>,
     next: Option<Loaned<T>>,

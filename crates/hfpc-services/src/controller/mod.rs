@@ -570,7 +570,7 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
             // The outputs are out. What follows waits for no input and delays no output: the
             // cycle's statistics (each record touches a histogram's counters, cold after a period
             // of other processes), its telemetry row, and the loans for the next cycle's outputs
-            // (iceoryx2's allocation off the path from the next sample to its command).
+            // (the loan's work off the path from the next sample to its command).
             let done = monotonic_ns();
             mon.wakeup(wakeup_ns);
             mon.sample_to_command(sample_to_command_ns);
