@@ -22,6 +22,7 @@ use hfpc_bus::{create_node, iceoryx_config, open_latest, MotorCommand};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe;
 use iceoryx2::service::Service;
 
 #[global_allocator]
@@ -37,6 +38,18 @@ struct Pair<S: Service> {
 }
 
 impl<S: Service> Pair<S> {
+    /// A publisher and a "latest value" subscriber (buffer 1) of `service`.
+    fn on(service: &publish_subscribe::PortFactory<S, MotorCommand, ()>) -> Self {
+        Pair {
+            publisher: service.publisher_builder().create().unwrap(),
+            subscriber: service
+                .subscriber_builder()
+                .buffer_size(1)
+                .create()
+                .unwrap(),
+        }
+    }
+
     /// Loan, write in place, send; then receive it. Panics if it did not arrive (a bench on a
     /// broken path must not print a figure).
     fn round_trip(&self, k: usize) {
@@ -69,26 +82,11 @@ fn plain_pair(node: &Node<ipc::Service>, name: &str) -> Pair<ipc::Service> {
         .max_nodes(hfpc_bus::MAX_NODES)
         .open_or_create()
         .unwrap();
-    Pair {
-        publisher: service.publisher_builder().create().unwrap(),
-        subscriber: service
-            .subscriber_builder()
-            .buffer_size(1)
-            .create()
-            .unwrap(),
-    }
+    Pair::on(&service)
 }
 
 fn pooled_pair(node: &hfpc_bus::IoxNode, name: &str) -> Pair<hfpc_bus::PooledIpc> {
-    let service = open_latest::<MotorCommand>(node, name).unwrap();
-    Pair {
-        publisher: service.publisher_builder().create().unwrap(),
-        subscriber: service
-            .subscriber_builder()
-            .buffer_size(1)
-            .create()
-            .unwrap(),
-    }
+    Pair::on(&open_latest::<MotorCommand>(node, name).unwrap())
 }
 
 fn row(what: &str, p: &Percentiles) {
