@@ -377,8 +377,79 @@ mod tests {
         unsafe { Abandonable::abandon_in_place(NonNull::from(&clone)) };
         core::mem::forget(clone);
         assert_eq!((drops.get(), abandons.get()), (1, 0), "one handle is left");
+        // Abandoned: the value is neither dropped nor freed, and its block stays taken.
         third.abandon();
         assert_eq!((drops.get(), abandons.get()), (1, 1));
+    }
+
+    /// Many handles of three classes and of the heap, live at once and freed in a scrambled
+    /// order, keep their values: no block is handed out twice while in use, and each value is
+    /// dropped once. Under valgrind's memcheck these tests make no invalid access, and the one
+    /// block lost is the abandoned one below, left as `SingleThreaded` leaves its `Rc`.
+    #[test]
+    fn interleaved_handles_keep_their_values() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        static DROPS: AtomicUsize = AtomicUsize::new(0);
+        #[derive(Debug)]
+        struct Value<const N: usize>([u64; N]);
+        impl<const N: usize> Drop for Value<N> {
+            fn drop(&mut self) {
+                DROPS.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        impl<const N: usize> Abandonable for Value<N> {
+            unsafe fn abandon_in_place(_: NonNull<Self>) {}
+        }
+        /// Handles of one size, each with the tag its value was filled with.
+        struct Live<const N: usize>(Vec<(u64, Pooled<Value<N>>)>);
+        impl<const N: usize> Live<N> {
+            fn add(&mut self, tag: u64) {
+                self.0.push((tag, Pooled::new(Value([tag; N])).unwrap()));
+            }
+            /// Drop about a third, picked by `salt`, the others cloned and the clones dropped.
+            fn thin(&mut self, salt: usize) {
+                drop(self.0.iter().map(|(_, h)| h.clone()).collect::<Vec<_>>());
+                let mut i = 0;
+                self.0.retain(|_| {
+                    i += 1;
+                    !(i * 37 + salt).is_multiple_of(3)
+                });
+            }
+            fn check(&self) {
+                for (tag, h) in &self.0 {
+                    assert!(h.lock().0.iter().all(|t| t == tag), "value {tag} intact");
+                }
+            }
+        }
+        // 32 B, 160 B, 800 B and (past the largest class, from the heap) 8.8 kB.
+        let (mut a, mut b, mut c, mut d) = (
+            Live::<4>(vec![]),
+            Live::<20>(vec![]),
+            Live::<100>(vec![]),
+            Live::<1100>(vec![]),
+        );
+        let start = DROPS.load(Ordering::Relaxed);
+        for round in 0..3 {
+            for k in 0..64 {
+                let tag = round as u64 * 1000 + k;
+                a.add(tag);
+                b.add(tag + 1);
+                c.add(tag + 2);
+                d.add(tag + 3);
+            }
+            a.thin(round);
+            b.thin(round + 1);
+            c.thin(round + 2);
+            d.thin(round);
+            a.check();
+            b.check();
+            c.check();
+            d.check();
+        }
+        let live = a.0.len() + b.0.len() + c.0.len() + d.0.len();
+        assert_eq!(DROPS.load(Ordering::Relaxed) - start, 3 * 64 * 4 - live);
+        drop((a, b, c, d));
+        assert_eq!(DROPS.load(Ordering::Relaxed) - start, 3 * 64 * 4);
     }
 
     /// Sizes map to the smallest class that holds them; larger or over-aligned layouts have
