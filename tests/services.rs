@@ -308,7 +308,20 @@ fn short_realtime_run_completes_without_fault() {
         (476..=501).contains(&c),
         "controller answered {c} of 501 samples"
     );
-    assert!(t["estimator"]["cycles"].as_u64().unwrap() >= 476);
+    // The estimator integrates the signals of every answered sample except those the controller
+    // withholds: a command that left after its latch and the sample after it (the update law
+    // would integrate errors the command never shaped), and the samples of a host stall. So
+    // its bound follows the controller's own count of those periods on this run's host.
+    let ctl = &t["controller"];
+    let misses = ctl["deadline_misses"].as_u64().unwrap();
+    let stall_periods = ctl["host_stalls"].as_u64().unwrap()
+        * (ctl["longest_host_stall_ns"].as_u64().unwrap() / ctl["period_ns"].as_u64().unwrap() + 2);
+    let e = t["estimator"]["cycles"].as_u64().unwrap();
+    assert!(
+        e >= c.saturating_sub(2 * misses + stall_periods),
+        "the estimator integrated {e} signals; the controller answered {c} samples with {misses} \
+         late commands and {stall_periods} periods of host stalls"
+    );
     // One telemetry row per answered sample; the skipped ones are counted; the run answered its
     // last sample and enough of the others to be the planned experiment.
     assert_eq!(a["samples"].as_u64().unwrap(), c);
