@@ -18,7 +18,7 @@ mod counting_alloc;
 
 use common::{time_each_interleaved, Percentiles};
 use counting_alloc::count_allocations;
-use hfpc_bus::{create_node, iceoryx_config, open_latest, MotorCommand};
+use hfpc_bus::{create_node, iceoryx_config, open_latest, open_latest_on, MotorCommand};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -70,19 +70,7 @@ impl<S: Service> Pair<S> {
 }
 
 fn plain_pair(node: &Node<ipc::Service>, name: &str) -> Pair<ipc::Service> {
-    // The QoS of `hfpc_bus::open_latest`, which the pooled side opens the service with.
-    let service = node
-        .service_builder(&ServiceName::new(name).unwrap())
-        .publish_subscribe::<MotorCommand>()
-        .subscriber_max_buffer_size(hfpc_bus::RECORDER_BUFFER_DEPTH)
-        .history_size(1)
-        .enable_safe_overflow(true)
-        .max_publishers(1)
-        .max_subscribers(hfpc_bus::MAX_SUBSCRIBERS)
-        .max_nodes(hfpc_bus::MAX_NODES)
-        .open_or_create()
-        .unwrap();
-    Pair::on(&service)
+    Pair::on(&open_latest_on::<_, MotorCommand>(node, name).unwrap())
 }
 
 fn pooled_pair(node: &hfpc_bus::IoxNode, name: &str) -> Pair<hfpc_bus::PooledIpc> {

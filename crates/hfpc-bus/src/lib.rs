@@ -15,7 +15,7 @@ pub use hfpc_msgs::*;
 pub use ports::{
     cleanup_dead_nodes, create_listener, create_node, create_notifier, create_publisher,
     create_subscriber, create_subscriber_with_buffer, drain, drain_ids, iceoryx_config, loan,
-    notify, notify_id, open_event, open_latest, open_latest_existing, open_queue,
+    notify, notify_id, open_event, open_latest, open_latest_existing, open_latest_on, open_queue,
     open_safety_event, publish, publish_ref, send_loaned, spin_then_wait, take_latest, take_next,
     update_connections, wait_event, AheadPublisher, BusError, Event, IoxNode, Listener, Loaned,
     Notifier, Pub, PubSub, Sub,

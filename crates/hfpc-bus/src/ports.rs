@@ -104,6 +104,15 @@ pub fn open_latest<T: Debug + ZeroCopySend + Copy + 'static>(
     node: &IoxNode,
     name: &str,
 ) -> Result<PubSub<T>, BusError> {
+    open_latest_on(node, name)
+}
+
+/// [`open_latest`] on a node of any iceoryx2 service type: what a peer on plain
+/// `ipc::Service` (a driver, a benchmark's baseline) opens the same service with.
+pub fn open_latest_on<S: iceoryx2::service::Service, T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &iceoryx2::node::Node<S>,
+    name: &str,
+) -> Result<publish_subscribe::PortFactory<S, T, ()>, BusError> {
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
         .subscriber_max_buffer_size(RECORDER_BUFFER_DEPTH)
