@@ -20,6 +20,11 @@ if [ ! -e /etc/hfpc/paper.toml ]; then
   install -m 0644 config/paper.toml /etc/hfpc/paper.toml
 fi
 install -m 0644 config/robots/* /etc/hfpc/robots/
+# The hfpc user may hold the CPU latency request (runtime.<role>.idle_exit_latency_max_s).
+install -m 0644 deploy/udev/60-hfpc-cpu-latency.rules /etc/udev/rules.d/
+if command -v udevadm >/dev/null; then
+  udevadm control --reload && udevadm trigger --sysname-match=cpu_dma_latency || true
+fi
 cp -r docs/. "$prefix/docs/"
 for u in deploy/systemd/*.service deploy/systemd/*.target; do
   sed "s#/opt/hfpc#$prefix#g" "$u" > "/etc/systemd/system/$(basename "$u")"

@@ -25,5 +25,6 @@ for u in "$here"/deploy/systemd/*.service "$here"/deploy/systemd/*.target; do
   sed "s#/opt/hfpc#$tmp/prefix#g" "$u" > "$tmp/units/$(basename "$u")"
 done
 bash -n "$here/deploy/install.sh"
+grep -q '^KERNEL=="cpu_dma_latency", GROUP="hfpc", MODE="0660"$' "$here/deploy/udev/60-hfpc-cpu-latency.rules"
 systemd-analyze verify --man=no "$tmp"/units/*
 echo "deploy/systemd: systemd-analyze verify passed ($(ls "$tmp/units" | wc -l) units)"

@@ -87,6 +87,10 @@ FLAG_PLANT_ABSENT = 32
 #: Status flag: the output is stopped (zero volts / `enable = 0`) by a latched fault.
 FLAG_OUTPUT_STOPPED = 64
 
+#: Status flag: the service holds a PM QoS limit on the CPUs' idle states
+#: (`idle_exit_latency_max_s` of its scheduling).
+FLAG_IDLE_LIMITED = 128
+
 #: Event id on `<root>/safety`: emergency stop (every service zeroes its output, latched).
 SAFETY_EVENT_ESTOP = 1
 
@@ -325,7 +329,7 @@ class NodeDiagnostics(ctypes.Structure):
         # drive.
         ("fault_bits", ctypes.c_uint32),
         # `FLAG_*` bits: 1 adaptation frozen, 2 SCHED_FIFO, 4 mlockall, 8 pinned, 16 lockstep, 32
-        # plant absent, 64 output stopped.
+        # plant absent, 64 output stopped, 128 idle states limited.
         ("flags", ctypes.c_uint32),
         # Process id.
         ("pid", ctypes.c_uint32),

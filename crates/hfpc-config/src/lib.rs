@@ -862,14 +862,8 @@ impl Config {
             ("controller", &r.controller),
             ("estimator", &r.estimator),
         ] {
-            if let Some(pr) = s.fifo_priority {
-                if !(1..=99).contains(&pr) {
-                    return Err(ConfigError::key(
-                        format!("runtime.{name}.fifo_priority"),
-                        format!("must be in 1..=99, got {pr}"),
-                    ));
-                }
-            }
+            s.check()
+                .map_err(|(field, why)| ConfigError::key(format!("runtime.{name}.{field}"), why))?;
         }
         Ok(())
     }
@@ -1051,6 +1045,28 @@ mod tests {
                 e.to_string().contains("runtime.host_stall_ride_through_s"),
                 "{set}: {e}"
             );
+        }
+    }
+
+    #[test]
+    fn scheduling_values_out_of_range_name_the_key() {
+        let c = load(&[]).unwrap();
+        for s in [
+            &c.runtime.plant,
+            &c.runtime.controller,
+            &c.runtime.estimator,
+        ] {
+            assert_eq!(s.idle_exit_latency_max_s, Some(0.0));
+        }
+        for set in [
+            "runtime.controller.idle_exit_latency_max_s=-1e-6",
+            "runtime.plant.idle_exit_latency_max_s=nan",
+            "runtime.estimator.idle_exit_latency_max_s=1e9",
+            "runtime.estimator.fifo_priority=0",
+        ] {
+            let e = load(&[set]).unwrap_err();
+            let key = set.split('=').next().unwrap_or_default();
+            assert!(e.to_string().contains(key), "{set}: {e}");
         }
     }
 

@@ -17,7 +17,7 @@
 //! n_base_params = 5
 //! max_supply_v = 24.0
 //! max_current_a = 4.0
-//! [sched]                         # optional: SCHED_FIFO, CPU, mlockall
+//! [sched]                         # optional: SCHED_FIFO, CPU, mlockall, idle states
 //! [drive]                         # optional: the driver's own parameters, free-form
 //! ```
 
@@ -192,6 +192,9 @@ impl DriverSettings {
         if let Some(dur) = t.duration_s {
             positive("timing.duration_s", dur)?;
         }
+        self.sched
+            .check()
+            .map_err(|(field, why)| ConfigError::key(format!("sched.{field}"), why))?;
         let l = &self.limits;
         if l.n_joints == 0 || l.n_joints as usize > MAX_JOINTS {
             return Err(ConfigError::key(
@@ -353,5 +356,10 @@ mod tests {
         );
         assert_eq!(key(&["bus.colour=1"]), "bus.colour");
         assert_eq!(key(&["limits.n_joints=\"three\""]), "limits.n_joints");
+        assert_eq!(key(&["sched.fifo_priority=120"]), "sched.fifo_priority");
+        assert_eq!(
+            key(&["sched.idle_exit_latency_max_s=-1"]),
+            "sched.idle_exit_latency_max_s"
+        );
     }
 }

@@ -324,6 +324,9 @@ contract_consts! {
     pub const FLAG_PLANT_ABSENT: u32 = 32;
     /// Status flag: the output is stopped (zero volts / `enable = 0`) by a latched fault.
     pub const FLAG_OUTPUT_STOPPED: u32 = 64;
+    /// Status flag: the service holds a PM QoS limit on the CPUs' idle states
+    /// (`idle_exit_latency_max_s` of its scheduling).
+    pub const FLAG_IDLE_LIMITED: u32 = 128;
 }
 
 bus_struct! {
@@ -348,7 +351,7 @@ bus_struct! {
         /// 512 tracking error, 1024 drive.
         pub fault_bits: u32,
         /// `FLAG_*` bits: 1 adaptation frozen, 2 SCHED_FIFO, 4 mlockall, 8 pinned, 16 lockstep,
-        /// 32 plant absent, 64 output stopped.
+        /// 32 plant absent, 64 output stopped, 128 idle states limited.
         pub flags: u32,
         /// Process id.
         pub pid: u32,

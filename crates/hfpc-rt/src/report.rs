@@ -136,6 +136,9 @@ pub fn flag_names(bits: u32) -> Vec<&'static str> {
     if bits & FLAG_OUTPUT_STOPPED != 0 {
         v.push("output_stopped");
     }
+    if bits & FLAG_IDLE_LIMITED != 0 {
+        v.push("idle_limited");
+    }
     v
 }
 

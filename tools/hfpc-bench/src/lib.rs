@@ -304,6 +304,7 @@ pub fn sched_json(s: &hfpc_config::SchedConfig) -> serde_json::Value {
         "fifo_priority": s.fifo_priority,
         "cpu": s.cpu,
         "mlockall": s.mlockall,
+        "idle_exit_latency_max_s": s.idle_exit_latency_max_s,
     })
 }
 

@@ -1,6 +1,6 @@
 //! The reference probe: a bare `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)` loop on the
 //! grid t0 + kT with the scheduling a service is configured with (SCHED_FIFO priority, CPU,
-//! mlockall and timer slack, applied by the same [`hfpc_rt::sched::apply`]) and nothing
+//! mlockall, timer slack and the idle-state limit, applied by the same [`hfpc_rt::sched::apply`]) and nothing
 //! else: the timing floor of the machine at that moment, which on a shared VM moves from minute
 //! to minute. It runs in its own
 //! process (`hfpc bench probe`), like a service.
@@ -38,6 +38,9 @@ pub struct ProbeResult {
     pub cpu: Option<usize>,
     /// mlockall active.
     pub mlockall: bool,
+    /// The PM QoS CPU latency request held (µs).
+    #[serde(default)]
+    pub idle_exit_latency_max_us: Option<i32>,
 }
 
 /// The scheduling section of a role.
@@ -74,6 +77,7 @@ pub fn run_probe(cfg: &Config, role: Role, duration_s: f64) -> ProbeResult {
         fifo_priority: s.fifo_priority,
         cpu: s.cpu,
         mlockall: s.mlockall,
+        idle_exit_latency_max_us: s.idle_exit_latency_max_us,
     }
 }
 
