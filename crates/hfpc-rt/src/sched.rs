@@ -203,8 +203,9 @@ static HELD_CPU_LATENCY: Mutex<Option<CpuLatencyRequest>> = Mutex::new(None);
 /// Why the services hold one: a timer wakes a halted CPU only after the idle state's exit, and
 /// on a KVM guest the halt is a VM exit, after which the host may run anything on that core and
 /// leave the service's caches cold. On the 2-vCPU KVM test host (cpuidle driver `haltpoll`),
-/// with 0 held the controller's wakeup p50 went from 42–46 µs to 18–23 µs and its cycle's p50
-/// from 7.6–9.6 µs to 3.3–5.4 µs (docs/performance.md). cyclictest holds 0 by default, so its
+/// with 0 held the controller's wakeup latency p99 went from 83–135 µs to 40–61 µs and its
+/// cycle's execution time p99 from 23–57 µs to 14–24 µs (six alternated runs each,
+/// docs/performance.md). cyclictest holds 0 by default, so its
 /// figures compare with a service only when the service does too. The cost: an idle CPU spins
 /// (on a VM, the host sees the vCPU busy).
 #[derive(Debug)]
