@@ -1,9 +1,9 @@
 //! The reference probe: a bare `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)` loop on the
 //! grid t0 + kT with the scheduling a service is configured with (SCHED_FIFO priority, CPU,
-//! mlockall, timer slack and the idle-state limit, applied by the same [`hfpc_rt::sched::apply`]) and nothing
-//! else: the timing floor of the machine at that moment, which on a shared VM moves from minute
-//! to minute. It runs in its own
-//! process (`hfpc bench probe`), like a service.
+//! mlockall, timer slack and the idle-state limit, applied by the same
+//! [`hfpc_rt::sched::apply`]) and nothing else: the timing floor of the machine at that moment,
+//! which on a shared VM moves from minute to minute. It runs in its own process
+//! (`hfpc bench probe`), like a service.
 //!
 //! Wakeup latency = actual − scheduled wakeup, as the plant measures its timer. A miss is a
 //! wakeup after the next deadline (latency > T): the loop could not have finished a cycle in
