@@ -340,6 +340,24 @@ fn short_realtime_run_completes_without_fault() {
         .as_u64()
         .unwrap();
     assert!(s2c > 0);
+    // The shipped config's scheduling, as the final diagnostics report it: applied in full as
+    // root (CI runs as root), refused with a warning otherwise.
+    if unsafe { libc::geteuid() } == 0 {
+        for role in ["plant", "controller", "estimator"] {
+            let flags = &t[role]["flags"];
+            for f in ["sched_fifo", "mlockall", "idle_limited"] {
+                assert!(
+                    flags.as_array().is_some_and(|a| a.iter().any(|x| x == f)),
+                    "{role}: {f} not in {flags}"
+                );
+            }
+        }
+    } else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI runs the tests as root"
+        );
+    }
 
     // The same 0.5 s in simulated time with the real-time run's actuation delay d (the plant
     // latches at t_k + d, the controller compensates it): the real-time tracking is that

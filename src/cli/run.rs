@@ -18,7 +18,7 @@
 
 use hfpc_bus::*;
 use hfpc_config::Config;
-use hfpc_rt::report::{fault_names, ServiceTiming};
+use hfpc_rt::report::{fault_names, flag_names, ServiceTiming};
 use hfpc_rt::{monotonic_ns, signals};
 use hfpc_services::{run_duration_s, Mode, EXIT_ALREADY_RUNNING};
 use iceoryx2::prelude::PortFactory as _;
@@ -609,6 +609,7 @@ fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value 
                         serde_json::json!(fault_names(d.fault_bits)),
                     );
                     o.insert("faults_latched".into(), d.faults_latched.into());
+                    o.insert("flags".into(), serde_json::json!(flag_names(d.flags)));
                 }
                 v
             }
