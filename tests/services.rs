@@ -340,6 +340,25 @@ fn short_realtime_run_completes_without_fault() {
         .as_u64()
         .unwrap();
     assert!(s2c > 0);
+    // The controller's split of its cycle: the law lies inside the core, and every part inside
+    // the cycle's execution time, cycle by cycle, so at every percentile too.
+    let cyc = &t["controller"]["cycle"];
+    let at = |part: &str, q: &str| {
+        cyc[part][q]
+            .as_u64()
+            .unwrap_or_else(|| panic!("no {part}.{q} in timing.controller.cycle: {cyc}"))
+    };
+    assert!(at("law_ns", "p50") > 0, "{cyc}");
+    for q in ["p50", "p99", "max"] {
+        assert!(at("law_ns", q) <= at("core_ns", q), "{q}: {cyc}");
+        for part in ["inputs_ns", "core_ns", "outputs_ns"] {
+            assert!(at(part, q) <= at("exec_ns", q), "{part} {q}: {cyc}");
+        }
+    }
+    assert_eq!(
+        cyc["exec_ns"], ctl["exec_time_ns"],
+        "the profile's exec is the diagnostics' execution time"
+    );
     // The shipped config's scheduling, as the final diagnostics report it: applied in full as
     // root (CI runs as root), refused with a warning otherwise.
     if unsafe { libc::geteuid() } == 0 {

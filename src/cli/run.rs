@@ -9,8 +9,10 @@
 //! shows progress while the run lasts; when the plant and the controller report `finished`,
 //! stops the three with SIGTERM, then writes `DIR/summary.json` (the keys of `hfpc simulate`
 //! plus `mode` and `timing`: per service cycles, period, wakeup latency, execution time,
-//! sample→command latency percentiles, deadline misses, stale and refused inputs),
-//! `DIR/telemetry.csv` (recorded by the controller) and the figures.
+//! sample→command latency percentiles, deadline misses, stale and refused inputs, status flags;
+//! `timing.controller.cycle`: the controller's split of its cycle, also in
+//! `DIR/controller_cycle.json`), `DIR/telemetry.csv` (recorded by the controller) and the
+//! figures.
 //!
 //! Exit codes: 0 done, 1 a service failed or timed out, or interrupted (SIGINT/SIGTERM: the
 //! summary of the part that ran is written, `"interrupted": true`), 2 bad arguments or configuration,
@@ -18,7 +20,7 @@
 
 use hfpc_bus::*;
 use hfpc_config::Config;
-use hfpc_rt::report::{fault_names, flag_names, ServiceTiming};
+use hfpc_rt::report::{fault_names, flag_names, CycleProfile, ServiceTiming};
 use hfpc_rt::{monotonic_ns, signals};
 use hfpc_services::{run_duration_s, Mode, EXIT_ALREADY_RUNNING};
 use iceoryx2::prelude::PortFactory as _;
@@ -230,6 +232,7 @@ fn spawn(role: Role, l: &Launch<'_>) -> Result<Daemon, RunError> {
     cmd.arg("--duration").arg(format!("{duration_s}"));
     if role == Role::Controller {
         cmd.arg("--telemetry").arg(out.join("telemetry.csv"));
+        cmd.arg("--profile").arg(out.join(CYCLE_PROFILE));
     }
     cmd.stdin(Stdio::null());
     // Each service logs to DIR/logs/<service>.log so the terminal shows only the launcher's
@@ -448,6 +451,7 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
         .map_err(|e| RunError::Output(format!("{}: {e}", out.join("logs").display())))?;
     let telemetry = out.join("telemetry.csv");
     let _ = std::fs::remove_file(&telemetry);
+    let _ = std::fs::remove_file(out.join(CYCLE_PROFILE));
     let dir = bin_dir(a)?;
     let names = ServiceNames::new(&cfg.runtime.service_root);
     let node = create_node(
@@ -547,7 +551,16 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     let faulted = finals
         .iter()
         .any(|(_, d)| d.map(|d| d.fault_bits & FAULTS_FATAL != 0).unwrap_or(false));
-    let timing = timing_json(&finals);
+    let mut timing = timing_json(&finals);
+    // The controller's own split of its cycle, written when its run was over.
+    if let Some(cycle) = std::fs::read(out.join(CYCLE_PROFILE))
+        .ok()
+        .and_then(|b| serde_json::from_slice::<CycleProfile>(&b).ok())
+    {
+        if let Some(c) = timing.get_mut("controller").and_then(|c| c.as_object_mut()) {
+            c.insert("cycle".into(), serde_json::json!(cycle));
+        }
+    }
     let fault = finals
         .iter()
         .filter_map(|(role, d)| {
@@ -568,7 +581,7 @@ fn run_inner(a: &RunArgs) -> Result<u8, RunError> {
     if !a.quiet {
         println!("{report}");
         println!(
-            "wrote summary.json, telemetry.csv, figures and logs/ to {}",
+            "wrote summary.json, telemetry.csv, controller_cycle.json, figures and logs/ to {}",
             out.display()
         );
     }
@@ -594,6 +607,9 @@ fn preflight(cfg: &Config, plant: PlantSource) -> Result<(), RunError> {
         RunError::Config(format!("{} would refuse it: {e}", role.executable()))
     })
 }
+
+/// The controller's cycle profile in the output directory (`hfpc-controller --profile`).
+const CYCLE_PROFILE: &str = "controller_cycle.json";
 
 fn timing_json(finals: &[(Role, Option<NodeDiagnostics>)]) -> serde_json::Value {
     let mut m = serde_json::Map::new();

@@ -91,6 +91,9 @@ pub struct ServiceArgs {
     pub duration: Option<f64>,
     /// Controller only: write the run's telemetry CSV here when the run is over.
     pub telemetry: Option<PathBuf>,
+    /// Controller only: write where its cycle's time went ([`crate::report::CycleProfile`],
+    /// JSON) here when the run is over.
+    pub profile: Option<PathBuf>,
 }
 
 /// A command line that cannot be used (the message names the flag).
@@ -100,7 +103,7 @@ pub struct ArgsError(pub String);
 
 /// Usage text of [`ServiceArgs`].
 pub const USAGE: &str = "--config FILE [--set dotted.key=value]... [--mode lockstep|realtime] \
-                         [--duration S] [--telemetry FILE.csv]";
+                         [--duration S] [--telemetry FILE.csv] [--profile FILE.json]";
 
 impl ServiceArgs {
     /// Parse `args` (without the program name). `--help` is an error carrying the usage.
@@ -117,6 +120,7 @@ impl ServiceArgs {
             mode: Mode::Realtime,
             duration: None,
             telemetry: None,
+            profile: None,
         };
         while let Some(arg) = it.next() {
             let (flag, inline) = match arg.split_once('=') {
@@ -147,6 +151,7 @@ impl ServiceArgs {
                     })?);
                 }
                 "--telemetry" => a.telemetry = Some(PathBuf::from(value()?)),
+                "--profile" => a.profile = Some(PathBuf::from(value()?)),
                 _ => {
                     return Err(ArgsError(format!(
                         "unknown argument `{arg}`; usage: {USAGE}"
@@ -213,6 +218,7 @@ mod tests {
             "0.5",
             "--telemetry",
             "t.csv",
+            "--profile=p.json",
         ])
         .unwrap();
         assert_eq!(a.config, PathBuf::from("c.toml"));
@@ -220,6 +226,7 @@ mod tests {
         assert_eq!(a.mode, Mode::Lockstep);
         assert_eq!(a.duration, Some(0.5));
         assert_eq!(a.telemetry, Some(PathBuf::from("t.csv")));
+        assert_eq!(a.profile, Some(PathBuf::from("p.json")));
         let d = ServiceArgs::parse_from(["--config", "c.toml"]).unwrap();
         assert_eq!((d.mode, d.duration), (Mode::Realtime, None));
     }

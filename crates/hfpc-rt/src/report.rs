@@ -2,10 +2,10 @@
 //! the `timing` block of `hfpc run`'s `summary.json`.
 
 use hfpc_msgs::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Percentiles of one quantity (ns).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct PercentilesNs {
     /// Median.
     pub p50: u64,
@@ -26,6 +26,27 @@ impl From<Percentiles> for PercentilesNs {
             max: p.max_ns,
         }
     }
+}
+
+/// Where the controller's cycle went, over the cycles of one run (`hfpc-controller --profile`,
+/// `timing.controller.cycle` of `summary.json`). Each part over the cycles it ran in: `exec`
+/// from the sample taken to the outputs out, which holds `inputs` (the samples, the estimate
+/// and their checks), `core` (which holds `law`, the law's step) and `outputs` (publish and
+/// notify); `after_outputs` follows `exec` (statistics, the telemetry row, the next loans).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CycleProfile {
+    /// Sample taken → outputs out (the service's execution time).
+    pub exec_ns: PercentilesNs,
+    /// The law's step inside `core`.
+    pub law_ns: PercentilesNs,
+    /// Samples, estimate, validation.
+    pub inputs_ns: PercentilesNs,
+    /// The control core: the law and the cycle's tool position.
+    pub core_ns: PercentilesNs,
+    /// Publish and notify of the command and the adaptation signals.
+    pub outputs_ns: PercentilesNs,
+    /// What follows the outputs.
+    pub after_outputs_ns: PercentilesNs,
 }
 
 /// The `timing` entry of one service in `summary.json`.

@@ -96,6 +96,16 @@ pub fn service_run(summary: &Value, role: Role) -> Result<ServiceRun, BenchError
     })
 }
 
+/// The controller's execution time p99 and its law's step p99 over the same cycles (ns), from
+/// `timing.controller.cycle` of a summary (`hfpc-controller --profile`).
+pub fn cycle_p99s(summary: &Value) -> Result<(u64, u64), BenchError> {
+    let c = &summary["timing"]["controller"]["cycle"];
+    Ok((
+        figure(&c["exec_ns"], "controller.cycle.exec_ns", "p99")?,
+        figure(&c["law_ns"], "controller.cycle.law_ns", "p99")?,
+    ))
+}
+
 /// Aggregate of several runs of one quantity.
 fn agg(runs: &[[u64; 4]]) -> Value {
     let m = |i: usize| median(&runs.iter().map(|r| r[i] as f64).collect::<Vec<_>>());
@@ -258,6 +268,18 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
             }),
         );
     }
+    // The service's own share of its cycle: execution time p99 ÷ the law's step p99, both over
+    // the cycles of one run (the same cache and host state), one ratio per run.
+    let cycles: Vec<(u64, u64)> = deploys
+        .iter()
+        .map(|d| cycle_p99s(&d.summary))
+        .collect::<Result<_, _>>()?;
+    let cycle_ratios: Vec<f64> = cycles
+        .iter()
+        .filter_map(|&(e, l)| ratio(e as f64, l as f64))
+        .collect();
+    const CYCLE_GOAL: f64 = 2.0;
+    let cycle_met = cycle_ratios.iter().filter(|&&r| r <= CYCLE_GOAL).count();
     let faulted: Vec<String> = deploys.iter().filter_map(|d| d.fault.clone()).collect();
     let ctrl = &services["controller"];
     // Like for like: the command's latency from the scheduled instant t_k (the plant's timer
@@ -321,6 +343,13 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
         "goal_ratio_max": GOAL,
         "meets_goal_ratio": ctrl_r99.map(|r| r <= GOAL),
         "meets_goal_misses": ctrl_rate <= probe_rate,
+        "controller_cycle": {
+            "exec_p99_ns": cycles.iter().map(|c| c.0).collect::<Vec<_>>(),
+            "law_p99_ns": cycles.iter().map(|c| c.1).collect::<Vec<_>>(),
+            "ratio_p99_exec_to_law": cycle_ratios,
+            "goal_ratio_max": CYCLE_GOAL,
+            "runs_meeting_goal": cycle_met,
+        },
     });
     let mut t = format!(
         "hfpc bench jitter: {runs} interleaved rounds of {} s runs (probe alone / bare pipeline / three services, order rotating)\n",
@@ -376,6 +405,20 @@ pub fn run(c: &Common, spec: &JitterSpec) -> Result<Report, BenchError> {
         } else {
             format!(" ({})", faulted.join("; "))
         }
+    ));
+    t.push_str(&format!(
+        "  controller cycle, exec p99 ÷ law p99 in the same cycles, per run: {} (exec p99 {}); goal ≤ {CYCLE_GOAL}: {cycle_met} of {}\n",
+        cycle_ratios
+            .iter()
+            .map(|r| format!("{r:.2}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        cycles
+            .iter()
+            .map(|c| us(c.0 as f64))
+            .collect::<Vec<_>>()
+            .join(", "),
+        cycle_ratios.len()
     ));
     let pipe_row = |name: &str, v: &Value, r: Option<f64>| {
         if v.is_null() {
@@ -462,5 +505,15 @@ mod tests {
             .unwrap()
             .remove("p99");
         assert!(service_run(&v, Role::Controller).is_err(), "p99");
+    }
+
+    #[test]
+    fn the_cycle_split_is_read_or_its_absence_is_an_error() {
+        let pct = |p99| json!({"p50": 1, "p99": p99, "p999": 3, "max": 4});
+        let v = json!({"timing": {"controller": {"cycle": {
+            "exec_ns": pct(20), "law_ns": pct(9)}}}});
+        assert_eq!(cycle_p99s(&v).unwrap(), (20, 9));
+        let none = json!({"timing": {"controller": {}}});
+        assert!(cycle_p99s(&none).is_err());
     }
 }

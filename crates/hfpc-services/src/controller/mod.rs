@@ -604,6 +604,17 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                     after_outputs_p50_p99_us = ?us(prof[3].percentiles()),
                     "controller run over; waiting for SIGTERM"
                 );
+                if let Some(path) = cx.args.profile.as_deref() {
+                    let profile = hfpc_rt::report::CycleProfile {
+                        exec_ns: mon.exec_time.percentiles().into(),
+                        law_ns: split.law.into(),
+                        inputs_ns: prof[0].percentiles().into(),
+                        core_ns: prof[1].percentiles().into(),
+                        outputs_ns: prof[2].percentiles().into(),
+                        after_outputs_ns: prof[3].percentiles().into(),
+                    };
+                    write_profile(path, &profile);
+                }
             } else if mon.cycles == 1 {
                 cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
             }
@@ -667,6 +678,17 @@ fn finish_telemetry(cx: &Context, core: &mut dyn ControllerCore) -> bool {
             tracing::error!(path = %path.display(), "telemetry: {e}");
             false
         }
+    }
+}
+
+/// Write the run's cycle profile (`--profile`); a failure is logged, the run goes on.
+fn write_profile(path: &std::path::Path, profile: &hfpc_rt::report::CycleProfile) {
+    let written = serde_json::to_vec_pretty(profile)
+        .map_err(|e| e.to_string())
+        .and_then(|b| std::fs::write(path, b).map_err(|e| e.to_string()));
+    match written {
+        Ok(()) => tracing::info!(path = %path.display(), "cycle profile written"),
+        Err(e) => tracing::error!(path = %path.display(), "cycle profile: {e}"),
     }
 }
 
