@@ -1,8 +1,9 @@
 //! Optional real-time scheduling of a service from [`SchedConfig`]: SCHED_FIFO priority, CPU
 //! affinity, `mlockall` and a PM QoS limit on the CPUs' idle states ([`CpuLatencyRequest`]).
-//! A setting that the system refuses (no CAP_SYS_NICE, RLIMIT_MEMLOCK,
-//! no such CPU) is warned about through `tracing` with the reason — never silently ignored —
-//! and the service runs on without it. The result is reported in the diagnostics flags.
+//! A setting that the system refuses (no CAP_SYS_NICE, RLIMIT_MEMLOCK, no such CPU, no access
+//! to `/dev/cpu_dma_latency`) is warned about through `tracing` with the reason — never
+//! silently ignored — and the service runs on without it. The result is reported in the
+//! diagnostics flags.
 
 use hfpc_msgs::{FLAG_AFFINITY, FLAG_IDLE_LIMITED, FLAG_MLOCKALL, FLAG_SCHED_FIFO};
 use serde::{Deserialize, Serialize};
@@ -161,9 +162,11 @@ pub fn apply(cfg: &SchedConfig, role: &str, key: &str) -> SchedOutcome {
             Ok(req) => {
                 out.idle_exit_latency_max_us = Some(us);
                 // Replaces an earlier request of this process (dropped after the new one holds).
-                if let Ok(mut held) = HELD_CPU_LATENCY.lock() {
-                    *held = Some(req);
-                }
+                // A poisoned lock still holds a valid Option: take it over rather than drop `req`.
+                let mut held = HELD_CPU_LATENCY
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                *held = Some(req);
             }
             Err(e) => refused.push(format!(
                 "{key}.idle_exit_latency_max_s = {limit_s} ({CPU_DMA_LATENCY}: {e}; needs root: \
@@ -205,9 +208,9 @@ static HELD_CPU_LATENCY: Mutex<Option<CpuLatencyRequest>> = Mutex::new(None);
 /// leave the service's caches cold. On the 2-vCPU KVM test host (cpuidle driver `haltpoll`),
 /// with 0 held the controller's wakeup latency p99 went from 83–135 µs to 40–61 µs and its
 /// cycle's execution time p99 from 23–57 µs to 14–24 µs (six alternated runs each,
-/// docs/performance.md). cyclictest holds 0 by default, so its
-/// figures compare with a service only when the service does too. The cost: an idle CPU spins
-/// (on a VM, the host sees the vCPU busy).
+/// docs/performance.md). cyclictest holds 0 by default, so its figures compare with a service
+/// only when the service does too. The cost: an idle CPU spins (on a VM, the host sees the
+/// vCPU busy).
 #[derive(Debug)]
 pub struct CpuLatencyRequest {
     file: File,
@@ -226,18 +229,18 @@ impl CpuLatencyRequest {
     }
 
     /// The limit in force now, of all requests on the host (µs).
-    pub fn in_force_us(&mut self) -> std::io::Result<i32> {
-        read_in_force(&mut self.file)
+    pub fn in_force_us(&self) -> std::io::Result<i32> {
+        read_in_force(&self.file)
     }
 }
 
 /// The PM QoS CPU latency limit in force on the host (µs), the smallest of all requests
 /// (`i32::MAX` µs = 2 000 s when there is none).
 pub fn cpu_latency_in_force_us() -> std::io::Result<i32> {
-    read_in_force(&mut File::open(CPU_DMA_LATENCY)?)
+    read_in_force(&File::open(CPU_DMA_LATENCY)?)
 }
 
-fn read_in_force(file: &mut File) -> std::io::Result<i32> {
+fn read_in_force(file: &File) -> std::io::Result<i32> {
     use std::os::unix::fs::FileExt;
     let mut b = [0u8; 4];
     // At offset 0 whatever was read or written on this file before.
@@ -303,7 +306,7 @@ mod tests {
             }
             Err(e) => panic!("{CPU_DMA_LATENCY}: {e} (CI runs as root)"),
         };
-        let mut req = CpuLatencyRequest::hold(US).expect("hold a request");
+        let req = CpuLatencyRequest::hold(US).expect("hold a request");
         let held = req.in_force_us().expect("read back");
         assert!(held <= US, "{held} µs in force while {US} µs is held");
         if before > US {

@@ -590,7 +590,6 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                 finished = true;
                 sched.lose_grid();
                 telemetry_written = finish_telemetry(&cx, core.as_mut());
-                cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
                 let split = core.profile().unwrap_or_default();
                 tracing::info!(
                     law_p50_p99_us = ?us(split.law),
@@ -615,6 +614,9 @@ pub fn run(args: ServiceArgs) -> Result<u8, ServiceError> {
                     };
                     write_profile(path, &profile);
                 }
+                // Reported once the run's files (telemetry, profile) are complete: `hfpc run`
+                // reads them when every service has finished.
+                cx.diag.set_state(ServiceState::Finished, &mon, sim_s)?;
             } else if mon.cycles == 1 {
                 cx.diag.set_state(ServiceState::Running, &mon, sim_s)?;
             }
