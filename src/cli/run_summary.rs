@@ -147,5 +147,42 @@ pub fn timing_table(timing: &serde_json::Value) -> String {
             n(v, "host_stalls"),
         ));
     }
+    // The controller's own split: how much of its cycle is the law's step, at p99.
+    let cycle = &timing["controller"]["cycle"];
+    let p99 = |part: &str| cycle[part]["p99"].as_f64().filter(|&ns| ns > 0.0);
+    if let (Some(exec), Some(law)) = (p99("exec_ns"), p99("law_ns")) {
+        s.push_str(&format!(
+            "  controller cycle p99: exec {:.1} µs = {:.2}× the law's step {:.1} µs (inputs {:.1}, \
+             outputs {:.1})\n",
+            exec * 1e-3,
+            exec / law,
+            law * 1e-3,
+            p99("inputs_ns").unwrap_or(0.0) * 1e-3,
+            p99("outputs_ns").unwrap_or(0.0) * 1e-3,
+        ));
+    }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_shows_the_controllers_share_of_its_cycle_when_it_is_known() {
+        let pct = |p50: u64, p99: u64| serde_json::json!({"p50": p50, "p99": p99, "p999": p99, "max": p99});
+        let mut timing = serde_json::json!({"controller": {
+            "cycles": 10, "wakeup_latency_ns": pct(20_000, 40_000),
+            "exec_time_ns": pct(5_000, 18_000), "sample_to_command_ns": pct(120_000, 150_000),
+            "cycle": {"exec_ns": pct(5_000, 18_000), "law_ns": pct(2_500, 10_000),
+                      "inputs_ns": pct(500, 3_000), "outputs_ns": pct(500, 4_000)}}});
+        let t = timing_table(&timing);
+        assert!(t.contains("controller cycle p99: exec 18.0 µs = 1.80× the law's step 10.0 µs (inputs 3.0, outputs 4.0)"), "{t}");
+        assert!(t.contains("5/18"), "{t}");
+        // Without the split (a controller that did not write it) the line is left out.
+        timing["controller"]
+            .as_object_mut()
+            .map(|c| c.remove("cycle"));
+        assert!(!timing_table(&timing).contains("controller cycle"));
+    }
 }
