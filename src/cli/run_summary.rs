@@ -180,9 +180,9 @@ mod tests {
         assert!(t.contains("controller cycle p99: exec 18.0 µs = 1.80× the law's step 10.0 µs (inputs 3.0, outputs 4.0)"), "{t}");
         assert!(t.contains("5/18"), "{t}");
         // Without the split (a controller that did not write it) the line is left out.
-        timing["controller"]
-            .as_object_mut()
-            .map(|c| c.remove("cycle"));
+        if let Some(c) = timing["controller"].as_object_mut() {
+            c.remove("cycle");
+        }
         assert!(!timing_table(&timing).contains("controller cycle"));
     }
 }
