@@ -8,7 +8,7 @@
 use hfpc_msgs::{FLAG_AFFINITY, FLAG_IDLE_LIMITED, FLAG_MLOCKALL, FLAG_SCHED_FIFO};
 use serde::{Deserialize, Serialize};
 use std::fs::File;
-use std::io::Write;
+use std::io::{Read, Write};
 use std::sync::Mutex;
 
 /// Scheduling of one service (applied at start; refused permissions are warned, never silent).
@@ -157,7 +157,8 @@ pub fn apply(cfg: &SchedConfig, role: &str, key: &str) -> SchedOutcome {
         }
     }
     if let Some(limit_s) = cfg.idle_exit_latency_max_s {
-        let us = (limit_s * 1e6).floor().clamp(0.0, i32::MAX as f64) as i32;
+        // Checked to [0, IDLE_EXIT_LATENCY_MAX_S] by `SchedConfig::check`; the cast saturates.
+        let us = (limit_s * 1e6).floor() as i32;
         match CpuLatencyRequest::hold(us) {
             Ok(req) => {
                 out.idle_exit_latency_max_us = Some(us);
@@ -213,38 +214,25 @@ static HELD_CPU_LATENCY: Mutex<Option<CpuLatencyRequest>> = Mutex::new(None);
 /// vCPU busy).
 #[derive(Debug)]
 pub struct CpuLatencyRequest {
-    file: File,
+    /// Held open: closing it withdraws the request.
+    _file: File,
 }
 
 impl CpuLatencyRequest {
     /// Request `us` µs (0 = poll only); released when the value is dropped (the file closed).
     pub fn hold(us: i32) -> std::io::Result<CpuLatencyRequest> {
-        let mut file = File::options()
-            .read(true)
-            .write(true)
-            .open(CPU_DMA_LATENCY)?;
+        let mut file = File::options().write(true).open(CPU_DMA_LATENCY)?;
         // The kernel takes a binary s32 (or a hex string) and keeps it until the file is closed.
         file.write_all(&us.to_ne_bytes())?;
-        Ok(CpuLatencyRequest { file })
-    }
-
-    /// The limit in force now, of all requests on the host (µs).
-    pub fn in_force_us(&self) -> std::io::Result<i32> {
-        read_in_force(&self.file)
+        Ok(CpuLatencyRequest { _file: file })
     }
 }
 
 /// The PM QoS CPU latency limit in force on the host (µs), the smallest of all requests
 /// (`i32::MAX` µs = 2 000 s when there is none).
 pub fn cpu_latency_in_force_us() -> std::io::Result<i32> {
-    read_in_force(&File::open(CPU_DMA_LATENCY)?)
-}
-
-fn read_in_force(file: &File) -> std::io::Result<i32> {
-    use std::os::unix::fs::FileExt;
     let mut b = [0u8; 4];
-    // At offset 0 whatever was read or written on this file before.
-    file.read_exact_at(&mut b, 0)?;
+    File::open(CPU_DMA_LATENCY)?.read_exact(&mut b)?;
     Ok(i32::from_ne_bytes(b))
 }
 
@@ -307,7 +295,7 @@ mod tests {
             Err(e) => panic!("{CPU_DMA_LATENCY}: {e} (CI runs as root)"),
         };
         let req = CpuLatencyRequest::hold(US).expect("hold a request");
-        let held = req.in_force_us().expect("read back");
+        let held = cpu_latency_in_force_us().expect("read back");
         assert!(held <= US, "{held} µs in force while {US} µs is held");
         if before > US {
             assert_eq!(held, US);
